@@ -1,0 +1,170 @@
+//! `collisiongen render`: pictures of regions and scenes.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use operators::render::Picture;
+use operators::render::draw::{Frame, MapLayers, draw_region, draw_scene};
+use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, RegionRow, SceneRow};
+
+use super::open_output;
+
+/// Draw a region, a scene or a map's regions to PNG and SVG.
+///
+/// Reads the tables of OUT (an ingest output, with `regions` for region pictures). Draws the
+/// drivable area, lane centerlines with direction arrows (intersection lanes in orange), boxes
+/// over time with fading history (ego red, agents blue, static objects grey) and a scale bar.
+/// Each picture is written twice: PATH.png and PATH.svg.
+///
+/// Examples:
+///   collisiongen render out/demo --scene av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6 --step 80
+///   collisiongen render out/demo --map commonroad:USA_Lanker-1_11_T-1 --kind intersection
+///   collisiongen render out/demo --all --to out/demo/pictures
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct RenderArgs {
+    /// Output location holding the tables.
+    pub out: String,
+    /// Draw this region (id from the `regions` table).
+    #[arg(long, conflicts_with_all = ["scene", "map", "all"])]
+    pub region: Option<String>,
+    /// Draw this scene (id from the `scenes` table).
+    #[arg(long, conflicts_with_all = ["map", "all"])]
+    pub scene: Option<String>,
+    /// Step of the scene to draw (default: its middle).
+    #[arg(long, requires = "scene")]
+    pub step: Option<usize>,
+    /// Draw the first region of this kind on this map.
+    #[arg(long, conflicts_with = "all")]
+    pub map: Option<String>,
+    #[arg(long, value_enum, default_value_t = RegionKind::Intersection)]
+    pub kind: RegionKind,
+    /// Draw every scene and, per map, its first intersection and open-road region.
+    #[arg(long)]
+    pub all: bool,
+    /// Where to write: a file path without extension (default: render/<name> in the current
+    /// folder), or a folder with --all.
+    #[arg(long)]
+    pub to: Option<PathBuf>,
+    /// Picture width and height, pixels.
+    #[arg(long, default_value_t = 800)]
+    pub size: u32,
+    /// Half of the visible square, metres.
+    #[arg(long, default_value_t = 50.0)]
+    pub extent: f64,
+    /// Seconds of fading history behind each box in scene pictures.
+    #[arg(long, default_value_t = 3.0)]
+    pub history: f64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RegionKind {
+    Intersection,
+    OpenRoad,
+}
+
+struct Tables {
+    lanes: Vec<LaneRow>,
+    areas: Vec<DrivableAreaRow>,
+    crosswalks: Vec<CrosswalkRow>,
+}
+
+impl Tables {
+    fn layers(&self, map_id: &str) -> (Vec<LaneRow>, Vec<DrivableAreaRow>, Vec<CrosswalkRow>) {
+        (
+            self.lanes.iter().filter(|l| l.map_id == map_id).cloned().collect(),
+            self.areas.iter().filter(|a| a.map_id == map_id).cloned().collect(),
+            self.crosswalks.iter().filter(|c| c.map_id == map_id).cloned().collect(),
+        )
+    }
+}
+
+fn file_name(id: &str) -> String {
+    id.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// Writes PATH.png and PATH.svg.
+pub fn save(picture: &Picture, path: &Path) -> Result<()> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let png = path.with_extension("png");
+    let svg = path.with_extension("svg");
+    std::fs::write(&png, picture.to_png()?).with_context(|| format!("writing {}", png.display()))?;
+    std::fs::write(&svg, picture.to_svg()).with_context(|| format!("writing {}", svg.display()))?;
+    println!("wrote {} and {}", png.display(), svg.display());
+    Ok(())
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let tables = Tables { lanes: output.read_table()?, areas: output.read_table()?, crosswalks: output.read_table()? };
+    let frame = Frame { size_px: args.size, half_extent_m: args.extent };
+    let region_picture = |region: &RegionRow| {
+        let (lanes, areas, crosswalks) = tables.layers(&region.map_id);
+        draw_region(region, &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks }, frame)
+    };
+    let scene_picture = |scene: &SceneRow, step: Option<usize>| {
+        let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);
+        let step = step.unwrap_or(scene.num_steps as usize / 2);
+        let history = (args.history / scene.dt_s.max(1e-3)).round() as usize;
+        draw_scene(
+            scene,
+            &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks },
+            step,
+            history,
+            frame,
+            &[],
+        )
+    };
+    let default_path = |name: &str| args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(name)));
+
+    if let Some(id) = &args.scene {
+        let scenes = output.read_table::<SceneRow>()?;
+        let scene = scenes.iter().find(|s| &s.scene_id == id).with_context(|| {
+            format!("no scene `{id}` in {}; `collisiongen render --all` draws them all", output.location())
+        })?;
+        return save(&scene_picture(scene, args.step), &default_path(id));
+    }
+    let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
+    if let Some(id) = &args.region {
+        let region = regions
+            .iter()
+            .find(|r| &r.region_id == id)
+            .with_context(|| format!("no region `{id}` in {}", output.location()))?;
+        return save(&region_picture(region), &default_path(id));
+    }
+    let pick = |map_id: &str, kind: RegionKind| {
+        let mut of_map: Vec<&RegionRow> = regions
+            .iter()
+            .filter(|r| r.map_id == map_id && r.has_intersection == (kind == RegionKind::Intersection))
+            .collect();
+        // The most crowded region of its kind shows the most of the map.
+        of_map.sort_by(|a, b| b.lane_vectors.len().cmp(&a.lane_vectors.len()).then(a.region_id.cmp(&b.region_id)));
+        of_map.first().copied()
+    };
+    if let Some(map_id) = &args.map {
+        let region = pick(map_id, args.kind).with_context(|| format!("map `{map_id}` has no region of that kind"))?;
+        return save(&region_picture(region), &default_path(&format!("{map_id}_{}", region.region_id)));
+    }
+    if args.all {
+        let dir = args.to.clone().unwrap_or_else(|| PathBuf::from("render"));
+        let mut maps: Vec<&str> = regions.iter().map(|r| r.map_id.as_str()).collect();
+        maps.sort();
+        maps.dedup();
+        for map_id in maps {
+            for kind in [RegionKind::Intersection, RegionKind::OpenRoad] {
+                if let Some(region) = pick(map_id, kind) {
+                    let suffix = if kind == RegionKind::Intersection { "intersection" } else { "open_road" };
+                    save(&region_picture(region), &dir.join(format!("region_{}_{suffix}", file_name(map_id))))?;
+                }
+            }
+        }
+        for scene in output.read_table::<SceneRow>()? {
+            save(&scene_picture(&scene, None), &dir.join(format!("scene_{}", file_name(&scene.scene_id))))?;
+        }
+        return Ok(());
+    }
+    bail!("say what to draw: --scene ID, --region ID, --map ID or --all (see --help)")
+}

@@ -1,0 +1,53 @@
+//! `collisiongen`: the command line of the collisiongen framework.
+//!
+//! Each subcommand is a module of [`commands`]; they read and write the tables of `schemas`
+//! through the output locations of `cluster`, and run the operators of `operators`.
+
+mod commands;
+mod provenance;
+mod summary;
+
+use clap::{Parser, Subcommand};
+
+/// Mass-produce safety-critical driving data from real maps and logs.
+///
+/// Typical flow on the shipped data:
+///
+///   collisiongen ingest data --out out/demo
+///   collisiongen regions out/demo
+///   collisiongen render out/demo --all --to out/demo/pictures
+///
+/// Output locations may be a folder, file:///abs/path or s3://bucket/prefix (S3 credentials and
+/// endpoint from AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION, AWS_ENDPOINT).
+#[derive(Parser)]
+#[command(name = "collisiongen", version, about, long_about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Ingest(commands::ingest::IngestArgs),
+    Regions(commands::regions::RegionsArgs),
+    Render(commands::render::RenderArgs),
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("COLLISIONGEN_LOG").unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Ingest(args) => commands::ingest::run(args),
+        Command::Regions(args) => commands::regions::run(args),
+        Command::Render(args) => commands::render::run(args),
+    };
+    if let Err(error) = result {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}

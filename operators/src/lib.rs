@@ -1,0 +1,16 @@
+//! Pure, deterministic per-record logic of collisiongen.
+//!
+//! Nothing here knows about workers, processes or output locations: every function maps
+//! records to records, so the dataflow jobs can run them anywhere.
+//!
+//! * [`ingest`]: adapters from Argoverse 2, CommonRoad and Lanelet2 into the canonical tables.
+//! * [`lane_index`]: an R-tree over lane segments answering nearest-lane queries.
+//! * [`regions`]: the LCTGen map crops the generator shards over.
+//! * [`render`]: PNG and SVG pictures of regions and scenes.
+//! * [`geom`]: the plane geometry they share.
+
+pub mod geom;
+pub mod ingest;
+pub mod lane_index;
+pub mod regions;
+pub mod render;
