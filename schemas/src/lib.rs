@@ -87,3 +87,118 @@ pub fn rows_from_parquet<T: Table>(bytes: bytes::Bytes) -> Result<Vec<T>, Schema
     }
     Ok(rows)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn track(id: &str, steps: usize) -> TrackRow {
+        TrackRow {
+            track_id: id.into(),
+            object_type: "VEHICLE".into(),
+            source_category: "car".into(),
+            length_m: 4.5,
+            width_m: 1.9,
+            height_m: 1.5,
+            x: (0..steps).map(|k| k as f64).collect(),
+            y: vec![0.5; steps],
+            heading: vec![0.1; steps],
+            vx: vec![10.0; steps],
+            vy: vec![0.0; steps],
+            valid: (0..steps).map(|k| k % 3 != 0).collect(),
+        }
+    }
+
+    #[test]
+    fn every_table_round_trips_through_parquet() {
+        let scenes = vec![
+            SceneRow {
+                scene_id: "s1".into(),
+                map_id: "m".into(),
+                source: "test".into(),
+                source_file: "a".into(),
+                dt_s: 0.1,
+                num_steps: 4,
+                start_time_s: 12.5,
+                step_time_s: vec![0.0, 0.1, 0.2, 0.3],
+                ego_index: 1,
+                tracks: vec![track("a", 4), track("ego", 4)],
+            },
+            SceneRow {
+                scene_id: "s2".into(),
+                map_id: "m".into(),
+                source: "test".into(),
+                source_file: "b".into(),
+                dt_s: 0.2,
+                num_steps: 2,
+                start_time_s: 0.0,
+                step_time_s: vec![0.0, 0.2],
+                ego_index: 0,
+                tracks: vec![track("ego", 2)],
+            },
+        ];
+        let bytes = rows_to_parquet(&scenes).unwrap();
+        assert_eq!(rows_from_parquet::<SceneRow>(bytes.clone()).unwrap(), scenes);
+        // A file of one table is refused as another.
+        assert!(matches!(rows_from_parquet::<ErrorRow>(bytes), Err(SchemaError::WrongTable { .. })));
+
+        let lanes = vec![LaneRow {
+            map_id: "m".into(),
+            lane_id: 7,
+            lane_type: "VEHICLE".into(),
+            is_intersection: true,
+            centerline: vec![[0.0, 0.0], [1.0, 0.0]],
+            left_boundary: vec![[0.0, 1.0], [1.0, 1.0]],
+            right_boundary: vec![[0.0, -1.0], [1.0, -1.0]],
+            successors: vec![8, 9],
+            predecessors: vec![],
+            left_neighbor_id: Some(3),
+            left_neighbor_same_direction: Some(false),
+            right_neighbor_id: None,
+            right_neighbor_same_direction: None,
+            speed_limit_mps: Some(13.4),
+            length_m: 1.0,
+        }];
+        assert_eq!(rows_from_parquet::<LaneRow>(rows_to_parquet(&lanes).unwrap()).unwrap(), lanes);
+
+        let regions = vec![RegionRow {
+            region_id: "0123456789abcdef".into(),
+            map_id: "m".into(),
+            center_x: 1.0,
+            center_y: 2.0,
+            center_heading: 0.3,
+            center_lane_id: 7,
+            half_size_m: 50.0,
+            vector_length_m: 5.0,
+            has_intersection: false,
+            lane_vectors: vec![[0.0, 0.0, 5.0, 0.0]],
+            lane_vector_lane_ids: vec![7],
+            lane_vector_in_intersection: vec![false],
+        }];
+        assert_eq!(rows_from_parquet::<RegionRow>(rows_to_parquet(&regions).unwrap()).unwrap(), regions);
+        let maps = vec![MapRow {
+            map_id: "m".into(),
+            source: "s".into(),
+            source_file: "f".into(),
+            frame: "local".into(),
+            origin_lat_deg: Some(49.0),
+            origin_lon_deg: None,
+            lane_count: 1,
+            drivable_area_count: 0,
+        }];
+        assert_eq!(rows_from_parquet::<MapRow>(rows_to_parquet(&maps).unwrap()).unwrap(), maps);
+        let empty: Vec<DrivableAreaRow> = Vec::new();
+        assert!(rows_from_parquet::<DrivableAreaRow>(rows_to_parquet(&empty).unwrap()).unwrap().is_empty());
+    }
+
+    #[test]
+    fn row_groups_are_bounded() {
+        let errors: Vec<ErrorRow> = (0..20_000).map(|i| ErrorRow::new("s", "f", i.to_string(), "m")).collect();
+        let bytes = rows_to_parquet(&errors).unwrap();
+        let reader = parquet::file::reader::SerializedFileReader::new(bytes).unwrap();
+        use parquet::file::reader::FileReader;
+        assert_eq!(reader.metadata().num_row_groups(), 3);
+        let codec = reader.metadata().row_group(0).column(0).compression();
+        assert!(matches!(codec, parquet::basic::Compression::ZSTD(_)));
+    }
+}

@@ -74,9 +74,9 @@ fn lane_type(lanelet: Node) -> &'static str {
     let types: Vec<&str> = children(lanelet, "laneletType").filter_map(|t| t.text()).map(str::trim).collect();
     if types.iter().any(|t| *t == "sidewalk" || *t == "crosswalk") {
         "PEDESTRIAN"
-    } else if types.iter().any(|t| *t == "bicycleLane") {
+    } else if types.contains(&"bicycleLane") {
         "BIKE"
-    } else if types.iter().any(|t| *t == "busLane") {
+    } else if types.contains(&"busLane") {
         "BUS"
     } else {
         "VEHICLE"
@@ -93,10 +93,10 @@ fn speed_signs(root: Node) -> BTreeMap<i64, f64> {
         };
         for element in children(sign, "trafficSignElement") {
             let code = child(element, "trafficSignID").and_then(|n| n.text()).map(str::trim);
-            if matches!(code, Some("274" | "R2-1" | "274.1")) {
-                if let Some(v) = text_f64(child(element, "additionalValue")) {
-                    signs.insert(id, v);
-                }
+            if matches!(code, Some("274" | "R2-1" | "274.1"))
+                && let Some(v) = text_f64(child(element, "additionalValue"))
+            {
+                signs.insert(id, v);
             }
         }
     }

@@ -79,6 +79,15 @@ impl LocalTransverseMercator {
     }
 }
 
+/// Mean signed offset of `probe`'s points to the left of `line` (positive: on its left), from
+/// the cross product with the line's overall direction.
+fn left_of(line: &[Point2], probe: &[Point2]) -> f64 {
+    let (a, b) = (line[0], line[line.len() - 1]);
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let norm = dx.hypot(dy).max(1e-9);
+    probe.iter().map(|p| (dx * (p[1] - a[1]) - dy * (p[0] - a[0])) / norm).sum::<f64>() / probe.len().max(1) as f64
+}
+
 fn tag<'a>(node: Node<'a, '_>, key: &str) -> Option<&'a str> {
     node.children()
         .filter(|c| c.has_tag_name("tag"))
@@ -210,8 +219,17 @@ pub fn parse(bytes: &[u8], source_file: &str) -> Result<(MapData, Vec<ErrorRow>)
         let p = |id: &i64| position[id];
         // Lanelet2 flips the right bound when it starts nearer the left bound's end.
         let right_reversed = dist(p(&left[0]), p(&right[0])) > dist(p(&left[0]), p(right.last().unwrap()));
+        let mut left = left.clone();
         let mut right = right.clone();
         if right_reversed {
+            right.reverse();
+        }
+        // With both bounds aligned, the left one must lie on the left of travel. A lanelet whose
+        // left way runs against its driving direction (a way shared with an oncoming lanelet)
+        // drives the other way: reverse both.
+        let points = |ids: &[i64]| ids.iter().map(|i| position[i]).collect::<Vec<Point2>>();
+        if left_of(&points(&right), &points(&left)) < 0.0 {
+            left.reverse();
             right.reverse();
         }
         let speed_limit_mps = tag(relation, "speed_limit")

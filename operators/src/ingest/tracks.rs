@@ -95,6 +95,7 @@ impl TrackSet {
                         given_velocity[o.step] = true;
                     }
                 }
+                #[allow(clippy::needless_range_loop)] // k indexes several parallel series
                 for k in 0..steps {
                     if !row.valid[k] || given_velocity[k] {
                         continue;

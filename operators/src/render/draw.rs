@@ -124,18 +124,9 @@ fn track_color(track: &TrackRow, is_ego: bool) -> Rgba {
 }
 
 /// Draws a track's boxes from `step - history` to `step`, older ones fainter.
-fn add_track(
-    picture: &mut Picture,
-    track: &TrackRow,
-    color: Rgba,
-    step: usize,
-    history: usize,
-    every: usize,
-    to_frame: &dyn Fn(Point2) -> Point2,
-    heading_offset: f64,
-) {
+fn add_track(picture: &mut Picture, track: &TrackRow, color: Rgba, step: usize, history: usize, every: usize) {
     let first = step.saturating_sub(history);
-    let mut steps: Vec<usize> = (first..step).filter(|k| (step - k) % every.max(1) == 0).collect();
+    let mut steps: Vec<usize> = (first..step).filter(|k| (step - k).is_multiple_of(every.max(1))).collect();
     steps.push(step);
     for &k in &steps {
         if k >= track.valid.len() || !track.valid[k] {
@@ -143,9 +134,8 @@ fn add_track(
         }
         let age = (step - k) as f64 / (history.max(1)) as f64;
         let alpha = if k == step { 230 } else { (40.0 + 110.0 * (1.0 - age)) as u8 };
-        let centre = to_frame([track.x[k], track.y[k]]);
-        let corners =
-            box_corners(centre[0], centre[1], track.heading[k] + heading_offset, track.length_m, track.width_m);
+        let centre = [track.x[k], track.y[k]];
+        let corners = box_corners(centre[0], centre[1], track.heading[k], track.length_m, track.width_m);
         let points = corners.to_vec();
         if !visible(&picture.view, &points) {
             continue;
@@ -242,10 +232,10 @@ pub fn draw_scene(
     for (i, track) in scene.tracks.iter().enumerate() {
         let is_ego = i == scene.ego_index as usize;
         if !is_ego {
-            add_track(&mut picture, track, track_color(track, false), step, history, every, &identity, 0.0);
+            add_track(&mut picture, track, track_color(track, false), step, history, every);
         }
     }
-    add_track(&mut picture, ego, EGO_RED, step, history, every, &identity, 0.0);
+    add_track(&mut picture, ego, EGO_RED, step, history, every);
     for overlay in overlays {
         picture.push(Item::Polyline { points: overlay.points.clone(), color: overlay.color, width: 2.5 });
     }
@@ -302,6 +292,6 @@ mod tests {
         let png = picture.to_png().unwrap();
         assert_eq!(&png[1..4], b"PNG");
         let svg = picture.to_svg();
-        assert!(svg.starts_with("<svg") && svg.contains("polyline") && svg.contains("10 m"));
+        assert!(svg.starts_with("<svg") && svg.contains("polyline") && svg.contains("20 m"));
     }
 }
