@@ -1,0 +1,11 @@
+//! Fuzz target: the av2_feather parser must never panic, whatever the bytes.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use operators::ingest::*;
+
+fuzz_target!(|data: &[u8]| {
+    let poses = std::collections::HashMap::new();
+    let _ = av2_log::parse_ego_poses(data, "fuzz.feather");
+    let _ = av2_log::parse_feather(data, "fuzz.feather", &poses, "av2_sensor:fuzz", "av2:fuzz");
+});
