@@ -1,0 +1,280 @@
+//! The reference-case layout of `spec/pdm_cases/` (NAVSIM's own outputs on small scenes) as one
+//! more reader of a [`Scene`], and the comparison of our outputs with the expected ones.
+
+use serde_json::{Map, Value, json};
+
+use crate::geometry::Point;
+use crate::map::{Layer, MapPolygon};
+use crate::observation::{AgentTrack, ObjectType};
+use crate::scene::{Proposal, Scene, validate_proposal};
+use crate::scorer::{BatchScores, ScorerConfig};
+use crate::state::{NUM_STATES, STATE_SIZE, State, Vehicle, idx};
+use crate::{PdmError, invalid};
+
+/// A parsed reference case.
+#[derive(Debug, Clone)]
+pub struct Case {
+    pub name: String,
+    pub navsim_version: String,
+    pub config: ScorerConfig,
+    pub scene: Scene,
+    pub proposal_names: Vec<String>,
+    pub proposals: Vec<Proposal>,
+    /// The whole document, for its expected outputs.
+    pub document: Value,
+}
+
+fn field<'a>(v: &'a Value, key: &str, what: &str) -> Result<&'a Value, PdmError> {
+    v.get(key).ok_or_else(|| invalid(format!("{what}: missing `{key}`")))
+}
+
+fn number(v: &Value, what: &str) -> Result<f64, PdmError> {
+    v.as_f64().ok_or_else(|| invalid(format!("{what}: expected a number, found {v}")))
+}
+
+fn numbers(v: &Value, what: &str) -> Result<Vec<f64>, PdmError> {
+    v.as_array().ok_or_else(|| invalid(format!("{what}: expected a list")))?.iter().map(|x| number(x, what)).collect()
+}
+
+fn points(v: &Value, what: &str) -> Result<Vec<Point>, PdmError> {
+    v.as_array()
+        .ok_or_else(|| invalid(format!("{what}: expected a list of points")))?
+        .iter()
+        .map(|p| {
+            let c = numbers(p, what)?;
+            (c.len() >= 2).then(|| [c[0], c[1]]).ok_or_else(|| invalid(format!("{what}: a point needs x and y")))
+        })
+        .collect()
+}
+
+/// The scorer configuration of a case: its `scorer_config` on top of its NAVSIM version's
+/// defaults (v1.0 brings the multiplicative DDC and its window quirk).
+pub fn config_for(version: &str, scorer_config: Option<&Value>) -> Result<ScorerConfig, PdmError> {
+    let mut config = match version {
+        "v1.0" => ScorerConfig::navsim_v1_0(),
+        "v1.1" | "" => ScorerConfig::navsim_v1_1(),
+        other => return Err(invalid(format!("navsim_version `{other}` is not supported; use v1.0 or v1.1"))),
+    };
+    if let Some(Value::Object(map)) = scorer_config {
+        let get = |k: &str| map.get(k).and_then(Value::as_f64);
+        macro_rules! set {
+            ($($name:ident),*) => { $( if let Some(v) = get(stringify!($name)) { config.$name = v; } )* };
+        }
+        set!(
+            progress_weight,
+            ttc_weight,
+            comfortable_weight,
+            driving_direction_weight,
+            driving_direction_horizon,
+            driving_direction_compliance_threshold,
+            driving_direction_violation_threshold,
+            stopped_speed_threshold,
+            progress_distance_threshold
+        );
+    }
+    Ok(config)
+}
+
+pub fn ego_state(v: &Value) -> Result<(State, i64), PdmError> {
+    let mut s = [0.0; STATE_SIZE];
+    let names = [
+        (idx::X, "x"),
+        (idx::Y, "y"),
+        (idx::HEADING, "heading"),
+        (idx::VX, "vx"),
+        (idx::VY, "vy"),
+        (idx::AX, "ax"),
+        (idx::AY, "ay"),
+        (idx::STEERING_ANGLE, "steering_angle"),
+        (idx::STEERING_RATE, "steering_rate"),
+        (idx::ANGULAR_VELOCITY, "angular_velocity"),
+        (idx::ANGULAR_ACCELERATION, "angular_acceleration"),
+    ];
+    for (i, name) in names {
+        s[i] = v.get(name).map(|x| number(x, "ego_initial_state")).transpose()?.unwrap_or(0.0);
+    }
+    let time_us = v.get("time_us").and_then(Value::as_i64).unwrap_or(0);
+    Ok((s, time_us))
+}
+
+/// Parses a case document (its `inputs` alone define the scene).
+pub fn parse(document: Value) -> Result<Case, PdmError> {
+    let inputs = field(&document, "inputs", "case")?;
+    let version = document.get("navsim_version").and_then(Value::as_str).unwrap_or("v1.1").to_string();
+    let config = config_for(&version, document.get("scorer_config"))?;
+    let (ego, ego_time_us) = ego_state(field(inputs, "ego_initial_state", "inputs")?)?;
+    let mut map_polygons = Vec::new();
+    for (i, p) in field(inputs, "map_polygons", "inputs")?.as_array().ok_or_else(|| invalid("map_polygons: expected a list"))?.iter().enumerate() {
+        let what = format!("map_polygons[{i}]");
+        let token = p.get("token").and_then(Value::as_str).unwrap_or("").to_string();
+        let layer = Layer::parse(p.get("type").and_then(Value::as_str).unwrap_or(""));
+        map_polygons.push(MapPolygon::new(token, layer, points(field(p, "polygon", &what)?, &what)?));
+    }
+    let route_lane_ids = field(inputs, "route_lane_ids", "inputs")?
+        .as_array()
+        .ok_or_else(|| invalid("route_lane_ids: expected a list"))?
+        .iter()
+        .map(|t| t.as_str().map(str::to_string).ok_or_else(|| invalid("route_lane_ids: expected strings")))
+        .collect::<Result<_, _>>()?;
+    let centerline_xyh = field(inputs, "centerline_xyh", "inputs")?
+        .as_array()
+        .ok_or_else(|| invalid("centerline_xyh: expected a list"))?
+        .iter()
+        .map(|p| {
+            let c = numbers(p, "centerline_xyh")?;
+            (c.len() == 3).then(|| [c[0], c[1], c[2]]).ok_or_else(|| invalid("centerline_xyh: points are [x, y, heading]"))
+        })
+        .collect::<Result<_, _>>()?;
+    let speed_limit_mps = inputs.get("speed_limit_mps").and_then(Value::as_f64);
+    let mut agents = Vec::new();
+    for (i, a) in inputs.get("agents_2hz").and_then(Value::as_array).cloned().unwrap_or_default().iter().enumerate() {
+        let what = format!("agents_2hz[{i}]");
+        let type_name = a.get("type").and_then(Value::as_str).unwrap_or("");
+        let object_type = ObjectType::parse(type_name).ok_or_else(|| invalid(format!("{what}: unknown type `{type_name}`")))?;
+        let states = field(a, "states", &what)?
+            .as_array()
+            .ok_or_else(|| invalid(format!("{what}: states must be a list")))?
+            .iter()
+            .map(|s| {
+                let c = numbers(s, &what)?;
+                (c.len() == 6).then(|| [c[0], c[1], c[2], c[3], c[4], c[5]]).ok_or_else(|| invalid(format!("{what}: a state is [t, x, y, heading, vx, vy]")))
+            })
+            .collect::<Result<_, _>>()?;
+        agents.push(AgentTrack {
+            token: a.get("token").and_then(Value::as_str).unwrap_or("").to_string(),
+            object_type,
+            length: number(field(a, "length", &what)?, &what)?,
+            width: number(field(a, "width", &what)?, &what)?,
+            height: a.get("height").and_then(Value::as_f64).unwrap_or(1.5),
+            states,
+        });
+    }
+    let mut proposals = Vec::new();
+    for (i, p) in inputs.get("proposals_local_xyh").and_then(Value::as_array).cloned().unwrap_or_default().iter().enumerate() {
+        let poses: Vec<[f64; 3]> = p
+            .as_array()
+            .ok_or_else(|| invalid(format!("proposal {i}: expected a list of poses")))?
+            .iter()
+            .map(|q| {
+                let c = numbers(q, "proposal pose")?;
+                (c.len() == 3).then(|| [c[0], c[1], c[2]]).ok_or_else(|| invalid(format!("proposal {i}: poses are [x, y, heading]")))
+            })
+            .collect::<Result<_, _>>()?;
+        validate_proposal(i, &poses)?;
+        proposals.push(std::array::from_fn(|t| poses[t]));
+    }
+    let proposal_names = inputs
+        .get("proposal_names")
+        .and_then(Value::as_array)
+        .map(|names| names.iter().map(|n| n.as_str().unwrap_or("").to_string()).collect())
+        .unwrap_or_else(|| (0..proposals.len()).map(|i| format!("proposal_{i}")).collect());
+    let vehicle = Vehicle::PACIFICA;
+    let scene = Scene { ego, ego_time_us, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
+    scene.validate()?;
+    Ok(Case {
+        name: document.get("name").and_then(Value::as_str).unwrap_or("case").to_string(),
+        navsim_version: version,
+        config,
+        scene,
+        proposal_names,
+        proposals,
+        document,
+    })
+}
+
+pub fn read(path: &std::path::Path) -> Result<Case, PdmError> {
+    let text = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
+    let document: Value = serde_json::from_slice(&text).map_err(|source| PdmError::Json { path: path.display().to_string(), source })?;
+    parse(document)
+}
+
+fn optional_index(i: Option<usize>) -> Value {
+    i.map_or(Value::Null, |v| json!(v))
+}
+
+fn mask(m: &[bool; NUM_STATES]) -> Value {
+    Value::Array(m.iter().map(|b| json!(*b as u8)).collect())
+}
+
+/// The metrics of a batch under the keys of the case layout.
+pub fn metrics_json(scores: &BatchScores) -> Value {
+    let p = &scores.proposals;
+    let mut m = Map::new();
+    let list = |f: &dyn Fn(usize) -> Value| Value::Array((0..p.len()).map(f).collect());
+    m.insert("no_at_fault_collisions".into(), list(&|i| json!(p[i].no_at_fault_collisions)));
+    m.insert("drivable_area_compliance".into(), list(&|i| json!(p[i].drivable_area_compliance)));
+    m.insert("driving_direction_compliance".into(), list(&|i| json!(scores.driving_direction_compliance[i])));
+    m.insert("ego_progress".into(), list(&|i| json!(scores.ego_progress[i])));
+    m.insert("progress_raw_m".into(), list(&|i| json!(p[i].progress_raw_m)));
+    m.insert("time_to_collision_within_bound".into(), list(&|i| json!(p[i].time_to_collision_within_bound)));
+    m.insert("comfort".into(), list(&|i| json!(p[i].comfort)));
+    m.insert("multiplicative_product".into(), list(&|i| json!(scores.multiplicative_product[i])));
+    m.insert("score".into(), list(&|i| json!(scores.score[i])));
+    m.insert("collision_time_idx".into(), list(&|i| optional_index(p[i].collision_time_idx)));
+    m.insert("ttc_time_idx".into(), list(&|i| optional_index(p[i].ttc_time_idx)));
+    m.insert("ego_area_multiple_lanes".into(), list(&|i| mask(&p[i].ego_area_multiple_lanes)));
+    m.insert("ego_area_non_drivable".into(), list(&|i| mask(&p[i].ego_area_non_drivable)));
+    m.insert("ego_area_oncoming".into(), list(&|i| mask(&p[i].ego_area_oncoming)));
+    Value::Object(m)
+}
+
+pub fn states_json(states: &[[State; NUM_STATES]]) -> Value {
+    json!(states.iter().map(|s| s.to_vec()).collect::<Vec<_>>())
+}
+
+/// Keys whose values are discrete: they must match exactly.
+pub const DISCRETE_KEYS: [&str; 11] = [
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "driving_direction_compliance",
+    "time_to_collision_within_bound",
+    "comfort",
+    "multiplicative_product",
+    "collision_time_idx",
+    "ttc_time_idx",
+    "ego_area_multiple_lanes",
+    "ego_area_non_drivable",
+    "ego_area_oncoming",
+];
+
+/// The largest difference between two JSON values of the same shape, or `None` when their
+/// shapes differ (lengths, null vs number).
+pub fn max_difference(expected: &Value, actual: &Value) -> Option<f64> {
+    match (expected, actual) {
+        (Value::Null, Value::Null) => Some(0.0),
+        (Value::Number(a), Value::Number(b)) => Some((a.as_f64()? - b.as_f64()?).abs()),
+        (Value::Bool(a), Value::Bool(b)) => Some(if a == b { 0.0 } else { 1.0 }),
+        (Value::Array(a), Value::Array(b)) if a.len() == b.len() => {
+            a.iter().zip(b).try_fold(0.0f64, |m, (x, y)| Some(m.max(max_difference(x, y)?)))
+        }
+        _ => None,
+    }
+}
+
+/// One compared key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Difference {
+    pub key: String,
+    /// `None` when the shapes differ.
+    pub max_abs: Option<f64>,
+    pub tolerance: f64,
+}
+
+impl Difference {
+    pub fn ok(&self) -> bool {
+        self.max_abs.is_some_and(|d| d <= self.tolerance)
+    }
+}
+
+/// Compares our metrics with a case's expected ones (`prefix` names the block).
+pub fn compare_metrics(prefix: &str, expected: &Value, actual: &Value, tolerance: f64) -> Vec<Difference> {
+    let Some(expected) = expected.as_object() else { return Vec::new() };
+    expected
+        .iter()
+        .filter_map(|(key, value)| {
+            let ours = actual.get(key)?;
+            let tol = if DISCRETE_KEYS.contains(&key.as_str()) { 0.0 } else { tolerance };
+            Some(Difference { key: format!("{prefix}.{key}"), max_abs: max_difference(value, ours), tolerance: tol })
+        })
+        .collect()
+}

@@ -1,0 +1,287 @@
+//! Exact predicates on the shapes the scorer meets: convex boxes (ego, agents), arbitrary map
+//! polygons, line segments, polylines. Semantics follow shapely: `intersects` counts touching,
+//! point-in-polygon (`contains`, `within`) is the strict interior.
+
+pub type Point = [f64; 2];
+
+/// An axis-aligned bounding box, for pruning before exact tests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub min: Point,
+    pub max: Point,
+}
+
+impl Aabb {
+    pub fn of(points: &[Point]) -> Self {
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for p in points {
+            min = [min[0].min(p[0]), min[1].min(p[1])];
+            max = [max[0].max(p[0]), max[1].max(p[1])];
+        }
+        Self { min, max }
+    }
+
+    #[inline]
+    pub fn overlaps(&self, other: &Aabb) -> bool {
+        self.min[0] <= other.max[0] && other.min[0] <= self.max[0] && self.min[1] <= other.max[1] && other.min[1] <= self.max[1]
+    }
+
+    #[inline]
+    pub fn contains_point(&self, p: Point) -> bool {
+        p[0] >= self.min[0] && p[0] <= self.max[0] && p[1] >= self.min[1] && p[1] <= self.max[1]
+    }
+
+    pub fn expanded(&self, by: f64) -> Self {
+        Self { min: [self.min[0] - by, self.min[1] - by], max: [self.max[0] + by, self.max[1] + by] }
+    }
+}
+
+#[inline]
+fn orient(a: Point, b: Point, c: Point) -> f64 {
+    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+}
+
+#[inline]
+fn on_segment(p: Point, a: Point, b: Point) -> bool {
+    orient(a, b, p) == 0.0
+        && p[0] >= a[0].min(b[0])
+        && p[0] <= a[0].max(b[0])
+        && p[1] >= a[1].min(b[1])
+        && p[1] <= a[1].max(b[1])
+}
+
+/// Whether `p` lies in the strict interior of the ring (first point not repeated).
+pub fn point_strictly_inside(p: Point, ring: &[Point]) -> bool {
+    let n = ring.len();
+    if n < 3 {
+        return false;
+    }
+    let mut inside = false;
+    let mut j = n - 1;
+    for i in 0..n {
+        let (a, b) = (ring[j], ring[i]);
+        if on_segment(p, a, b) {
+            return false;
+        }
+        if (b[1] > p[1]) != (a[1] > p[1]) {
+            let x = b[0] + (p[1] - b[1]) * (a[0] - b[0]) / (a[1] - b[1]);
+            if p[0] < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+/// Whether two segments share a point (touching included).
+pub fn segments_intersect(p1: Point, p2: Point, q1: Point, q2: Point) -> bool {
+    let (d1, d2) = (orient(q1, q2, p1), orient(q1, q2, p2));
+    let (d3, d4) = (orient(p1, p2, q1), orient(p1, p2, q2));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)) {
+        return true;
+    }
+    (d1 == 0.0 && on_segment(p1, q1, q2))
+        || (d2 == 0.0 && on_segment(p2, q1, q2))
+        || (d3 == 0.0 && on_segment(q1, p1, p2))
+        || (d4 == 0.0 && on_segment(q2, p1, p2))
+}
+
+/// Whether a point lies inside or on a convex polygon (either orientation).
+fn point_in_convex_closed(p: Point, poly: &[Point]) -> bool {
+    let n = poly.len();
+    let mut sign = 0.0f64;
+    for i in 0..n {
+        let o = orient(poly[i], poly[(i + 1) % n], p);
+        if o != 0.0 {
+            if sign == 0.0 {
+                sign = o.signum();
+            } else if o.signum() != sign {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// Whether two convex polygons share a point (touching counts): an edge pair crosses or
+/// touches, or one lies inside the other.
+pub fn convex_intersects(a: &[Point], b: &[Point]) -> bool {
+    let (na, nb) = (a.len(), b.len());
+    for i in 0..na {
+        let (a1, a2) = (a[i], a[(i + 1) % na]);
+        for j in 0..nb {
+            if segments_intersect(a1, a2, b[j], b[(j + 1) % nb]) {
+                return true;
+            }
+        }
+    }
+    point_in_convex_closed(a[0], b) || point_in_convex_closed(b[0], a)
+}
+
+/// Whether a segment shares a point with a convex polygon.
+pub fn segment_intersects_convex(p1: Point, p2: Point, poly: &[Point]) -> bool {
+    let n = poly.len();
+    (0..n).any(|j| segments_intersect(p1, p2, poly[j], poly[(j + 1) % n])) || point_in_convex_closed(p1, poly)
+}
+
+/// Distance from `p` to segment `a`–`b`.
+pub fn point_segment_distance(p: Point, a: Point, b: Point) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    let (qx, qy) = (a[0] + t * dx, a[1] + t * dy);
+    ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt()
+}
+
+fn segment_distance(p1: Point, p2: Point, q1: Point, q2: Point) -> f64 {
+    if segments_intersect(p1, p2, q1, q2) {
+        return 0.0;
+    }
+    point_segment_distance(p1, q1, q2)
+        .min(point_segment_distance(p2, q1, q2))
+        .min(point_segment_distance(q1, p1, p2))
+        .min(point_segment_distance(q2, p1, p2))
+}
+
+/// Distance between two convex polygons (0 when they intersect), as shapely's `distance`.
+pub fn convex_distance(a: &[Point], b: &[Point]) -> f64 {
+    if convex_intersects(a, b) {
+        return 0.0;
+    }
+    let (na, nb) = (a.len(), b.len());
+    let mut best = f64::INFINITY;
+    for i in 0..na {
+        for j in 0..nb {
+            best = best.min(segment_distance(a[i], a[(i + 1) % na], b[j], b[(j + 1) % nb]));
+        }
+    }
+    best
+}
+
+/// Distance from a convex polygon to a polyline.
+pub fn convex_polyline_distance(poly: &[Point], line: &[Point]) -> f64 {
+    let n = poly.len();
+    let mut best = f64::INFINITY;
+    for w in line.windows(2) {
+        if segment_intersects_convex(w[0], w[1], poly) {
+            return 0.0;
+        }
+        for j in 0..n {
+            best = best.min(segment_distance(w[0], w[1], poly[j], poly[(j + 1) % n]));
+        }
+    }
+    if line.len() == 1 {
+        if point_in_convex_closed(line[0], poly) {
+            return 0.0;
+        }
+        for j in 0..n {
+            best = best.min(point_segment_distance(line[0], poly[j], poly[(j + 1) % n]));
+        }
+    }
+    best
+}
+
+/// Area centroid of a simple polygon (shapely's `centroid`); the vertex mean for degenerate ones.
+pub fn centroid(ring: &[Point]) -> Point {
+    let n = ring.len();
+    // Shifting to the first vertex keeps the sums well conditioned, as GEOS does.
+    let origin = ring[0];
+    let (mut area2, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (a, b) = (ring[i], ring[(i + 1) % n]);
+        let (ax, ay, bx, by) = (a[0] - origin[0], a[1] - origin[1], b[0] - origin[0], b[1] - origin[1]);
+        let cross = ax * by - bx * ay;
+        area2 += cross;
+        cx += (ax + bx) * cross;
+        cy += (ay + by) * cross;
+    }
+    if area2 == 0.0 {
+        let m = ring.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+        return [m[0] / n as f64, m[1] / n as f64];
+    }
+    [cx / (3.0 * area2) + origin[0], cy / (3.0 * area2) + origin[1]]
+}
+
+/// A polyline with arc lengths: shapely's `project` (line_locate_point) and NAVSIM's
+/// `PDMPath.interpolate`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polyline {
+    pub points: Vec<Point>,
+    /// Cumulative arc length at each vertex (NAVSIM's `calculate_progress`).
+    pub progress: Vec<f64>,
+}
+
+impl Polyline {
+    pub fn new(points: Vec<Point>) -> Self {
+        let mut progress = Vec::with_capacity(points.len());
+        let mut total = 0.0;
+        for (i, p) in points.iter().enumerate() {
+            if i > 0 {
+                let (dx, dy) = (p[0] - points[i - 1][0], p[1] - points[i - 1][1]);
+                total += (dx * dx + dy * dy).sqrt();
+            }
+            progress.push(total);
+        }
+        Self { points, progress }
+    }
+
+    pub fn length(&self) -> f64 {
+        *self.progress.last().unwrap_or(&0.0)
+    }
+
+    /// Arc length of the point of the line nearest to `p` (first nearest segment wins).
+    pub fn project(&self, p: Point) -> f64 {
+        if self.points.len() < 2 {
+            return 0.0;
+        }
+        let mut best = (f64::INFINITY, 0.0);
+        let mut along = 0.0;
+        for w in self.points.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            let seg_len = len2.sqrt();
+            let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            let (qx, qy) = (a[0] + t * dx, a[1] + t * dy);
+            let d = ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt();
+            if d < best.0 {
+                best = (d, along + t * seg_len);
+            }
+            along += seg_len;
+        }
+        best.1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boundary_is_outside_for_points_but_touching_intersects() {
+        let square = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]];
+        assert!(point_strictly_inside([1.0, 1.0], &square));
+        assert!(!point_strictly_inside([2.0, 1.0], &square));
+        assert!(!point_strictly_inside([0.0, 0.0], &square));
+        let touching = [[2.0, 0.0], [3.0, 0.0], [3.0, 1.0], [2.0, 1.0]];
+        assert!(convex_intersects(&square, &touching));
+        let apart = [[2.1, 0.0], [3.0, 0.0], [3.0, 1.0], [2.1, 1.0]];
+        assert!(!convex_intersects(&square, &apart));
+        assert!((convex_distance(&square, &apart) - 0.1).abs() < 1e-12);
+        let inner = [[0.5, 0.5], [1.0, 0.5], [1.0, 1.0], [0.5, 1.0]];
+        assert!(convex_intersects(&square, &inner));
+        assert!(segment_intersects_convex([-1.0, 1.0], [0.0, 1.0], &square));
+        assert_eq!(centroid(&square), [1.0, 1.0]);
+    }
+
+    #[test]
+    fn projection_on_a_polyline() {
+        let line = Polyline::new(vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]);
+        assert_eq!(line.length(), 20.0);
+        assert_eq!(line.project([5.0, 3.0]), 5.0);
+        assert_eq!(line.project([12.0, 4.0]), 14.0);
+        assert_eq!(line.project([-3.0, 0.0]), 0.0);
+    }
+}

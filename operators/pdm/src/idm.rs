@@ -1,0 +1,1 @@
+//! The IDM policy (spec pdm.md §5).

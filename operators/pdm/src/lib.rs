@@ -1,0 +1,48 @@
+//! NAVSIM's PDM simulator and scorer, IDM and PDM-Closed, in Rust: the same numbers as
+//! NAVSIM's own code (spec `pdm.md`; the reference cases of `pdm_cases/` are matched to 1e-9),
+//! far faster.
+//!
+//! * [`state`]: the 11-float state layout, the Pacifica ego and its box.
+//! * [`trajectory`]: ego-frame poses to the 41 tracker-input states.
+//! * [`simulate`]: the LQR tracker and kinematic bicycle.
+//! * [`observation`]: per-step occupancy maps (2 Hz logs interpolated to 10 Hz, or the
+//!   constant-velocity forecast of PDM-Closed) and objects as first seen.
+//! * [`map`]: drivable-area polygons by layer.
+//! * [`scorer`]: NC, DAC, DDC, TTC, EP, comfort and the aggregation, configurable between
+//!   NAVSIM v1.1 (default), v1.0 and the paper's formula.
+//! * [`comfort`]: scipy's Savitzky–Golay filter and the six comfort checks.
+//! * [`idm`] and [`pdm_closed`]: the IDM policy and the PDM-Closed planner.
+//! * [`scene`]: a scoring scene independent of any file format; [`case`] reads the reference
+//!   case layout into one.
+//! * [`vocab`]: planning vocabularies from `.npy`.
+
+pub mod case;
+pub mod comfort;
+pub mod geometry;
+pub mod idm;
+pub mod map;
+pub mod observation;
+pub mod pdm_closed;
+pub mod scene;
+pub mod scorer;
+pub mod simulate;
+pub mod state;
+pub mod trajectory;
+pub mod vocab;
+
+/// Errors of bad scoring input: each says what is wrong and where.
+#[derive(Debug, thiserror::Error)]
+pub enum PdmError {
+    #[error("{0}")]
+    Invalid(String),
+    #[error("reading {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: not a reference case: {source}")]
+    Json { path: String, source: serde_json::Error },
+    #[error("{path}: {message}")]
+    Npy { path: String, message: String },
+}
+
+pub fn invalid(message: impl Into<String>) -> PdmError {
+    PdmError::Invalid(message.into())
+}

@@ -1,0 +1,192 @@
+//! What the scorer collides the ego with: one occupancy map of object boxes per 0.1 s step, and
+//! each object as it was first seen (spec `pdm.md` §1, "Observation").
+
+use crate::geometry::{Aabb, Point, centroid};
+use crate::state::{normalize_angle, unwrap};
+
+/// nuPlan's tracked-object types. Agents (`AGENT_TYPES`) give NC = 0 on an at-fault collision,
+/// everything else 0.5.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ObjectType {
+    Vehicle,
+    Pedestrian,
+    Bicycle,
+    Ego,
+    TrafficCone,
+    Barrier,
+    CzoneSign,
+    GenericObject,
+}
+
+impl ObjectType {
+    pub fn parse(name: &str) -> Option<Self> {
+        Some(match name.to_ascii_uppercase().as_str() {
+            "VEHICLE" => Self::Vehicle,
+            "PEDESTRIAN" => Self::Pedestrian,
+            "BICYCLE" => Self::Bicycle,
+            "EGO" => Self::Ego,
+            "TRAFFIC_CONE" => Self::TrafficCone,
+            "BARRIER" => Self::Barrier,
+            "CZONE_SIGN" => Self::CzoneSign,
+            "GENERIC_OBJECT" => Self::GenericObject,
+            _ => return None,
+        })
+    }
+
+    pub fn is_agent(self) -> bool {
+        matches!(self, Self::Vehicle | Self::Pedestrian | Self::Bicycle | Self::Ego)
+    }
+}
+
+/// An object's logged track: states `(t, x, y, heading, vx, vy)` of its box centre at 2 Hz.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentTrack {
+    pub token: String,
+    pub object_type: ObjectType,
+    pub length: f64,
+    pub width: f64,
+    pub height: f64,
+    pub states: Vec<[f64; 6]>,
+}
+
+/// An object as first seen: what the collision classifier looks at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackedObject {
+    pub token: String,
+    pub object_type: ObjectType,
+    /// Box heading when first seen.
+    pub heading: f64,
+    /// Velocity when first seen (zero for non-agents).
+    pub velocity: [f64; 2],
+    pub length: f64,
+    pub width: f64,
+}
+
+impl TrackedObject {
+    /// nuPlan's `is_track_stopped`: not an agent, or first-seen speed ≤ 0.05 m/s.
+    pub fn is_stopped(&self) -> bool {
+        !self.object_type.is_agent() || (self.velocity[0] * self.velocity[0] + self.velocity[1] * self.velocity[1]).sqrt() <= 0.05
+    }
+}
+
+/// One object's box in one occupancy map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OccupiedBox {
+    /// Index into [`Observation::objects`].
+    pub object: u32,
+    /// Front-left, rear-left, rear-right, front-right.
+    pub corners: [Point; 4],
+    pub centroid: Point,
+    pub aabb: Aabb,
+}
+
+impl OccupiedBox {
+    pub fn new(object: u32, corners: [Point; 4]) -> Self {
+        Self { object, corners, centroid: centroid(&corners), aabb: Aabb::of(&corners) }
+    }
+}
+
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OccupancyMap {
+    pub boxes: Vec<OccupiedBox>,
+}
+
+impl OccupancyMap {
+    /// Boxes whose bounding box overlaps `aabb`: the candidates for an exact test.
+    #[inline]
+    pub fn candidates<'a>(&'a self, aabb: &'a Aabb) -> impl Iterator<Item = &'a OccupiedBox> + 'a {
+        self.boxes.iter().filter(move |b| b.aabb.overlaps(aabb))
+    }
+
+    pub fn get(&self, object: u32) -> Option<&OccupiedBox> {
+        self.boxes.iter().find(|b| b.object == object)
+    }
+}
+
+/// The occupancy maps over time and the objects they hold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    pub objects: Vec<TrackedObject>,
+    pub maps: Vec<OccupancyMap>,
+    /// Step index → index into `maps` (`idx // observation_sample_res`).
+    pub global_to_local: Vec<usize>,
+    /// Objects already touching the ego at the start (ignored by NC and TTC).
+    pub collided: Vec<u32>,
+}
+
+impl Observation {
+    #[inline]
+    pub fn at(&self, step: usize) -> &OccupancyMap {
+        &self.maps[self.global_to_local[step]]
+    }
+
+    pub fn steps(&self) -> usize {
+        self.global_to_local.len()
+    }
+}
+
+/// Box corners in nuPlan's `OrientedBox.all_corners` order and arithmetic.
+pub fn box_corners(x: f64, y: f64, heading: f64, length: f64, width: f64) -> [Point; 4] {
+    let (cos, sin) = (heading.cos(), heading.sin());
+    let left = heading + std::f64::consts::FRAC_PI_2;
+    let (cos_left, sin_left) = (left.cos(), left.sin());
+    let corner = |lon: f64, lat: f64| [x + (lat * cos_left + lon * cos), y + (lat * sin_left + lon * sin)];
+    let (hl, hw) = (length / 2.0, width / 2.0);
+    [corner(hl, hw), corner(-hl, hw), corner(-hl, -hw), corner(hl, -hw)]
+}
+
+/// Number of 0.1 s occupancy maps NAVSIM's metric cache builds (t = 0.0 … 5.0 s).
+pub const GT_STEPS: usize = 51;
+
+/// scipy `interp1d(kind='linear')` evaluated at one point inside the range.
+fn interp_linear(times: &[f64], values: &[f64], t: f64) -> f64 {
+    let hi = times.partition_point(|&x| x < t).clamp(1, times.len() - 1);
+    let lo = hi - 1;
+    let slope = (values[hi] - values[lo]) / (times[hi] - times[lo]);
+    slope * (t - times[lo]) + values[lo]
+}
+
+/// The observation of NAVSIM's non-reactive evaluation: logged 2 Hz boxes interpolated to
+/// 10 Hz (heading unwrapped first, re-wrapped after), absent outside each track's time range,
+/// a single-sample track repeated at every step, sizes and `unique_objects` from the first
+/// sample; no collided ids, no red lights.
+pub fn from_logged_tracks(tracks: &[AgentTrack]) -> Observation {
+    let mut objects = Vec::with_capacity(tracks.len());
+    let mut maps = vec![OccupancyMap::default(); GT_STEPS];
+    for track in tracks {
+        let Some(first) = track.states.first() else { continue };
+        let id = objects.len() as u32;
+        let velocity = if track.object_type.is_agent() { [first[4], first[5]] } else { [0.0, 0.0] };
+        objects.push(TrackedObject {
+            token: track.token.clone(),
+            object_type: track.object_type,
+            heading: first[3],
+            velocity,
+            length: track.length,
+            width: track.width,
+        });
+        let times: Vec<f64> = track.states.iter().map(|s| s[0]).collect();
+        let (start, end) = (times[0], *times.last().unwrap_or(&times[0]));
+        if start == end {
+            let corners = box_corners(first[1], first[2], first[3], track.length, track.width);
+            for map in &mut maps {
+                map.boxes.push(OccupiedBox::new(id, corners));
+            }
+            continue;
+        }
+        let xs: Vec<f64> = track.states.iter().map(|s| s[1]).collect();
+        let ys: Vec<f64> = track.states.iter().map(|s| s[2]).collect();
+        let mut headings: Vec<f64> = track.states.iter().map(|s| s[3]).collect();
+        unwrap(&mut headings);
+        for (k, map) in maps.iter_mut().enumerate() {
+            let t = k as f64 * 0.1;
+            if start <= t && t <= end {
+                let x = interp_linear(&times, &xs, t);
+                let y = interp_linear(&times, &ys, t);
+                let h = normalize_angle(interp_linear(&times, &headings, t));
+                map.boxes.push(OccupiedBox::new(id, box_corners(x, y, h, track.length, track.width)));
+            }
+        }
+    }
+    Observation { objects, maps, global_to_local: (0..GT_STEPS).collect(), collided: Vec::new() }
+}

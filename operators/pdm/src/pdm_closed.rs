@@ -1,0 +1,1 @@
+//! PDM-Closed (spec pdm.md §6).

@@ -1,0 +1,147 @@
+//! A scoring scene, independent of any file format, and the evaluation of proposals on it.
+
+use rayon::prelude::*;
+
+use crate::geometry::{Point, Polyline};
+use crate::map::{DrivableMap, MapPolygon};
+use crate::observation::{AgentTrack, Observation, from_logged_tracks};
+use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal};
+use crate::simulate::{SimulatorConfig, simulate};
+use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
+use crate::trajectory::proposal_states;
+use crate::{PdmError, invalid};
+
+/// A proposal: 40 poses (x, y, heading) in the initial rear-axle frame at 0.1 … 4.0 s.
+pub type Proposal = [[f64; 3]; NUM_POSES];
+
+/// Everything scoring needs: the ego, the map, the route and the logged agents.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub ego: State,
+    pub ego_time_us: i64,
+    pub map_polygons: Vec<MapPolygon>,
+    pub route_lane_ids: Vec<String>,
+    /// The progress centerline (x, y, heading), also PDM-Closed's path.
+    pub centerline_xyh: Vec<[f64; 3]>,
+    pub speed_limit_mps: Option<f64>,
+    pub agents: Vec<AgentTrack>,
+    pub vehicle: Vehicle,
+}
+
+fn finite(values: &[f64]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}
+
+impl Scene {
+    /// Refuses input the scorer cannot give a meaningful answer for.
+    pub fn validate(&self) -> Result<(), PdmError> {
+        if !finite(&self.ego) {
+            return Err(invalid("the ego initial state has a non-finite value"));
+        }
+        if self.map_polygons.is_empty() {
+            return Err(invalid("the map has no polygons: drivable area and lanes are unknown"));
+        }
+        for p in &self.map_polygons {
+            if p.ring.len() < 3 || !p.ring.iter().all(|q| finite(q)) {
+                return Err(invalid(format!("map polygon `{}` has fewer than 3 points or a non-finite one", p.token)));
+            }
+        }
+        if self.centerline_xyh.len() < 2 || !self.centerline_xyh.iter().all(|p| finite(p)) {
+            return Err(invalid("the centerline needs at least two finite points"));
+        }
+        if self.centerline().length() <= 0.0 {
+            return Err(invalid("the centerline has zero length"));
+        }
+        for a in &self.agents {
+            if a.states.is_empty() {
+                return Err(invalid(format!("agent `{}` has no states", a.token)));
+            }
+            if !a.states.iter().all(|s| finite(s)) || !(a.length > 0.0 && a.width > 0.0) {
+                return Err(invalid(format!("agent `{}` has a non-finite state or a non-positive size", a.token)));
+            }
+            if a.states.windows(2).any(|w| w[1][0] <= w[0][0]) {
+                return Err(invalid(format!("agent `{}`: state times must increase", a.token)));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn centerline(&self) -> Polyline {
+        Polyline::new(self.centerline_xyh.iter().map(|p| [p[0], p[1]]).collect::<Vec<Point>>())
+    }
+
+    pub fn drivable_map(&self) -> DrivableMap {
+        DrivableMap::new(self.map_polygons.clone(), &self.route_lane_ids)
+    }
+
+    /// The observation of NAVSIM's non-reactive evaluation.
+    pub fn logged_observation(&self) -> Observation {
+        from_logged_tracks(&self.agents)
+    }
+}
+
+/// Checks a proposal before simulation.
+pub fn validate_proposal(i: usize, proposal: &[[f64; 3]]) -> Result<(), PdmError> {
+    if proposal.len() != NUM_POSES {
+        return Err(invalid(format!("proposal {i} has {} poses; a proposal is {NUM_POSES} poses at 0.1 … 4.0 s", proposal.len())));
+    }
+    if !proposal.iter().all(|p| finite(p)) {
+        return Err(invalid(format!("proposal {i} has a non-finite pose")));
+    }
+    Ok(())
+}
+
+/// How EP is normalised across proposals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Normalisation {
+    /// One call over `[PDM-Closed, proposals…]` (Hydra-style vocabulary scoring).
+    Batch,
+    /// Each proposal scored with PDM-Closed alone, `[PDM-Closed, proposal]` (NAVSIM evaluation).
+    Pairwise,
+}
+
+/// Tracker inputs, simulated states and scores of an evaluation.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    pub interpolated: Vec<[State; NUM_STATES]>,
+    pub simulated: Vec<[State; NUM_STATES]>,
+    /// Batch mode: one entry per row of `[PDM-Closed, proposals…]`. Pairwise mode: one per
+    /// proposal (PDM-Closed's own row of each pair dropped).
+    pub scores: BatchScores,
+}
+
+/// Simulates and scores `[reference, proposals…]` on the scene.
+pub fn evaluate(
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    proposals: &[Proposal],
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> Evaluation {
+    let simulator = SimulatorConfig::default();
+    let mut interpolated = Vec::with_capacity(proposals.len() + 1);
+    interpolated.push(*reference);
+    interpolated.extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
+    let simulated: Vec<[State; NUM_STATES]> = interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
+    let map = scene.drivable_map();
+    let centerline = scene.centerline();
+    let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+    let metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
+    let scores = match mode {
+        Normalisation::Batch => aggregate(metrics, &config),
+        Normalisation::Pairwise => {
+            let pairs: Vec<BatchScores> =
+                (1..metrics.len()).map(|i| aggregate(vec![metrics[0].clone(), metrics[i].clone()], &config)).collect();
+            let pick = |f: &dyn Fn(&BatchScores) -> f64| pairs.iter().map(f).collect::<Vec<_>>();
+            BatchScores {
+                proposals: pairs.iter().map(|p| p.proposals[1].clone()).collect(),
+                driving_direction_compliance: pick(&|p| p.driving_direction_compliance[1]),
+                multiplicative_product: pick(&|p| p.multiplicative_product[1]),
+                ego_progress: pick(&|p| p.ego_progress[1]),
+                score: pick(&|p| p.score[1]),
+            }
+        }
+    };
+    Evaluation { interpolated, simulated, scores }
+}

@@ -1,0 +1,358 @@
+//! NAVSIM's PDM scorer (spec `pdm.md` §4): ego areas, NC with the at-fault rules, DAC, DDC,
+//! EP with its batch normalisation, TTC with the forward projections, comfort, and the
+//! multiplicative and weighted aggregation.
+//!
+//! Every sub-score of one proposal depends on that proposal alone ([`score_proposal`]); only EP's
+//! normaliser (and v1.0's DDC quirk) look across the batch ([`aggregate`]). Sub-scores are kept
+//! raw so that totals can be re-derived under any formula.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::comfort;
+use crate::geometry::{Aabb, Point, Polyline, convex_intersects, segment_intersects_convex};
+use crate::map::DrivableMap;
+use crate::observation::Observation;
+use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, Vehicle, ego_coords, idx};
+
+/// The scorer's settings. Defaults are NAVSIM v1.1's `PDMScorerConfig`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ScorerConfig {
+    pub progress_weight: f64,
+    pub ttc_weight: f64,
+    pub comfortable_weight: f64,
+    /// Weight of DDC in the weighted average (0 in v1.1: reported, no effect).
+    pub driving_direction_weight: f64,
+    pub driving_direction_horizon: f64,
+    pub driving_direction_compliance_threshold: f64,
+    pub driving_direction_violation_threshold: f64,
+    pub stopped_speed_threshold: f64,
+    pub progress_distance_threshold: f64,
+    /// DDC multiplies the score (v1.0 and the paper's formula) instead of being weighted.
+    pub ddc_multiplicative: bool,
+    /// Compatibility with v1.0's DDC, whose 1 s window slides over the proposal axis.
+    pub ddc_v10_window_bug: bool,
+}
+
+impl Default for ScorerConfig {
+    fn default() -> Self {
+        Self::navsim_v1_1()
+    }
+}
+
+impl ScorerConfig {
+    pub fn navsim_v1_1() -> Self {
+        Self {
+            progress_weight: 5.0,
+            ttc_weight: 5.0,
+            comfortable_weight: 2.0,
+            driving_direction_weight: 0.0,
+            driving_direction_horizon: 1.0,
+            driving_direction_compliance_threshold: 2.0,
+            driving_direction_violation_threshold: 6.0,
+            stopped_speed_threshold: 5e-3,
+            progress_distance_threshold: 5.0,
+            ddc_multiplicative: false,
+            ddc_v10_window_bug: false,
+        }
+    }
+
+    /// NAVSIM v1.0: DDC multiplicative with its proposal-axis window, EP threshold 0.1 m.
+    pub fn navsim_v1_0() -> Self {
+        Self { progress_distance_threshold: 0.1, ddc_multiplicative: true, ddc_v10_window_bug: true, ..Self::navsim_v1_1() }
+    }
+
+    /// The paper's formula NC·DAC·DDC·(5·TTC + 2·C + 5·EP)/12, with v1.1's time-window DDC.
+    pub fn paper() -> Self {
+        Self { ddc_multiplicative: true, ..Self::navsim_v1_1() }
+    }
+}
+
+/// Everything the scorer looks at besides the proposals.
+pub struct ScoringContext<'a> {
+    pub observation: &'a Observation,
+    pub map: &'a DrivableMap,
+    pub centerline: &'a Polyline,
+    pub vehicle: Vehicle,
+    pub config: ScorerConfig,
+}
+
+/// The sub-scores of one proposal, before batch normalisation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProposalMetrics {
+    pub no_at_fault_collisions: f64,
+    pub drivable_area_compliance: f64,
+    /// DDC with v1.1's per-proposal time window.
+    pub driving_direction_compliance: f64,
+    pub time_to_collision_within_bound: f64,
+    pub comfort: f64,
+    /// Progress along the centerline in metres, clipped at 0, before the multiplicative mask.
+    pub progress_raw_m: f64,
+    pub collision_time_idx: Option<usize>,
+    pub ttc_time_idx: Option<usize>,
+    pub ego_area_multiple_lanes: [bool; NUM_STATES],
+    pub ego_area_non_drivable: [bool; NUM_STATES],
+    pub ego_area_oncoming: [bool; NUM_STATES],
+    /// Distance driven in oncoming lanes per step (for v1.0's batch-dependent DDC).
+    pub oncoming_progress: [f64; NUM_STATES],
+    pub comfort_flags: comfort::ComfortFlags,
+}
+
+/// Scores of a batch, every list in proposal order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BatchScores {
+    pub proposals: Vec<ProposalMetrics>,
+    /// DDC as the configuration defines it (v1.0's quirk included when asked for).
+    pub driving_direction_compliance: Vec<f64>,
+    pub multiplicative_product: Vec<f64>,
+    pub ego_progress: Vec<f64>,
+    pub score: Vec<f64>,
+}
+
+/// nuPlan's `get_agent_relative_angle`: the angle between the ego heading and the vector to
+/// the agent (NaN when they coincide, so neither ahead nor behind).
+#[inline]
+fn relative_angle(ego: &State, target: Point) -> f64 {
+    let (vx, vy) = (target[0] - ego[idx::X], target[1] - ego[idx::Y]);
+    let norm = (vx * vx + vy * vy).sqrt();
+    let (ex, ey) = (ego[idx::HEADING].cos(), ego[idx::HEADING].sin());
+    (ex * (vx / norm) + ey * (vy / norm)).acos()
+}
+
+const AHEAD_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+const BEHIND_RAD: f64 = 150.0 * std::f64::consts::PI / 180.0;
+
+fn is_agent_ahead(ego: &State, target: Point) -> bool {
+    relative_angle(ego, target) < AHEAD_RAD
+}
+
+fn is_agent_behind(ego: &State, target: Point) -> bool {
+    relative_angle(ego, target) > BEHIND_RAD
+}
+
+/// Speeds at or below this count as stopped in the collision classifier.
+const CLASSIFIER_STOPPED_SPEED: f64 = 5e-2;
+
+fn ddc_from_progress(max_window_progress: f64, config: &ScorerConfig) -> f64 {
+    if max_window_progress < config.driving_direction_compliance_threshold {
+        1.0
+    } else if max_window_progress < config.driving_direction_violation_threshold {
+        0.5
+    } else {
+        0.0
+    }
+}
+
+fn window_len(config: &ScorerConfig) -> usize {
+    (config.driving_direction_horizon / crate::state::DT) as usize
+}
+
+/// Scores one simulated proposal.
+pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
+    let config = &ctx.config;
+    let observation = ctx.observation;
+    let map = ctx.map;
+    let coords: Vec<[Point; 5]> = states.iter().map(|s| ego_coords(s[idx::X], s[idx::Y], s[idx::HEADING], &ctx.vehicle)).collect();
+
+    // Ego areas.
+    let mut multiple_lanes = [false; NUM_STATES];
+    let mut non_drivable = [false; NUM_STATES];
+    let mut oncoming = [false; NUM_STATES];
+    for t in 0..NUM_STATES {
+        let corners = &coords[t][..4];
+        let mut lanes_touched = 0;
+        let mut some_lane_holds_all = false;
+        for &li in &map.lanes {
+            let polygon = &map.polygons[li];
+            let inside = corners.iter().filter(|c| polygon.contains(**c)).count();
+            lanes_touched += (inside > 0) as usize;
+            some_lane_holds_all |= inside == 4;
+        }
+        multiple_lanes[t] = lanes_touched > 1 && !some_lane_holds_all;
+        non_drivable[t] = corners.iter().any(|c| !map.drivable.iter().any(|&di| map.polygons[di].contains(*c)));
+        oncoming[t] = !map.route_lanes.iter().any(|&ri| map.polygons[ri].contains(coords[t][CENTER]));
+    }
+
+    // NC.
+    let mut ignored: Vec<u32> = observation.collided.clone();
+    let mut nc = 1.0f64;
+    let mut collision_time_idx = None;
+    for t in 0..NUM_STATES {
+        let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
+        let aabb = Aabb::of(&ego);
+        for b in observation.at(t).candidates(&aabb) {
+            if ignored.contains(&b.object) || !convex_intersects(&ego, &b.corners) {
+                continue;
+            }
+            let object = &observation.objects[b.object as usize];
+            let s = &states[t];
+            let ego_speed = s[idx::VX].hypot(s[idx::VY]);
+            #[derive(PartialEq)]
+            enum Collision {
+                StoppedEgo,
+                StoppedTrack,
+                ActiveRear,
+                ActiveFront,
+                ActiveLateral,
+            }
+            let kind = if ego_speed <= CLASSIFIER_STOPPED_SPEED {
+                Collision::StoppedEgo
+            } else if object.is_stopped() {
+                Collision::StoppedTrack
+            } else if is_agent_behind(s, b.centroid) {
+                Collision::ActiveRear
+            } else if segment_intersects_convex(coords[t][FRONT_LEFT], coords[t][FRONT_RIGHT], &b.corners) {
+                Collision::ActiveFront
+            } else {
+                Collision::ActiveLateral
+            };
+            let at_fault = kind == Collision::ActiveFront
+                || kind == Collision::StoppedTrack
+                || (kind == Collision::ActiveLateral && (multiple_lanes[t] || non_drivable[t]));
+            if at_fault {
+                let value = if object.object_type.is_agent() { 0.0 } else { 0.5 };
+                nc = nc.min(value);
+                collision_time_idx = Some(collision_time_idx.map_or(t, |c: usize| c.min(t)));
+            } else {
+                ignored.push(b.object);
+            }
+        }
+    }
+
+    let dac = if non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
+
+    // DDC (v1.1: a 1 s window over time, per proposal).
+    let mut oncoming_progress = [0.0; NUM_STATES];
+    for t in 1..NUM_STATES {
+        if oncoming[t] {
+            let (a, b) = (coords[t - 1][CENTER], coords[t][CENTER]);
+            oncoming_progress[t] = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        }
+    }
+    let horizon = window_len(config);
+    let max_window = (0..NUM_STATES)
+        .map(|t| oncoming_progress[t.saturating_sub(horizon)..=t].iter().sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let ddc = ddc_from_progress(max_window, config);
+
+    // EP (raw).
+    let start = ctx.centerline.project(coords[0][CENTER]);
+    let end = ctx.centerline.project(coords[NUM_STATES - 1][CENTER]);
+    let progress_raw_m = (end - start).max(0.0);
+
+    // TTC.
+    let mut ttc = 1.0f64;
+    let mut ttc_time_idx = None;
+    let mut ttc_ignored: Vec<u32> = observation.collided.clone();
+    for t in 0..NUM_STATES {
+        let s = &states[t];
+        let speed = s[idx::VX].hypot(s[idx::VY]);
+        let (dx_per_s, dy_per_s) = (s[idx::HEADING].cos() * speed, s[idx::HEADING].sin() * speed);
+        let mut in_intersection: Option<bool> = None;
+        for f in [0usize, 3, 6, 9] {
+            let delta_t = f as f64 * crate::state::DT;
+            let projected: [Point; 4] = std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
+            let aabb = Aabb::of(&projected);
+            for b in observation.at(t + f).candidates(&aabb) {
+                if ttc_ignored.contains(&b.object) || speed < config.stopped_speed_threshold || !convex_intersects(&projected, &b.corners) {
+                    continue;
+                }
+                let special_area = multiple_lanes[t]
+                    || non_drivable[t]
+                    || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
+                if is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid)) {
+                    ttc = ttc.min(0.0);
+                    ttc_time_idx = Some(ttc_time_idx.map_or(t, |c: usize| c.min(t)));
+                } else {
+                    ttc_ignored.push(b.object);
+                }
+            }
+        }
+    }
+
+    let signals = comfort::signals(states);
+    let comfort_flags = comfort::flags(&signals);
+    let comfort = if comfort_flags.iter().all(|f| *f) { 1.0 } else { 0.0 };
+
+    ProposalMetrics {
+        no_at_fault_collisions: nc,
+        drivable_area_compliance: dac,
+        driving_direction_compliance: ddc,
+        time_to_collision_within_bound: ttc,
+        comfort,
+        progress_raw_m,
+        collision_time_idx,
+        ttc_time_idx,
+        ego_area_multiple_lanes: multiple_lanes,
+        ego_area_non_drivable: non_drivable,
+        ego_area_oncoming: oncoming,
+        oncoming_progress,
+        comfort_flags,
+    }
+}
+
+/// Combines per-proposal metrics into the batch's scores: DDC (with v1.0's quirk when
+/// configured), the multiplicative product, EP normalised by the batch maximum, the total.
+pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> BatchScores {
+    let n = proposals.len();
+    let ddc: Vec<f64> = if config.ddc_v10_window_bug {
+        // v1.0 sums rows i−10 … i of the [proposal × time] oncoming-progress matrix, i.e. over
+        // neighbouring proposals, then takes the maximum over time.
+        let horizon = window_len(config);
+        (0..n)
+            .map(|i| {
+                let mut best = f64::NEG_INFINITY;
+                for t in 0..NUM_STATES {
+                    let s: f64 = (i.saturating_sub(horizon)..=i).map(|j| proposals[j].oncoming_progress[t]).sum();
+                    best = best.max(s);
+                }
+                ddc_from_progress(best, config)
+            })
+            .collect()
+    } else {
+        proposals.iter().map(|p| p.driving_direction_compliance).collect()
+    };
+    let multiplicative: Vec<f64> = proposals
+        .iter()
+        .zip(&ddc)
+        .map(|(p, d)| {
+            let base = p.no_at_fault_collisions * p.drivable_area_compliance;
+            if config.ddc_multiplicative { base * d } else { base }
+        })
+        .collect();
+    let raw: Vec<f64> = proposals.iter().zip(&multiplicative).map(|(p, m)| p.progress_raw_m * m).collect();
+    let max_raw = raw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let ego_progress: Vec<f64> = if max_raw > config.progress_distance_threshold {
+        raw.iter().map(|r| r / max_raw).collect()
+    } else {
+        multiplicative.iter().map(|m| if *m == 0.0 { 0.0 } else { 1.0 }).collect()
+    };
+    let (weighted_ddc, ddc_weight) = if config.ddc_multiplicative { (false, 0.0) } else { (true, config.driving_direction_weight) };
+    let weight_sum = config.progress_weight + config.ttc_weight + config.comfortable_weight + ddc_weight;
+    let score = (0..n)
+        .map(|i| {
+            let p = &proposals[i];
+            let mut weighted = config.progress_weight * ego_progress[i]
+                + config.ttc_weight * p.time_to_collision_within_bound
+                + config.comfortable_weight * p.comfort;
+            if weighted_ddc {
+                weighted += ddc_weight * ddc[i];
+            }
+            multiplicative[i] * (weighted / weight_sum)
+        })
+        .collect();
+    BatchScores { proposals, driving_direction_compliance: ddc, multiplicative_product: multiplicative, ego_progress, score }
+}
+
+/// Scores a batch of simulated proposals in one call (EP normalised over all of them).
+pub fn score_batch(ctx: &ScoringContext, simulated: &[[State; NUM_STATES]]) -> BatchScores {
+    let proposals: Vec<ProposalMetrics> = simulated.iter().map(|s| score_proposal(ctx, s)).collect();
+    aggregate(proposals, &ctx.config)
+}
+
+/// [`score_batch`] with the per-proposal work spread over rayon's pool.
+pub fn score_batch_parallel(ctx: &ScoringContext, simulated: &[[State; NUM_STATES]]) -> BatchScores {
+    let proposals: Vec<ProposalMetrics> = simulated.par_iter().map(|s| score_proposal(ctx, s)).collect();
+    aggregate(proposals, &ctx.config)
+}

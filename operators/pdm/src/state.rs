@@ -1,0 +1,155 @@
+//! The ego state layout, the nuPlan Pacifica vehicle and its box (spec `pdm.md` §1).
+
+/// Indices into an 11-float state (`StateIndex` in NAVSIM). x, y, heading are the rear-axle
+/// pose in the global frame; velocities and accelerations are rear-axle values in the body frame.
+pub mod idx {
+    pub const X: usize = 0;
+    pub const Y: usize = 1;
+    pub const HEADING: usize = 2;
+    pub const VX: usize = 3;
+    pub const VY: usize = 4;
+    pub const AX: usize = 5;
+    pub const AY: usize = 6;
+    pub const STEERING_ANGLE: usize = 7;
+    pub const STEERING_RATE: usize = 8;
+    pub const ANGULAR_VELOCITY: usize = 9;
+    pub const ANGULAR_ACCELERATION: usize = 10;
+}
+
+/// Floats per state.
+pub const STATE_SIZE: usize = 11;
+pub type State = [f64; STATE_SIZE];
+
+/// Proposal poses after the initial state (4 s at 10 Hz).
+pub const NUM_POSES: usize = 40;
+/// States per simulated proposal, t = 0.0 … 4.0 s.
+pub const NUM_STATES: usize = NUM_POSES + 1;
+/// Proposal interval, seconds.
+pub const DT: f64 = 0.1;
+
+/// Vehicle parameters (nuPlan's `get_pacifica_parameters`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vehicle {
+    pub width: f64,
+    pub front_length: f64,
+    pub rear_length: f64,
+    pub length: f64,
+    pub wheel_base: f64,
+}
+
+impl Vehicle {
+    pub const PACIFICA: Vehicle = Vehicle { width: 1.1485 * 2.0, front_length: 4.049, rear_length: 1.127, length: 4.049 + 1.127, wheel_base: 3.089 };
+
+    pub fn half_length(&self) -> f64 {
+        self.length / 2.0
+    }
+    pub fn half_width(&self) -> f64 {
+        self.width / 2.0
+    }
+    /// Distance from the rear axle forward to the box centre.
+    pub fn rear_axle_to_center(&self) -> f64 {
+        self.half_length() - self.rear_length
+    }
+}
+
+impl Default for Vehicle {
+    fn default() -> Self {
+        Self::PACIFICA
+    }
+}
+
+/// Box points of the ego in `BBCoordsIndex` order: front-left, rear-left, rear-right,
+/// front-right, centre.
+pub type EgoCoords = [[f64; 2]; 5];
+pub const FRONT_LEFT: usize = 0;
+pub const REAR_LEFT: usize = 1;
+pub const REAR_RIGHT: usize = 2;
+pub const FRONT_RIGHT: usize = 3;
+pub const CENTER: usize = 4;
+
+/// Translates `center` by `lon` along `heading` and `lat` to its left, as NAVSIM's
+/// `translate_lon_and_lat` does (same operation order, so the same floats).
+#[inline]
+pub fn translate_lon_lat(center: [f64; 2], cos: f64, sin: f64, cos_left: f64, sin_left: f64, lon: f64, lat: f64) -> [f64; 2] {
+    [center[0] + (lat * cos_left + lon * cos), center[1] + (lat * sin_left + lon * sin)]
+}
+
+/// The ego's box points for a rear-axle pose.
+#[inline]
+pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords {
+    let (sin, cos) = (heading.sin(), heading.cos());
+    let left = heading + std::f64::consts::FRAC_PI_2;
+    let (sin_left, cos_left) = (left.sin(), left.cos());
+    let r = vehicle.rear_axle_to_center();
+    let center = [x + r * cos, y + r * sin];
+    let (hl, hw) = (vehicle.half_length(), vehicle.half_width());
+    [
+        translate_lon_lat(center, cos, sin, cos_left, sin_left, hl, hw),
+        translate_lon_lat(center, cos, sin, cos_left, sin_left, -hl, hw),
+        translate_lon_lat(center, cos, sin, cos_left, sin_left, -hl, -hw),
+        translate_lon_lat(center, cos, sin, cos_left, sin_left, hl, -hw),
+        center,
+    ]
+}
+
+/// `np.arctan2(np.sin(a), np.cos(a))`: NAVSIM's `normalize_angle`.
+#[inline]
+pub fn normalize_angle(a: f64) -> f64 {
+    a.sin().atan2(a.cos())
+}
+
+/// nuPlan's `principal_value`: `(a + π) mod 2π − π` with a floored modulo.
+#[inline]
+pub fn principal_value(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+}
+
+/// `np.unwrap` on a sequence of angles (discontinuity π, period 2π).
+pub fn unwrap(angles: &mut [f64]) {
+    let pi = std::f64::consts::PI;
+    let two_pi = 2.0 * pi;
+    let mut correction = 0.0;
+    let mut previous = angles.first().copied().unwrap_or(0.0);
+    for angle in angles.iter_mut().skip(1) {
+        let original = *angle;
+        let d = original - previous;
+        previous = original;
+        // numpy: ddmod = mod(d + π, 2π) − π, with −π turned into π where d > 0; no
+        // correction where |d| < π.
+        let mut ddmod = (d + pi).rem_euclid(two_pi) - pi;
+        if ddmod == -pi && d > 0.0 {
+            ddmod = pi;
+        }
+        if d.abs() >= pi {
+            correction += ddmod - d;
+        }
+        *angle = original + correction;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pacifica_geometry() {
+        let v = Vehicle::PACIFICA;
+        assert!((v.rear_axle_to_center() - 1.461).abs() < 1e-12);
+        let c = ego_coords(0.0, 0.0, 0.0, &v);
+        assert!((c[CENTER][0] - 1.461).abs() < 1e-12);
+        assert!((c[FRONT_LEFT][0] - 4.049).abs() < 1e-12 && (c[FRONT_LEFT][1] - 1.1485).abs() < 1e-12);
+        assert!((c[REAR_RIGHT][0] + 1.127).abs() < 1e-12 && (c[REAR_RIGHT][1] + 1.1485).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unwrap_matches_numpy() {
+        let mut a = [3.0, -3.0, 3.1, -3.1];
+        unwrap(&mut a);
+        let two_pi = 2.0 * std::f64::consts::PI;
+        assert!((a[1] - (-3.0 + two_pi)).abs() < 1e-12);
+        assert!((a[2] - 3.1).abs() < 1e-12);
+        assert!((a[3] - (-3.1 + two_pi)).abs() < 1e-12);
+        assert!((principal_value(3.5) - (3.5 - two_pi)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,83 @@
+//! From a trajectory to the 41 states the tracker follows (spec `pdm.md` §2): ego-frame poses
+//! to the global frame, nuPlan's `InterpolatedTrajectory` sampled at 0.0 … 4.0 s.
+
+use crate::state::{NUM_STATES, STATE_SIZE, State, idx};
+
+/// A timed state of an interpolated trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimedState {
+    pub time_us: i64,
+    pub state: State,
+}
+
+/// Maps relative poses (x, y, heading in the frame of `origin`) to the global frame, as nuPlan's
+/// `relative_to_absolute_poses` does through 3×3 transforms (heading via atan2 of the result).
+pub fn relative_to_absolute(origin: [f64; 3], relative: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let (c, s) = (origin[2].cos(), origin[2].sin());
+    relative
+        .iter()
+        .map(|r| {
+            let (cr, sr) = (r[2].cos(), r[2].sin());
+            let x = c * r[0] + -s * r[1] + origin[0];
+            let y = s * r[0] + c * r[1] + origin[1];
+            let m00 = c * cr + -s * sr;
+            let m10 = s * cr + c * sr;
+            [x, y, m10.atan2(m00)]
+        })
+        .collect()
+}
+
+/// Linear interpolation between two states in time (heading by the shortest angle, as
+/// nuPlan's `AngularInterpolator` does on unwrapped angles).
+fn interpolate(a: &TimedState, b: &TimedState, time_us: i64) -> State {
+    if time_us == a.time_us {
+        return a.state;
+    }
+    if time_us == b.time_us {
+        return b.state;
+    }
+    let f = (time_us - a.time_us) as f64 / (b.time_us - a.time_us) as f64;
+    let mut out = [0.0; STATE_SIZE];
+    for i in 0..STATE_SIZE {
+        out[i] = a.state[i] + f * (b.state[i] - a.state[i]);
+    }
+    let mut headings = [a.state[idx::HEADING], b.state[idx::HEADING]];
+    crate::state::unwrap(&mut headings);
+    out[idx::HEADING] = crate::state::normalize_angle(headings[0] + f * (headings[1] - headings[0]));
+    out
+}
+
+/// Samples an interpolated trajectory at `t0 + k · 0.1 s`, k = 0 … 40, with NAVSIM's
+/// µs rounding (`int(t · 1e6)`) and clipping to the trajectory's span.
+pub fn sample_41(trajectory: &[TimedState], t0_us: i64) -> [State; NUM_STATES] {
+    let mut out = [[0.0; STATE_SIZE]; NUM_STATES];
+    let (start, end) = (trajectory[0].time_us, trajectory[trajectory.len() - 1].time_us);
+    let t0_s = t0_us as f64 * 1e-6;
+    for (k, slot) in out.iter_mut().enumerate() {
+        let t_s = k as f64 * 0.1 + t0_s;
+        let t_us = ((t_s * 1e6) as i64).clamp(start, end);
+        let hi = trajectory.partition_point(|s| s.time_us < t_us).clamp(1, trajectory.len() - 1);
+        *slot = interpolate(&trajectory[hi - 1], &trajectory[hi], t_us);
+    }
+    out
+}
+
+/// The tracker input for a proposal of 40 ego-frame poses at 0.1 … 4.0 s: the initial ego
+/// state, then every pose as a state with zero velocity, acceleration and steering.
+pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[[f64; 3]]) -> [State; NUM_STATES] {
+    let origin = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
+    let absolute = relative_to_absolute(origin, relative_poses);
+    let interval = 0.1;
+    let mut trajectory = Vec::with_capacity(absolute.len() + 1);
+    trajectory.push(TimedState { time_us: initial_time_us, state: *initial });
+    for (k, pose) in absolute.iter().enumerate() {
+        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt, then int(t · 1e6).
+        let t = k as f64 * interval + interval;
+        let mut state = [0.0; STATE_SIZE];
+        state[idx::X] = pose[0];
+        state[idx::Y] = pose[1];
+        state[idx::HEADING] = pose[2];
+        trajectory.push(TimedState { time_us: initial_time_us + (t * 1e6) as i64, state });
+    }
+    sample_41(&trajectory, initial_time_us)
+}

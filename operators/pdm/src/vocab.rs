@@ -1,0 +1,39 @@
+//! Planning vocabularies: `[k, 40, 3]` arrays of poses (x, y, heading) in the ego rear-axle
+//! frame at 0.1 … 4.0 s, from `.npy` files (float32 or float64).
+
+use std::path::Path;
+
+use crate::scene::Proposal;
+use crate::state::NUM_POSES;
+use crate::PdmError;
+
+/// Reads a vocabulary from `.npy` bytes.
+pub fn from_npy_bytes(bytes: &[u8], path: &str) -> Result<Vec<Proposal>, PdmError> {
+    let err = |message: String| PdmError::Npy { path: path.to_string(), message };
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| err(format!("not a .npy file: {e}")))?;
+    let shape = npy.shape().to_vec();
+    if shape.len() != 3 || shape[1] as usize != NUM_POSES || shape[2] != 3 {
+        return Err(err(format!("shape {shape:?}; a vocabulary is [k, {NUM_POSES}, 3]")));
+    }
+    let values: Vec<f64> = match npy.dtype() {
+        npyz::DType::Plain(t) if t.type_char() == npyz::TypeChar::Float && t.size_field() == 4 => {
+            npy.into_vec::<f32>().map_err(|e| err(e.to_string()))?.into_iter().map(f64::from).collect()
+        }
+        npyz::DType::Plain(t) if t.type_char() == npyz::TypeChar::Float && t.size_field() == 8 => {
+            npy.into_vec::<f64>().map_err(|e| err(e.to_string()))?
+        }
+        other => return Err(err(format!("dtype {other:?}; expected float32 or float64"))),
+    };
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(err("the vocabulary holds a non-finite value".into()));
+    }
+    Ok(values
+        .chunks_exact(NUM_POSES * 3)
+        .map(|c| std::array::from_fn(|t| [c[t * 3], c[t * 3 + 1], c[t * 3 + 2]]))
+        .collect())
+}
+
+pub fn from_npy(path: &Path) -> Result<Vec<Proposal>, PdmError> {
+    let bytes = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
+    from_npy_bytes(&bytes, &path.display().to_string())
+}
