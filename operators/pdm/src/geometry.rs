@@ -89,7 +89,7 @@ pub fn segments_intersect(p1: Point, p2: Point, q1: Point, q2: Point) -> bool {
 }
 
 /// Whether a point lies inside or on a convex polygon (either orientation).
-fn point_in_convex_closed(p: Point, poly: &[Point]) -> bool {
+pub fn point_in_convex_closed(p: Point, poly: &[Point]) -> bool {
     let n = poly.len();
     let mut sign = 0.0f64;
     for i in 0..n {
@@ -102,7 +102,8 @@ fn point_in_convex_closed(p: Point, poly: &[Point]) -> bool {
             }
         }
     }
-    true
+    // A degenerate (collinear) polygon has no interior; its edges are tested separately.
+    sign != 0.0
 }
 
 /// Whether two convex polygons share a point (touching counts): an edge pair crosses or

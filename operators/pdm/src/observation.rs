@@ -190,3 +190,59 @@ pub fn from_logged_tracks(tracks: &[AgentTrack]) -> Observation {
     }
     Observation { objects, maps, global_to_local: (0..GT_STEPS).collect(), collided: Vec::new() }
 }
+
+/// The order in which a GEOS `STRtree` (shapely's, node capacity 10) visits its items in a
+/// depth-first query: NAVSIM takes the first of equally near leading objects in that order.
+///
+/// GEOS builds the tree bottom-up: sort the level's nodes by the x of their envelope centre,
+/// cut them into ⌈√⌈n/10⌉⌉ vertical slices, sort each slice by y and group it into parents of
+/// ten. Returns, for each box, its rank in the full traversal; a query visits its hits in rank
+/// order. (GEOS sorts with `std::sort`; here the sort is stable, which differs only for boxes
+/// whose envelope centres tie exactly.)
+pub fn str_tree_ranks(aabbs: &[Aabb]) -> Vec<usize> {
+    const CAPACITY: usize = 10;
+    struct Node {
+        aabb: Aabb,
+        children: Vec<usize>,
+        item: Option<usize>,
+    }
+    let mut nodes: Vec<Node> = aabbs.iter().enumerate().map(|(i, a)| Node { aabb: *a, children: Vec::new(), item: Some(i) }).collect();
+    if nodes.is_empty() {
+        return Vec::new();
+    }
+    let mut level: Vec<usize> = (0..nodes.len()).collect();
+    let x = |a: &Aabb| a.min[0] + a.max[0];
+    let y = |a: &Aabb| a.min[1] + a.max[1];
+    while level.len() > 1 {
+        let n = level.len();
+        let slices = ((n as f64 / CAPACITY as f64).ceil().sqrt()).ceil() as usize;
+        let per_slice = (n as f64 / slices as f64).ceil() as usize;
+        level.sort_by(|&a, &b| x(&nodes[a].aabb).total_cmp(&x(&nodes[b].aabb)));
+        let mut parents = Vec::new();
+        for slice in level.chunks_mut(per_slice.max(1)) {
+            slice.sort_by(|&a, &b| y(&nodes[a].aabb).total_cmp(&y(&nodes[b].aabb)));
+            for group in slice.chunks(CAPACITY) {
+                let mut aabb = nodes[group[0]].aabb;
+                for &c in group {
+                    let b = nodes[c].aabb;
+                    aabb = Aabb { min: [aabb.min[0].min(b.min[0]), aabb.min[1].min(b.min[1])], max: [aabb.max[0].max(b.max[0]), aabb.max[1].max(b.max[1])] };
+                }
+                nodes.push(Node { aabb, children: group.to_vec(), item: None });
+                parents.push(nodes.len() - 1);
+            }
+        }
+        level = parents;
+    }
+    let mut ranks = vec![0; aabbs.len()];
+    let mut next = 0;
+    let mut stack = vec![nodes.len() - 1];
+    while let Some(node) = stack.pop() {
+        if let Some(item) = nodes[node].item {
+            ranks[item] = next;
+            next += 1;
+        } else {
+            stack.extend(nodes[node].children.iter().rev());
+        }
+    }
+    ranks
+}

@@ -69,7 +69,13 @@ pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[
     let absolute = relative_to_absolute(origin, relative_poses);
     let interval = 0.1;
     let mut trajectory = Vec::with_capacity(absolute.len() + 1);
-    trajectory.push(TimedState { time_us: initial_time_us, state: *initial });
+    // nuPlan's interpolated trajectory carries pose, velocity, acceleration and steering angle;
+    // steering rate and angular velocity / acceleration come back as 0.
+    let mut first = *initial;
+    first[idx::STEERING_RATE] = 0.0;
+    first[idx::ANGULAR_VELOCITY] = 0.0;
+    first[idx::ANGULAR_ACCELERATION] = 0.0;
+    trajectory.push(TimedState { time_us: initial_time_us, state: first });
     for (k, pose) in absolute.iter().enumerate() {
         // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt, then int(t · 1e6).
         let t = k as f64 * interval + interval;
