@@ -31,6 +31,7 @@ enum Command {
     Ingest(commands::ingest::IngestArgs),
     Regions(commands::regions::RegionsArgs),
     Render(commands::render::RenderArgs),
+    Pdm(commands::pdm::PdmArgs),
 }
 
 fn main() {
@@ -45,6 +46,7 @@ fn main() {
         Command::Ingest(args) => commands::ingest::run(args),
         Command::Regions(args) => commands::regions::run(args),
         Command::Render(args) => commands::render::run(args),
+        Command::Pdm(args) => commands::pdm::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -40,6 +40,8 @@ fn every_broken_file_is_reported_and_the_rest_lands() {
     assert_error(&c, "sensor_log_no_map", "no log_map_archive_*.json");
     assert_error(&c, "forecasting_garbage/scenario_garbage.parquet", "not a readable Parquet file");
     assert_error(&c, "sensor_log_bad_feather/annotations.feather", "not an Arrow IPC");
+    // A file that once made arrow-ipc's reader panic (found by the av2_feather fuzz target).
+    assert_error(&c, "sensor_log_fuzz_crash/annotations.feather", "Arrow IPC");
 
     // Files with bad records: the record is reported, the rest lands.
     assert_error(&c, "log_map_archive_wrong_types.json", "lane_segments[3]");

@@ -1,6 +1,8 @@
 //! One module per subcommand.
 
 pub mod ingest;
+pub mod pdm;
+pub mod pdm_bench;
 pub mod regions;
 pub mod render;
 

@@ -104,7 +104,12 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
     let config = config_for(&version, document.get("scorer_config"))?;
     let (ego, ego_time_us) = ego_state(field(inputs, "ego_initial_state", "inputs")?)?;
     let mut map_polygons = Vec::new();
-    for (i, p) in field(inputs, "map_polygons", "inputs")?.as_array().ok_or_else(|| invalid("map_polygons: expected a list"))?.iter().enumerate() {
+    for (i, p) in field(inputs, "map_polygons", "inputs")?
+        .as_array()
+        .ok_or_else(|| invalid("map_polygons: expected a list"))?
+        .iter()
+        .enumerate()
+    {
         let what = format!("map_polygons[{i}]");
         let token = p.get("token").and_then(Value::as_str).unwrap_or("").to_string();
         let layer = Layer::parse(p.get("type").and_then(Value::as_str).unwrap_or(""));
@@ -122,7 +127,9 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
         .iter()
         .map(|p| {
             let c = numbers(p, "centerline_xyh")?;
-            (c.len() == 3).then(|| [c[0], c[1], c[2]]).ok_or_else(|| invalid("centerline_xyh: points are [x, y, heading]"))
+            (c.len() == 3)
+                .then(|| [c[0], c[1], c[2]])
+                .ok_or_else(|| invalid("centerline_xyh: points are [x, y, heading]"))
         })
         .collect::<Result<_, _>>()?;
     let speed_limit_mps = inputs.get("speed_limit_mps").and_then(Value::as_f64);
@@ -130,14 +137,17 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
     for (i, a) in inputs.get("agents_2hz").and_then(Value::as_array).cloned().unwrap_or_default().iter().enumerate() {
         let what = format!("agents_2hz[{i}]");
         let type_name = a.get("type").and_then(Value::as_str).unwrap_or("");
-        let object_type = ObjectType::parse(type_name).ok_or_else(|| invalid(format!("{what}: unknown type `{type_name}`")))?;
+        let object_type =
+            ObjectType::parse(type_name).ok_or_else(|| invalid(format!("{what}: unknown type `{type_name}`")))?;
         let states = field(a, "states", &what)?
             .as_array()
             .ok_or_else(|| invalid(format!("{what}: states must be a list")))?
             .iter()
             .map(|s| {
                 let c = numbers(s, &what)?;
-                (c.len() == 6).then(|| [c[0], c[1], c[2], c[3], c[4], c[5]]).ok_or_else(|| invalid(format!("{what}: a state is [t, x, y, heading, vx, vy]")))
+                (c.len() == 6)
+                    .then(|| [c[0], c[1], c[2], c[3], c[4], c[5]])
+                    .ok_or_else(|| invalid(format!("{what}: a state is [t, x, y, heading, vx, vy]")))
             })
             .collect::<Result<_, _>>()?;
         agents.push(AgentTrack {
@@ -150,14 +160,18 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
         });
     }
     let mut proposals = Vec::new();
-    for (i, p) in inputs.get("proposals_local_xyh").and_then(Value::as_array).cloned().unwrap_or_default().iter().enumerate() {
+    for (i, p) in
+        inputs.get("proposals_local_xyh").and_then(Value::as_array).cloned().unwrap_or_default().iter().enumerate()
+    {
         let poses: Vec<[f64; 3]> = p
             .as_array()
             .ok_or_else(|| invalid(format!("proposal {i}: expected a list of poses")))?
             .iter()
             .map(|q| {
                 let c = numbers(q, "proposal pose")?;
-                (c.len() == 3).then(|| [c[0], c[1], c[2]]).ok_or_else(|| invalid(format!("proposal {i}: poses are [x, y, heading]")))
+                (c.len() == 3)
+                    .then(|| [c[0], c[1], c[2]])
+                    .ok_or_else(|| invalid(format!("proposal {i}: poses are [x, y, heading]")))
             })
             .collect::<Result<_, _>>()?;
         validate_proposal(i, &poses)?;
@@ -169,7 +183,8 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
         .map(|names| names.iter().map(|n| n.as_str().unwrap_or("").to_string()).collect())
         .unwrap_or_else(|| (0..proposals.len()).map(|i| format!("proposal_{i}")).collect());
     let vehicle = Vehicle::PACIFICA;
-    let scene = Scene { ego, ego_time_us, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
+    let scene =
+        Scene { ego, ego_time_us, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
     scene.validate()?;
     Ok(Case {
         name: document.get("name").and_then(Value::as_str).unwrap_or("case").to_string(),
@@ -184,7 +199,8 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
 
 pub fn read(path: &std::path::Path) -> Result<Case, PdmError> {
     let text = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
-    let document: Value = serde_json::from_slice(&text).map_err(|source| PdmError::Json { path: path.display().to_string(), source })?;
+    let document: Value =
+        serde_json::from_slice(&text).map_err(|source| PdmError::Json { path: path.display().to_string(), source })?;
     parse(document)
 }
 
@@ -246,6 +262,9 @@ pub fn max_difference(expected: &Value, actual: &Value) -> Option<f64> {
         (Value::Bool(a), Value::Bool(b)) => Some(if a == b { 0.0 } else { 1.0 }),
         (Value::Array(a), Value::Array(b)) if a.len() == b.len() => {
             a.iter().zip(b).try_fold(0.0f64, |m, (x, y)| Some(m.max(max_difference(x, y)?)))
+        }
+        (Value::Object(a), Value::Object(b)) => {
+            a.iter().try_fold(0.0f64, |m, (k, x)| Some(m.max(max_difference(x, b.get(k)?)?)))
         }
         _ => None,
     }

@@ -47,7 +47,8 @@ fn savgol_weights(window: usize, polyorder: usize, deriv: usize, delta: f64) -> 
     let offsets: Vec<f64> = (0..window).map(|j| j as f64 - pos).collect();
     let m = polyorder + 1;
     // h = Vᵀ (V Vᵀ)⁻¹ e with V[k][j] = offset_j^k.
-    let gram: Vec<Vec<f64>> = (0..m).map(|k| (0..m).map(|l| offsets.iter().map(|o| o.powi((k + l) as i32)).sum()).collect()).collect();
+    let gram: Vec<Vec<f64>> =
+        (0..m).map(|k| (0..m).map(|l| offsets.iter().map(|o| o.powi((k + l) as i32)).sum()).collect()).collect();
     let mut e = vec![0.0; m];
     if deriv < m {
         e[deriv] = factorial(deriv) / delta.powi(deriv as i32);
@@ -65,7 +66,8 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
     let scale = centre.max(1.0);
     let u: Vec<f64> = (0..n).map(|i| (i as f64 - centre) / scale).collect();
     let m = polyorder + 1;
-    let gram: Vec<Vec<f64>> = (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
+    let gram: Vec<Vec<f64>> =
+        (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
     let rhs: Vec<f64> = (0..m).map(|k| u.iter().zip(values).map(|(x, v)| x.powi(k as i32) * v).sum()).collect();
     let c = solve_small(gram, rhs);
     at.map(|i| {
@@ -81,31 +83,137 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
     .collect()
 }
 
+/// scipy's `savgol_filter` for one signal length and one set of parameters, precomputed: the
+/// filter is linear, so the interior weights and the edge fits become fixed matrices.
+#[derive(Debug, Clone)]
+pub struct SavgolPlan {
+    n: usize,
+    window: usize,
+    start: usize,
+    weights: Vec<f64>,
+    /// `half` rows of `window` weights: the first `half` outputs from the first `window` samples.
+    head: Vec<Vec<f64>>,
+    /// The last `half` outputs from the last `window` samples.
+    tail: Vec<Vec<f64>>,
+    /// For window = n: outputs = basis · (projection · x), basis n × (p+1), projection (p+1) × n.
+    low_rank: Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>,
+}
+
+impl SavgolPlan {
+    pub fn new(n: usize, window: usize, polyorder: usize, deriv: usize, delta: f64) -> Self {
+        let window = window.min(n);
+        let weights = savgol_weights(window, polyorder, deriv, delta);
+        // convolve1d with an even kernel shifts it by one sample: the first sample used for
+        // output i is i − (window/2 − 1); for an odd kernel, i − window/2.
+        let start = if window % 2 == 0 { window / 2 - 1 } else { window / 2 };
+        let half = window / 2;
+        // The edge fits are linear in the samples: fit each unit vector.
+        let edge = |at: std::ops::Range<usize>| -> Vec<Vec<f64>> {
+            let columns: Vec<Vec<f64>> = (0..window)
+                .map(|j| {
+                    let unit: Vec<f64> = (0..window).map(|i| if i == j { 1.0 } else { 0.0 }).collect();
+                    fit_edge(&unit, polyorder, deriv, delta, at.clone())
+                })
+                .collect();
+            (0..at.len()).map(|r| (0..window).map(|j| columns[j][r]).collect()).collect()
+        };
+        let low_rank = (window == n).then(|| {
+            // Fit on the centred, scaled abscissa u_i; derivative factors fold into the basis.
+            let centre = (n as f64 - 1.0) / 2.0;
+            let scale = centre.max(1.0);
+            let u: Vec<f64> = (0..n).map(|i| (i as f64 - centre) / scale).collect();
+            let m = polyorder + 1;
+            let gram: Vec<Vec<f64>> =
+                (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
+            // projection = (VᵀV)⁻¹ Vᵀ, column by column.
+            let columns: Vec<Vec<f64>> =
+                (0..n).map(|i| solve_small(gram.clone(), (0..m).map(|k| u[i].powi(k as i32)).collect())).collect();
+            let projection: Vec<Vec<f64>> = (0..m).map(|k| (0..n).map(|i| columns[i][k]).collect()).collect();
+            let basis: Vec<Vec<f64>> = (0..n)
+                .map(|i| {
+                    (0..m)
+                        .map(|k| {
+                            if k < deriv {
+                                return 0.0;
+                            }
+                            let falling: f64 = (0..deriv).map(|q| (k - q) as f64).product();
+                            falling * u[i].powi((k - deriv) as i32)
+                                / scale.powi(deriv as i32)
+                                / delta.powi(deriv as i32)
+                        })
+                        .collect()
+                })
+                .collect();
+            (basis, projection)
+        });
+        Self { n, window, start, weights, head: edge(0..half), tail: edge(window - half..window), low_rank }
+    }
+
+    /// Filters `x` (of the plan's length) into `y`.
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        debug_assert_eq!(x.len(), self.n);
+        if let Some((basis, projection)) = &self.low_rank {
+            // window = n: every output is the one least-squares polynomial through all samples.
+            let coefficients: Vec<f64> =
+                projection.iter().map(|row| row.iter().zip(x).map(|(w, v)| w * v).sum()).collect();
+            for (out, b) in y.iter_mut().zip(basis) {
+                *out = b.iter().zip(&coefficients).map(|(w, c)| w * c).sum();
+            }
+            return;
+        }
+        let (n, window, half) = (self.n, self.window, self.head.len());
+        for (i, out) in y.iter_mut().enumerate().take(n - half).skip(half) {
+            let first = i - self.start;
+            *out = self.weights.iter().zip(&x[first..first + window]).map(|(w, v)| w * v).sum();
+        }
+        for (r, row) in self.head.iter().enumerate() {
+            y[r] = row.iter().zip(&x[..window]).map(|(w, v)| w * v).sum();
+        }
+        for (r, row) in self.tail.iter().enumerate() {
+            y[n - half + r] = row.iter().zip(&x[n - window..]).map(|(w, v)| w * v).sum();
+        }
+    }
+}
+
 /// scipy's `savgol_filter(x, window, polyorder, deriv, delta, mode='interp')`.
 pub fn savgol_filter(x: &[f64], window: usize, polyorder: usize, deriv: usize, delta: f64) -> Vec<f64> {
-    let n = x.len();
-    let window = window.min(n);
-    let weights = savgol_weights(window, polyorder, deriv, delta);
-    // convolve1d with an even kernel shifts it by one sample: the first sample used for output
-    // i is i − (window/2 − 1); for an odd kernel, i − window/2.
-    let start = if window % 2 == 0 { window / 2 - 1 } else { window / 2 };
-    let mut y = vec![0.0; n];
-    for (i, out) in y.iter_mut().enumerate() {
-        let mut s = 0.0;
-        for (j, w) in weights.iter().enumerate() {
-            let k = i as isize - start as isize + j as isize;
-            if k >= 0 && (k as usize) < n {
-                s += w * x[k as usize];
-            }
-        }
-        *out = s;
-    }
-    let half = window / 2;
-    let head = fit_edge(&x[..window], polyorder, deriv, delta, 0..half);
-    y[..half].copy_from_slice(&head);
-    let tail = fit_edge(&x[n - window..], polyorder, deriv, delta, window - half..window);
-    y[n - half..].copy_from_slice(&tail);
+    let plan = SavgolPlan::new(x.len(), window, polyorder, deriv, delta);
+    let mut y = vec![0.0; x.len()];
+    plan.apply(x, &mut y);
     y
+}
+
+/// The six filters of the comfort metric on 41 states, built once.
+struct ComfortPlans {
+    acceleration: SavgolPlan,
+    acceleration_for_jerk: SavgolPlan,
+    jerk: SavgolPlan,
+    yaw_rate: SavgolPlan,
+    yaw_acceleration: SavgolPlan,
+}
+
+fn time_step() -> f64 {
+    // NAVSIM: mean of the differences of arange(0, 41) * 0.1.
+    let time: Vec<f64> = (0..NUM_STATES).map(|k| k as f64 * 0.1).collect();
+    time.windows(2).map(|w| w[1] - w[0]).sum::<f64>() / (NUM_STATES - 1) as f64
+}
+
+fn plans() -> &'static ComfortPlans {
+    static PLANS: std::sync::OnceLock<ComfortPlans> = std::sync::OnceLock::new();
+    PLANS.get_or_init(|| {
+        let n = NUM_STATES;
+        let delta = time_step();
+        ComfortPlans {
+            // Acceleration checks: window = horizon (41). Inside the jerk path the extractor's
+            // default window of 8 applies.
+            acceleration: SavgolPlan::new(n, n, 2, 0, 1.0),
+            acceleration_for_jerk: SavgolPlan::new(n, 8, 2, 0, 1.0),
+            jerk: SavgolPlan::new(n, n, 2, 1, delta),
+            // The yaw paths pass a window that is not forwarded: scipy's default of 5 applies.
+            yaw_rate: SavgolPlan::new(n, 5, 2, 1, delta),
+            yaw_acceleration: SavgolPlan::new(n, 5, 3, 2, delta),
+        }
+    })
 }
 
 /// `np.round(x, 8)`: scale, round half to even, unscale.
@@ -116,12 +224,12 @@ pub fn round8(x: f64) -> f64 {
 /// The six filtered signals the comfort checks compare against their bounds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ComfortSignals {
-    pub lon_acceleration: Vec<f64>,
-    pub lat_acceleration: Vec<f64>,
-    pub jerk_magnitude: Vec<f64>,
-    pub lon_jerk: Vec<f64>,
-    pub yaw_acceleration: Vec<f64>,
-    pub yaw_rate: Vec<f64>,
+    pub lon_acceleration: [f64; NUM_STATES],
+    pub lat_acceleration: [f64; NUM_STATES],
+    pub jerk_magnitude: [f64; NUM_STATES],
+    pub lon_jerk: [f64; NUM_STATES],
+    pub yaw_acceleration: [f64; NUM_STATES],
+    pub yaw_rate: [f64; NUM_STATES],
 }
 
 /// Outcome of the six checks, in the order of [`ComfortSignals`].
@@ -131,38 +239,39 @@ fn within(values: &[f64], min: f64, max: f64) -> bool {
     values.iter().all(|v| *v > min && *v < max)
 }
 
+fn filtered(plan: &SavgolPlan, x: &[f64; NUM_STATES]) -> [f64; NUM_STATES] {
+    let mut y = [0.0; NUM_STATES];
+    plan.apply(x, &mut y);
+    for v in &mut y {
+        *v = round8(*v);
+    }
+    y
+}
+
 /// The comfort signals of one simulated proposal.
 pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
-    let n = NUM_STATES;
-    let time: Vec<f64> = (0..n).map(|k| k as f64 * 0.1).collect();
-    let delta = time.windows(2).map(|w| w[1] - w[0]).sum::<f64>() / (n - 1) as f64;
-    let ax: Vec<f64> = states.iter().map(|s| s[idx::AX]).collect();
-    let ay: Vec<f64> = states.iter().map(|s| s[idx::AY]).collect();
-    let magnitude: Vec<f64> = states.iter().map(|s| s[idx::AX].hypot(s[idx::AY])).collect();
-    let rounded = |v: Vec<f64>| v.into_iter().map(round8).collect::<Vec<_>>();
-    // Acceleration for the checks: window = horizon (41); inside the jerk path the extractor's
-    // default window of 8 applies.
-    let lon_acceleration = rounded(savgol_filter(&ax, n, 2, 0, 1.0));
-    let lat_acceleration = rounded(savgol_filter(&ay, n, 2, 0, 1.0));
-    let jerk = |signal: &[f64]| {
-        let acceleration = rounded(savgol_filter(signal, 8, 2, 0, 1.0));
-        rounded(savgol_filter(&acceleration, n, 2, 1, delta))
-    };
-    let jerk_magnitude = jerk(&magnitude);
-    let lon_jerk = jerk(&ax);
+    let plans = plans();
+    let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
+    let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
+    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
+    let jerk = |signal: &[f64; NUM_STATES]| filtered(&plans.jerk, &filtered(&plans.acceleration_for_jerk, signal));
     // Headings unwrapped by rounding differences to whole turns (nuPlan's `_phase_unwrap`).
     let two_pi = 2.0 * std::f64::consts::PI;
-    let mut heading: Vec<f64> = states.iter().map(|s| s[idx::HEADING]).collect();
+    let mut heading = [0.0; NUM_STATES];
+    heading[0] = states[0][idx::HEADING];
     let mut adjustment = 0.0;
-    let original = heading.clone();
-    for k in 1..n {
-        adjustment += ((original[k] - original[k - 1]) / two_pi).round_ties_even();
-        heading[k] = original[k] - two_pi * adjustment;
+    for k in 1..NUM_STATES {
+        adjustment += ((states[k][idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi).round_ties_even();
+        heading[k] = states[k][idx::HEADING] - two_pi * adjustment;
     }
-    // The yaw paths pass a window that is not forwarded: scipy's default of 5 applies.
-    let yaw_rate = rounded(savgol_filter(&heading, 5, 2, 1, delta));
-    let yaw_acceleration = rounded(savgol_filter(&heading, 5, 3, 2, delta));
-    ComfortSignals { lon_acceleration, lat_acceleration, jerk_magnitude, lon_jerk, yaw_acceleration, yaw_rate }
+    ComfortSignals {
+        lon_acceleration: filtered(&plans.acceleration, &ax),
+        lat_acceleration: filtered(&plans.acceleration, &ay),
+        jerk_magnitude: jerk(&magnitude),
+        lon_jerk: jerk(&ax),
+        yaw_acceleration: filtered(&plans.yaw_acceleration, &heading),
+        yaw_rate: filtered(&plans.yaw_rate, &heading),
+    }
 }
 
 /// The six checks: lon accel, lat accel, jerk magnitude, lon jerk, yaw accel, yaw rate.

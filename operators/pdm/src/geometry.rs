@@ -24,7 +24,10 @@ impl Aabb {
 
     #[inline]
     pub fn overlaps(&self, other: &Aabb) -> bool {
-        self.min[0] <= other.max[0] && other.min[0] <= self.max[0] && self.min[1] <= other.max[1] && other.min[1] <= self.max[1]
+        self.min[0] <= other.max[0]
+            && other.min[0] <= self.max[0]
+            && self.min[1] <= other.max[1]
+            && other.min[1] <= self.max[1]
     }
 
     #[inline]
@@ -205,6 +208,9 @@ pub fn centroid(ring: &[Point]) -> Point {
     [cx / (3.0 * area2) + origin[0], cy / (3.0 * area2) + origin[1]]
 }
 
+/// Segments per chunk of a polyline's pruning index.
+const CHUNK: usize = 16;
+
 /// A polyline with arc lengths: shapely's `project` (line_locate_point) and NAVSIM's
 /// `PDMPath.interpolate`.
 #[derive(Debug, Clone, PartialEq)]
@@ -212,6 +218,13 @@ pub struct Polyline {
     pub points: Vec<Point>,
     /// Cumulative arc length at each vertex (NAVSIM's `calculate_progress`).
     pub progress: Vec<f64>,
+    /// Bounding box of every run of [`CHUNK`] segments, to skip runs that cannot hold the
+    /// nearest segment.
+    chunks: Vec<Aabb>,
+    /// Segment lengths as GEOS sums them.
+    segment_lengths: Vec<f64>,
+    /// Arc length at each segment start, summed as GEOS does while walking the line.
+    segment_starts: Vec<f64>,
 }
 
 impl Polyline {
@@ -225,32 +238,57 @@ impl Polyline {
             }
             progress.push(total);
         }
-        Self { points, progress }
+        let segment_lengths: Vec<f64> = points
+            .windows(2)
+            .map(|w| {
+                let (dx, dy) = (w[1][0] - w[0][0], w[1][1] - w[0][1]);
+                (dx * dx + dy * dy).sqrt()
+            })
+            .collect();
+        let mut segment_starts = Vec::with_capacity(segment_lengths.len());
+        let mut along = 0.0;
+        for l in &segment_lengths {
+            segment_starts.push(along);
+            along += l;
+        }
+        let chunks = (0..segment_lengths.len())
+            .step_by(CHUNK)
+            .map(|start| Aabb::of(&points[start..(start + CHUNK + 1).min(points.len())]))
+            .collect();
+        Self { points, progress, chunks, segment_lengths, segment_starts }
     }
 
     pub fn length(&self) -> f64 {
         *self.progress.last().unwrap_or(&0.0)
     }
 
-    /// Arc length of the point of the line nearest to `p` (first nearest segment wins).
+    /// Arc length of the point of the line nearest to `p` (first nearest segment wins, as GEOS
+    /// walks the line). Runs of segments whose bounding box lies farther than the best distance
+    /// so far are skipped; they cannot hold a nearer or equally near segment.
     pub fn project(&self, p: Point) -> f64 {
         if self.points.len() < 2 {
             return 0.0;
         }
         let mut best = (f64::INFINITY, 0.0);
-        let mut along = 0.0;
-        for w in self.points.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let len2 = dx * dx + dy * dy;
-            let seg_len = len2.sqrt();
-            let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
-            let (qx, qy) = (a[0] + t * dx, a[1] + t * dy);
-            let d = ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt();
-            if d < best.0 {
-                best = (d, along + t * seg_len);
+        for (c, aabb) in self.chunks.iter().enumerate() {
+            let dx = (aabb.min[0] - p[0]).max(p[0] - aabb.max[0]).max(0.0);
+            let dy = (aabb.min[1] - p[1]).max(p[1] - aabb.max[1]).max(0.0);
+            if (dx * dx + dy * dy).sqrt() > best.0 {
+                continue;
             }
-            along += seg_len;
+            let first = c * CHUNK;
+            for i in first..(first + CHUNK).min(self.segment_lengths.len()) {
+                let (a, b) = (self.points[i], self.points[i + 1]);
+                let (sx, sy) = (b[0] - a[0], b[1] - a[1]);
+                let len2 = sx * sx + sy * sy;
+                let t =
+                    if len2 > 0.0 { (((p[0] - a[0]) * sx + (p[1] - a[1]) * sy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                let (qx, qy) = (a[0] + t * sx, a[1] + t * sy);
+                let d = ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt();
+                if d < best.0 {
+                    best = (d, self.segment_starts[i] + t * self.segment_lengths[i]);
+                }
+            }
         }
         best.1
     }

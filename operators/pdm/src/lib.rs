@@ -17,6 +17,7 @@
 //! * [`vocab`]: planning vocabularies from `.npy`.
 
 pub mod case;
+pub mod check;
 pub mod comfort;
 pub mod geometry;
 pub mod idm;

@@ -77,7 +77,9 @@ pub struct DrivableMap {
 
 impl DrivableMap {
     pub fn new(polygons: Vec<MapPolygon>, route_lane_ids: &[String]) -> Self {
-        let pick = |f: &dyn Fn(&MapPolygon) -> bool| polygons.iter().enumerate().filter(|(_, p)| f(p)).map(|(i, _)| i).collect::<Vec<_>>();
+        let pick = |f: &dyn Fn(&MapPolygon) -> bool| {
+            polygons.iter().enumerate().filter(|(_, p)| f(p)).map(|(i, _)| i).collect::<Vec<_>>()
+        };
         let lanes = pick(&|p| p.layer.is_lane());
         let route_lanes = pick(&|p| p.layer.is_lane() && route_lane_ids.iter().any(|id| id == &p.token));
         let drivable = pick(&|p| p.layer.is_drivable_area());

@@ -65,7 +65,8 @@ pub struct TrackedObject {
 impl TrackedObject {
     /// nuPlan's `is_track_stopped`: not an agent, or first-seen speed ≤ 0.05 m/s.
     pub fn is_stopped(&self) -> bool {
-        !self.object_type.is_agent() || (self.velocity[0] * self.velocity[0] + self.velocity[1] * self.velocity[1]).sqrt() <= 0.05
+        !self.object_type.is_agent()
+            || (self.velocity[0] * self.velocity[0] + self.velocity[1] * self.velocity[1]).sqrt() <= 0.05
     }
 }
 
@@ -86,16 +87,36 @@ impl OccupiedBox {
     }
 }
 
+/// The boxes of one step, with a sweep index over x for fast overlap queries.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct OccupancyMap {
     pub boxes: Vec<OccupiedBox>,
+    /// Box indices sorted by the left edge of their bounding box.
+    by_min_x: Vec<u32>,
+    min_x: Vec<f64>,
+    /// The widest bounding box (x extent), so a query knows how far left to start.
+    max_width: f64,
 }
 
 impl OccupancyMap {
-    /// Boxes whose bounding box overlaps `aabb`: the candidates for an exact test.
+    pub fn new(boxes: Vec<OccupiedBox>) -> Self {
+        let mut by_min_x: Vec<u32> = (0..boxes.len() as u32).collect();
+        by_min_x.sort_by(|&a, &b| boxes[a as usize].aabb.min[0].total_cmp(&boxes[b as usize].aabb.min[0]));
+        let min_x = by_min_x.iter().map(|&i| boxes[i as usize].aabb.min[0]).collect();
+        let max_width = boxes.iter().map(|b| b.aabb.max[0] - b.aabb.min[0]).fold(0.0, f64::max);
+        Self { boxes, by_min_x, min_x, max_width }
+    }
+
+    /// Boxes whose bounding box overlaps `aabb`: the candidates for an exact test. The order
+    /// is the sweep order; callers whose result depends on order must not rely on it.
     #[inline]
     pub fn candidates<'a>(&'a self, aabb: &'a Aabb) -> impl Iterator<Item = &'a OccupiedBox> + 'a {
-        self.boxes.iter().filter(move |b| b.aabb.overlaps(aabb))
+        let lo = self.min_x.partition_point(|&x| x < aabb.min[0] - self.max_width);
+        let hi = self.min_x.partition_point(|&x| x <= aabb.max[0]);
+        self.by_min_x[lo..hi.max(lo)]
+            .iter()
+            .map(move |&i| &self.boxes[i as usize])
+            .filter(move |b| b.aabb.overlaps(aabb))
     }
 
     pub fn get(&self, object: u32) -> Option<&OccupiedBox> {
@@ -152,7 +173,7 @@ fn interp_linear(times: &[f64], values: &[f64], t: f64) -> f64 {
 /// sample; no collided ids, no red lights.
 pub fn from_logged_tracks(tracks: &[AgentTrack]) -> Observation {
     let mut objects = Vec::with_capacity(tracks.len());
-    let mut maps = vec![OccupancyMap::default(); GT_STEPS];
+    let mut steps: Vec<Vec<OccupiedBox>> = vec![Vec::new(); GT_STEPS];
     for track in tracks {
         let Some(first) = track.states.first() else { continue };
         let id = objects.len() as u32;
@@ -169,8 +190,8 @@ pub fn from_logged_tracks(tracks: &[AgentTrack]) -> Observation {
         let (start, end) = (times[0], *times.last().unwrap_or(&times[0]));
         if start == end {
             let corners = box_corners(first[1], first[2], first[3], track.length, track.width);
-            for map in &mut maps {
-                map.boxes.push(OccupiedBox::new(id, corners));
+            for step in &mut steps {
+                step.push(OccupiedBox::new(id, corners));
             }
             continue;
         }
@@ -178,16 +199,17 @@ pub fn from_logged_tracks(tracks: &[AgentTrack]) -> Observation {
         let ys: Vec<f64> = track.states.iter().map(|s| s[2]).collect();
         let mut headings: Vec<f64> = track.states.iter().map(|s| s[3]).collect();
         unwrap(&mut headings);
-        for (k, map) in maps.iter_mut().enumerate() {
+        for (k, step) in steps.iter_mut().enumerate() {
             let t = k as f64 * 0.1;
             if start <= t && t <= end {
                 let x = interp_linear(&times, &xs, t);
                 let y = interp_linear(&times, &ys, t);
                 let h = normalize_angle(interp_linear(&times, &headings, t));
-                map.boxes.push(OccupiedBox::new(id, box_corners(x, y, h, track.length, track.width)));
+                step.push(OccupiedBox::new(id, box_corners(x, y, h, track.length, track.width)));
             }
         }
     }
+    let maps = steps.into_iter().map(OccupancyMap::new).collect();
     Observation { objects, maps, global_to_local: (0..GT_STEPS).collect(), collided: Vec::new() }
 }
 
@@ -206,7 +228,8 @@ pub fn str_tree_ranks(aabbs: &[Aabb]) -> Vec<usize> {
         children: Vec<usize>,
         item: Option<usize>,
     }
-    let mut nodes: Vec<Node> = aabbs.iter().enumerate().map(|(i, a)| Node { aabb: *a, children: Vec::new(), item: Some(i) }).collect();
+    let mut nodes: Vec<Node> =
+        aabbs.iter().enumerate().map(|(i, a)| Node { aabb: *a, children: Vec::new(), item: Some(i) }).collect();
     if nodes.is_empty() {
         return Vec::new();
     }
@@ -225,7 +248,10 @@ pub fn str_tree_ranks(aabbs: &[Aabb]) -> Vec<usize> {
                 let mut aabb = nodes[group[0]].aabb;
                 for &c in group {
                     let b = nodes[c].aabb;
-                    aabb = Aabb { min: [aabb.min[0].min(b.min[0]), aabb.min[1].min(b.min[1])], max: [aabb.max[0].max(b.max[0]), aabb.max[1].max(b.max[1])] };
+                    aabb = Aabb {
+                        min: [aabb.min[0].min(b.min[0]), aabb.min[1].min(b.min[1])],
+                        max: [aabb.max[0].max(b.max[0]), aabb.max[1].max(b.max[1])],
+                    };
                 }
                 nodes.push(Node { aabb, children: group.to_vec(), item: None });
                 parents.push(nodes.len() - 1);

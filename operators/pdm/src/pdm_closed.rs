@@ -5,7 +5,7 @@
 use crate::geometry::{Aabb, Point, Polyline, convex_distance, convex_intersects, point_segment_distance};
 use crate::idm::{IdmPolicy, Leader, step};
 use crate::map::DrivableMap;
-use crate::observation::{OccupancyMap, OccupiedBox, Observation, TrackedObject, box_corners};
+use crate::observation::{Observation, OccupancyMap, OccupiedBox, TrackedObject, box_corners};
 use crate::scene::Scene;
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, score_batch};
 use crate::simulate::{SimulatorConfig, simulate};
@@ -121,7 +121,12 @@ impl Corridor {
                 b = [b[0] + ux * radius, b[1] + uy * radius];
             }
             let (nx, ny) = (-uy * radius, ux * radius);
-            rectangles.push([[a[0] + nx, a[1] + ny], [a[0] - nx, a[1] - ny], [b[0] - nx, b[1] - ny], [b[0] + nx, b[1] + ny]]);
+            rectangles.push([
+                [a[0] + nx, a[1] + ny],
+                [a[0] - nx, a[1] - ny],
+                [b[0] - nx, b[1] - ny],
+                [b[0] + nx, b[1] + ny],
+            ]);
         }
         let joints = if n > 2 { line[1..n - 1].to_vec() } else { Vec::new() };
         let all: Vec<Point> = rectangles.iter().flatten().copied().collect();
@@ -137,7 +142,8 @@ impl Corridor {
             return true;
         }
         self.joints.iter().any(|j| {
-            crate::geometry::point_in_convex_closed(*j, &b.corners) || (0..4).any(|k| point_segment_distance(*j, b.corners[k], b.corners[(k + 1) % 4]) <= self.radius)
+            crate::geometry::point_in_convex_closed(*j, &b.corners)
+                || (0..4).any(|k| point_segment_distance(*j, b.corners[k], b.corners[(k + 1) % 4]) <= self.radius)
         })
     }
 }
@@ -182,7 +188,8 @@ const MAX_STATIC: usize = 50;
 /// ego are collided.
 pub fn forecast_observation(scene: &Scene, config: &PdmClosedConfig) -> Observation {
     use crate::observation::ObjectType;
-    let center = ego_coords(scene.ego[idx::X], scene.ego[idx::Y], scene.ego[idx::HEADING], &scene.vehicle)[crate::state::CENTER];
+    let center =
+        ego_coords(scene.ego[idx::X], scene.ego[idx::Y], scene.ego[idx::HEADING], &scene.vehicle)[crate::state::CENTER];
     let mut objects = Vec::new();
     // (object id, corners at t=0, dxy, distance) per category.
     let mut groups: [Vec<(u32, [Point; 4], [f64; 2], f64)>; 4] = Default::default();
@@ -235,17 +242,17 @@ pub fn forecast_observation(scene: &Scene, config: &PdmClosedConfig) -> Observat
     let mut maps = Vec::new();
     for sample in (0..samples + step).step_by(step) {
         let delta_t = sample as f64 * crate::state::DT;
-        let mut map = OccupancyMap::default();
+        let mut boxes = Vec::new();
         for (id, corners, _, _) in &groups[3] {
-            map.boxes.push(OccupiedBox::new(*id, *corners));
+            boxes.push(OccupiedBox::new(*id, *corners));
         }
         for group in &groups[..3] {
             for (id, corners, dxy, _) in group {
                 let moved = corners.map(|c| [c[0] + delta_t * dxy[0], c[1] + delta_t * dxy[1]]);
-                map.boxes.push(OccupiedBox::new(*id, moved));
+                boxes.push(OccupiedBox::new(*id, moved));
             }
         }
-        maps.push(map);
+        maps.push(OccupancyMap::new(boxes));
     }
     let global_to_local: Vec<usize> = (0..samples + step).map(|i| i / step).collect();
     let ego = ego_coords(scene.ego[idx::X], scene.ego[idx::Y], scene.ego[idx::HEADING], &scene.vehicle);
@@ -329,7 +336,8 @@ impl Generator<'_> {
         let mut leader = Leader::default();
         for &p in batch {
             let ego_progress = unroll.progress[p][t - 1];
-            let ahead: Vec<&(&OccupiedBox, f64)> = objects.iter().filter(|(_, progress)| *progress > ego_progress).collect();
+            let ahead: Vec<&(&OccupiedBox, f64)> =
+                objects.iter().filter(|(_, progress)| *progress > ego_progress).collect();
             if !ahead.is_empty() {
                 let s = &unroll.states[p][t - 1];
                 let ego = ego_coords(s[idx::X], s[idx::Y], s[idx::HEADING], &self.vehicle);
@@ -363,7 +371,13 @@ impl Generator<'_> {
         self.update_leaders(unroll, lateral, batch, t);
         for &p in batch {
             let policy = &self.policies[unroll.longitudinal_idx[p]];
-            let (s, v) = step(policy, unroll.progress[p][t - 1], unroll.velocity[p][t - 1], &unroll.leaders[p][t], crate::state::DT);
+            let (s, v) = step(
+                policy,
+                unroll.progress[p][t - 1],
+                unroll.velocity[p][t - 1],
+                &unroll.leaders[p][t],
+                crate::state::DT,
+            );
             unroll.progress[p][t] = s;
             unroll.velocity[p][t] = v;
             let pose = self.paths[lateral].interpolate(s);
@@ -438,7 +452,13 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
         .collect();
     let map: DrivableMap = scene.drivable_map();
     let line = centerline.line.clone();
-    let ctx = ScoringContext { observation: &observation, map: &map, centerline: &line, vehicle: scene.vehicle, config: config.scorer };
+    let ctx = ScoringContext {
+        observation: &observation,
+        map: &map,
+        centerline: &line,
+        vehicle: scene.vehicle,
+        config: config.scorer,
+    };
     let scores = score_batch(&ctx, &simulated);
     let mut selected = 0;
     for (i, s) in scores.score.iter().enumerate() {

@@ -83,7 +83,10 @@ impl Scene {
 /// Checks a proposal before simulation.
 pub fn validate_proposal(i: usize, proposal: &[[f64; 3]]) -> Result<(), PdmError> {
     if proposal.len() != NUM_POSES {
-        return Err(invalid(format!("proposal {i} has {} poses; a proposal is {NUM_POSES} poses at 0.1 … 4.0 s", proposal.len())));
+        return Err(invalid(format!(
+            "proposal {i} has {} poses; a proposal is {NUM_POSES} poses at 0.1 … 4.0 s",
+            proposal.len()
+        )));
     }
     if !proposal.iter().all(|p| finite(p)) {
         return Err(invalid(format!("proposal {i} has a non-finite pose")));
@@ -122,8 +125,10 @@ pub fn evaluate(
     let simulator = SimulatorConfig::default();
     let mut interpolated = Vec::with_capacity(proposals.len() + 1);
     interpolated.push(*reference);
-    interpolated.extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
-    let simulated: Vec<[State; NUM_STATES]> = interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
+    interpolated
+        .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
+    let simulated: Vec<[State; NUM_STATES]> =
+        interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
     let map = scene.drivable_map();
     let centerline = scene.centerline();
     let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };

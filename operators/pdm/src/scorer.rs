@@ -60,7 +60,12 @@ impl ScorerConfig {
 
     /// NAVSIM v1.0: DDC multiplicative with its proposal-axis window, EP threshold 0.1 m.
     pub fn navsim_v1_0() -> Self {
-        Self { progress_distance_threshold: 0.1, ddc_multiplicative: true, ddc_v10_window_bug: true, ..Self::navsim_v1_1() }
+        Self {
+            progress_distance_threshold: 0.1,
+            ddc_multiplicative: true,
+            ddc_v10_window_bug: true,
+            ..Self::navsim_v1_1()
+        }
     }
 
     /// The paper's formula NC·DAC·DDC·(5·TTC + 2·C + 5·EP)/12, with v1.1's time-window DDC.
@@ -153,7 +158,9 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let config = &ctx.config;
     let observation = ctx.observation;
     let map = ctx.map;
-    let coords: Vec<[Point; 5]> = states.iter().map(|s| ego_coords(s[idx::X], s[idx::Y], s[idx::HEADING], &ctx.vehicle)).collect();
+    let coords: [[Point; 5]; NUM_STATES] = std::array::from_fn(|t| {
+        ego_coords(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], &ctx.vehicle)
+    });
 
     // Ego areas.
     let mut multiple_lanes = [false; NUM_STATES];
@@ -248,14 +255,22 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     for t in 0..NUM_STATES {
         let s = &states[t];
         let speed = s[idx::VX].hypot(s[idx::VY]);
-        let (dx_per_s, dy_per_s) = (s[idx::HEADING].cos() * speed, s[idx::HEADING].sin() * speed);
+        let (sin, cos) = s[idx::HEADING].sin_cos();
+        let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
         let mut in_intersection: Option<bool> = None;
+        if speed < config.stopped_speed_threshold {
+            continue; // a stopped ego is never in a TTC infraction
+        }
         for f in [0usize, 3, 6, 9] {
             let delta_t = f as f64 * crate::state::DT;
-            let projected: [Point; 4] = std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
+            let projected: [Point; 4] =
+                std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
             let aabb = Aabb::of(&projected);
             for b in observation.at(t + f).candidates(&aabb) {
-                if ttc_ignored.contains(&b.object) || speed < config.stopped_speed_threshold || !convex_intersects(&projected, &b.corners) {
+                if ttc_ignored.contains(&b.object)
+                    || speed < config.stopped_speed_threshold
+                    || !convex_intersects(&projected, &b.corners)
+                {
                     continue;
                 }
                 let special_area = multiple_lanes[t]
@@ -328,7 +343,8 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
     } else {
         multiplicative.iter().map(|m| if *m == 0.0 { 0.0 } else { 1.0 }).collect()
     };
-    let (weighted_ddc, ddc_weight) = if config.ddc_multiplicative { (false, 0.0) } else { (true, config.driving_direction_weight) };
+    let (weighted_ddc, ddc_weight) =
+        if config.ddc_multiplicative { (false, 0.0) } else { (true, config.driving_direction_weight) };
     let weight_sum = config.progress_weight + config.ttc_weight + config.comfortable_weight + ddc_weight;
     let score = (0..n)
         .map(|i| {
@@ -342,7 +358,13 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
             multiplicative[i] * (weighted / weight_sum)
         })
         .collect();
-    BatchScores { proposals, driving_direction_compliance: ddc, multiplicative_product: multiplicative, ego_progress, score }
+    BatchScores {
+        proposals,
+        driving_direction_compliance: ddc,
+        multiplicative_product: multiplicative,
+        ego_progress,
+        score,
+    }
 }
 
 /// Scores a batch of simulated proposals in one call (EP normalised over all of them).

@@ -7,7 +7,9 @@
 //! (the matrices are products of a triangular pattern and per-row weights). The equations are
 //! symmetric positive definite, so both give the same solution up to rounding.
 
-use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle, idx, normalize_angle, principal_value};
+use crate::state::{
+    NUM_POSES, NUM_STATES, State, Vehicle, idx, normalize_angle_fast as normalize_angle, principal_value,
+};
 
 /// The tracker's discretisation time, s (`discretization_time`).
 pub const TRACKER_DT: f64 = 0.1;
@@ -55,36 +57,99 @@ impl Default for SimulatorConfig {
 
 const M: usize = NUM_POSES;
 
-/// Solves `N x = b` for a symmetric positive definite `N` (row-major M × M) in place.
-fn cholesky_solve(n: &mut [f64; M * M], b: &mut [f64; M]) {
+/// Dot product of two equally long slices with four accumulators (the order of the sum
+/// differs from a plain loop only in rounding).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (mut s0, mut s1, mut s2, mut s3) = (0.0, 0.0, 0.0, 0.0);
+    let mut i = 0;
+    while i + 4 <= n {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+        i += 4;
+    }
+    while i < n {
+        s0 += a[i] * b[i];
+        i += 1;
+    }
+    (s0 + s1) + (s2 + s3)
+}
+
+/// Cholesky factor L (lower, row-major) of a symmetric positive definite M × M matrix, in place.
+fn cholesky_factor(n: &mut [f64; M * M]) {
     for j in 0..M {
-        let mut d = n[j * M + j];
-        for k in 0..j {
-            d -= n[j * M + k] * n[j * M + k];
-        }
-        let d = d.max(f64::MIN_POSITIVE).sqrt();
-        n[j * M + j] = d;
+        let (head, rest) = n.split_at_mut(j * M);
+        let _ = head;
+        let row_j = &mut rest[..M];
+        let d = (row_j[j] - dot(&row_j[..j], &row_j[..j])).max(f64::MIN_POSITIVE).sqrt();
+        row_j[j] = d;
+        let row_j: [f64; M] = row_j.try_into().expect("row of M");
         for i in j + 1..M {
-            let mut s = n[i * M + j];
-            for k in 0..j {
-                s -= n[i * M + k] * n[j * M + k];
-            }
-            n[i * M + j] = s / d;
+            let row_i = &mut n[i * M..i * M + M];
+            row_i[j] = (row_i[j] - dot(&row_i[..j], &row_j[..j])) / d;
         }
     }
+}
+
+/// Solves L Lᵀ x = b in place for a factor from [`cholesky_factor`].
+fn cholesky_substitute(l: &[f64; M * M], b: &mut [f64; M]) {
     for i in 0..M {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= n[i * M + k] * b[k];
-        }
-        b[i] = s / n[i * M + i];
+        let row = &l[i * M..i * M + i];
+        b[i] = (b[i] - dot(row, &b[..i])) / l[i * M + i];
     }
     for i in (0..M).rev() {
         let mut s = b[i];
         for k in i + 1..M {
-            s -= n[k * M + i] * b[k];
+            s -= l[k * M + i] * b[k];
         }
-        b[i] = s / n[i * M + i];
+        b[i] = s / l[i * M + i];
+    }
+}
+
+/// The velocity fit's normal matrix AᵀA + λRᵀR does not depend on the proposal: column j of A
+/// holds w_j (cos θ_i, sin θ_i) in the rows i ≥ j, so (AᵀA)_{jk} = w_j w_k Σ_{i ≥ max(j,k)}
+/// (cos² + sin²) = w_j w_k (M − max(j, k)). Its Cholesky factor is computed once per
+/// configuration. (NAVSIM forms the sum from the actual cos² + sin², which differs from 1 by
+/// rounding only: the solutions agree to about 1e-13.)
+fn velocity_factor(config: &SimulatorConfig) -> Box<[f64; M * M]> {
+    let dt = TRACKER_DT;
+    let weight = |j: usize| if j == 0 { dt } else { dt * dt };
+    let mut n = Box::new([0.0; M * M]);
+    for j in 0..M {
+        for k in 0..M {
+            n[j * M + k] = weight(j) * weight(k) * (M - j.max(k)) as f64;
+        }
+    }
+    add_jerk_penalty(&mut n, config.jerk_penalty);
+    cholesky_factor(&mut n);
+    n
+}
+
+/// "Jerk" penalty λ RᵀR with R = [0 | D], D nuPlan's `_make_banded_difference_matrix(M − 2)`.
+/// That helper writes `+I` one column right and then `−I` over the columns before the last,
+/// which wipes every `+1` but the last row's: D is −1 on the diagonal plus one `+1` in its
+/// bottom-right corner. The penalty is therefore a ridge on a_0 … a_{M−3} and a true difference
+/// only for the last pair; reproduced as NAVSIM computes it.
+fn add_jerk_penalty(n: &mut [f64; M * M], jerk_penalty: f64) {
+    for r in 0..M - 2 {
+        n[(r + 1) * M + (r + 1)] += jerk_penalty;
+    }
+    let (a, c) = (M - 2, M - 1);
+    n[c * M + c] += jerk_penalty;
+    n[a * M + c] -= jerk_penalty;
+    n[c * M + a] -= jerk_penalty;
+}
+
+/// The factor for `config`: shared for the default jerk penalty, computed afresh otherwise.
+fn with_velocity_factor<R>(config: &SimulatorConfig, f: impl FnOnce(&[f64; M * M]) -> R) -> R {
+    static DEFAULT: std::sync::OnceLock<Box<[f64; M * M]>> = std::sync::OnceLock::new();
+    if config.jerk_penalty == SimulatorConfig::default().jerk_penalty {
+        f(DEFAULT.get_or_init(|| velocity_factor(&SimulatorConfig::default())))
+    } else {
+        f(&velocity_factor(config))
     }
 }
 
@@ -116,55 +181,52 @@ pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConf
     }
     let weight = |j: usize| if j == 0 { dt } else { dt2 };
 
-    // Velocity fit: columns j of A hold w_j (cos, sin) in the rows i ≥ j, so AᵀA[j][k] =
-    // w_j w_k Σ_{i ≥ max(j,k)} (cos² + sin²) and (Aᵀy)_j = w_j Σ_{i ≥ j} (cos dx + sin dy).
-    let mut suffix_norm = [0.0; M + 1];
-    let mut suffix_proj = [0.0; M + 1];
-    for i in (0..M).rev() {
-        suffix_norm[i] = suffix_norm[i + 1] + (cos[i] * cos[i] + sin[i] * sin[i]);
-        suffix_proj[i] = suffix_proj[i + 1] + (cos[i] * dx[i] + sin[i] * dy[i]);
-    }
-    let mut n = [0.0; M * M];
+    // Velocity fit: (Aᵀy)_j = w_j Σ_{i ≥ j} (cos dx + sin dy), against the shared factor.
     let mut b = [0.0; M];
-    for j in 0..M {
-        b[j] = weight(j) * suffix_proj[j];
-        for k in 0..M {
-            n[j * M + k] = weight(j) * weight(k) * suffix_norm[j.max(k)];
-        }
+    let mut suffix = 0.0;
+    for i in (0..M).rev() {
+        suffix += cos[i] * dx[i] + sin[i] * dy[i];
+        b[i] = weight(i) * suffix;
     }
-    // "Jerk" penalty λ RᵀR with R = [0 | D], D nuPlan's `_make_banded_difference_matrix(M − 2)`.
-    // That helper writes `+I` one column right and then `−I` over the columns before the last,
-    // which wipes every `+1` but the last row's: D is −1 on the diagonal plus one `+1` in its
-    // bottom-right corner. The penalty is therefore a ridge on a_0 … a_{M−3} and a true
-    // difference only for the last pair; reproduced as NAVSIM computes it.
-    for r in 0..M - 2 {
-        n[(r + 1) * M + (r + 1)] += config.jerk_penalty;
-    }
-    let (a, c) = (M - 2, M - 1);
-    n[c * M + c] += config.jerk_penalty;
-    n[a * M + c] -= config.jerk_penalty;
-    n[c * M + a] -= config.jerk_penalty;
-    cholesky_solve(&mut n, &mut b);
+    with_velocity_factor(config, |factor| cholesky_substitute(factor, &mut b));
     let mut velocity = [0.0; M];
     integrate_profile(b[0], &b[1..], &mut velocity);
 
-    // Curvature fit: A[i][0] = v_i dt, A[i][j] = v_i dt² for 1 ≤ j ≤ i.
-    let mut suffix_v2 = [0.0; M + 1];
-    let mut suffix_vy = [0.0; M + 1];
-    for i in (0..M).rev() {
-        suffix_v2[i] = suffix_v2[i + 1] + velocity[i] * velocity[i];
-        suffix_vy[i] = suffix_vy[i + 1] + velocity[i] * dheading[i];
+    // Curvature fit: A = V L W with V = diag(v), L lower-triangular ones, W = diag(dt, dt², …).
+    // With z = L W x the ridge problem ‖y − A x‖² + xᵀQx becomes ‖y − V z‖² + zᵀ T z, T =
+    // L⁻ᵀ W⁻¹ Q W⁻¹ L⁻¹ tridiagonal, so (V² + T) z = V y is solved in O(M) and
+    // x_j = (z_j − z_{j−1}) / w_j. Same minimiser as NAVSIM's pinv of (AᵀA + Q), to rounding.
+    let q = |j: usize| if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
+    let g: [f64; M] = std::array::from_fn(|j| q(j) / (weight(j) * weight(j)));
+    let mut diag = [0.0; M];
+    let mut off = [0.0; M]; // off[j] = T[j][j+1] = T[j+1][j]
+    let mut rhs = [0.0; M];
+    for j in 0..M {
+        diag[j] = velocity[j] * velocity[j] + g[j] + if j + 1 < M { g[j + 1] } else { 0.0 };
+        if j + 1 < M {
+            off[j] = -g[j + 1];
+        }
+        rhs[j] = velocity[j] * dheading[j];
     }
-    let mut n = [0.0; M * M];
+    // Thomas algorithm (the matrix is symmetric positive definite: no pivoting needed).
+    let mut c_prime = [0.0; M];
+    let mut d_prime = [0.0; M];
+    c_prime[0] = off[0] / diag[0];
+    d_prime[0] = rhs[0] / diag[0];
+    for j in 1..M {
+        let denominator = diag[j] - off[j - 1] * c_prime[j - 1];
+        c_prime[j] = if j + 1 < M { off[j] / denominator } else { 0.0 };
+        d_prime[j] = (rhs[j] - off[j - 1] * d_prime[j - 1]) / denominator;
+    }
+    let mut z = [0.0; M];
+    z[M - 1] = d_prime[M - 1];
+    for j in (0..M - 1).rev() {
+        z[j] = d_prime[j] - c_prime[j] * z[j + 1];
+    }
     let mut b = [0.0; M];
     for j in 0..M {
-        b[j] = weight(j) * suffix_vy[j];
-        for k in 0..M {
-            n[j * M + k] = weight(j) * weight(k) * suffix_v2[j.max(k)];
-        }
-        n[j * M + j] += if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
+        b[j] = (z[j] - if j > 0 { z[j - 1] } else { 0.0 }) / weight(j);
     }
-    cholesky_solve(&mut n, &mut b);
     let mut curvature = [0.0; M];
     integrate_profile(b[0], &b[1..], &mut curvature);
     (velocity, curvature)
@@ -232,8 +294,8 @@ fn track(
     for (i, ei) in e.iter_mut().enumerate() {
         *ei = a[i][0] * x0[0] + a[i][1] * x0[1] + a[i][2] * x0[2] + g[i];
     }
-    e[1] = e[1].sin().atan2(e[1].cos());
-    e[2] = e[2].sin().atan2(e[2].cos());
+    e[1] = normalize_angle(e[1]);
+    e[2] = normalize_angle(e[2]);
     let q = config.q_lateral;
     let btq = [bm[0] * q[0], bm[1] * q[1], bm[2] * q[2]];
     let inv = -1.0 / (btq[0] * bm[0] + btq[1] * bm[1] + btq[2] * bm[2] + config.r_lateral);
@@ -242,7 +304,13 @@ fn track(
 }
 
 /// One kinematic-bicycle step.
-fn propagate(state: &State, accel_cmd: f64, steering_rate_cmd: f64, config: &SimulatorConfig, wheel_base: f64) -> State {
+fn propagate(
+    state: &State,
+    accel_cmd: f64,
+    steering_rate_cmd: f64,
+    config: &SimulatorConfig,
+    wheel_base: f64,
+) -> State {
     let dt = SIM_DT;
     let accel = state[idx::AX];
     let steering = state[idx::STEERING_ANGLE];
@@ -258,7 +326,8 @@ fn propagate(state: &State, accel_cmd: f64, steering_rate_cmd: f64, config: &Sim
     out[idx::HEADING] = principal_value(heading + v * steering.tan() / wheel_base * dt);
     out[idx::VX] = v + updated_accel * dt;
     out[idx::VY] = 0.0;
-    out[idx::STEERING_ANGLE] = (steering + updated_steering_rate * dt).clamp(-config.max_steering_angle, config.max_steering_angle);
+    out[idx::STEERING_ANGLE] =
+        (steering + updated_steering_rate * dt).clamp(-config.max_steering_angle, config.max_steering_angle);
     out[idx::ANGULAR_VELOCITY] = out[idx::VX] * out[idx::STEERING_ANGLE].tan() / wheel_base;
     out[idx::AX] = updated_accel;
     out[idx::AY] = 0.0;
@@ -268,7 +337,12 @@ fn propagate(state: &State, accel_cmd: f64, steering_rate_cmd: f64, config: &Sim
 }
 
 /// Simulates one proposal (41 tracker-input states) from the real initial ego state.
-pub fn simulate(initial: &State, proposal: &[State; NUM_STATES], vehicle: &Vehicle, config: &SimulatorConfig) -> [State; NUM_STATES] {
+pub fn simulate(
+    initial: &State,
+    proposal: &[State; NUM_STATES],
+    vehicle: &Vehicle,
+    config: &SimulatorConfig,
+) -> [State; NUM_STATES] {
     let mut poses = [[0.0; 3]; NUM_STATES];
     for (pose, s) in poses.iter_mut().zip(proposal) {
         *pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];

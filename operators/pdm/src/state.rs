@@ -38,7 +38,13 @@ pub struct Vehicle {
 }
 
 impl Vehicle {
-    pub const PACIFICA: Vehicle = Vehicle { width: 1.1485 * 2.0, front_length: 4.049, rear_length: 1.127, length: 4.049 + 1.127, wheel_base: 3.089 };
+    pub const PACIFICA: Vehicle = Vehicle {
+        width: 1.1485 * 2.0,
+        front_length: 4.049,
+        rear_length: 1.127,
+        length: 4.049 + 1.127,
+        wheel_base: 3.089,
+    };
 
     pub fn half_length(&self) -> f64 {
         self.length / 2.0
@@ -70,16 +76,24 @@ pub const CENTER: usize = 4;
 /// Translates `center` by `lon` along `heading` and `lat` to its left, as NAVSIM's
 /// `translate_lon_and_lat` does (same operation order, so the same floats).
 #[inline]
-pub fn translate_lon_lat(center: [f64; 2], cos: f64, sin: f64, cos_left: f64, sin_left: f64, lon: f64, lat: f64) -> [f64; 2] {
+pub fn translate_lon_lat(
+    center: [f64; 2],
+    cos: f64,
+    sin: f64,
+    cos_left: f64,
+    sin_left: f64,
+    lon: f64,
+    lat: f64,
+) -> [f64; 2] {
     [center[0] + (lat * cos_left + lon * cos), center[1] + (lat * sin_left + lon * sin)]
 }
 
 /// The ego's box points for a rear-axle pose.
 #[inline]
 pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords {
-    let (sin, cos) = (heading.sin(), heading.cos());
+    let (sin, cos) = heading.sin_cos();
     let left = heading + std::f64::consts::FRAC_PI_2;
-    let (sin_left, cos_left) = (left.sin(), left.cos());
+    let (sin_left, cos_left) = left.sin_cos();
     let r = vehicle.rear_axle_to_center();
     let center = [x + r * cos, y + r * sin];
     let (hl, hw) = (vehicle.half_length(), vehicle.half_width());
@@ -96,6 +110,13 @@ pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords 
 #[inline]
 pub fn normalize_angle(a: f64) -> f64 {
     a.sin().atan2(a.cos())
+}
+
+/// [`normalize_angle`] for the hot loops: angles already well inside (−π, π] are returned as
+/// they are (the round trip through sin, cos and atan2 changes them by an ulp at most).
+#[inline]
+pub fn normalize_angle_fast(a: f64) -> f64 {
+    if a.abs() <= 3.0 { a } else { normalize_angle(a) }
 }
 
 /// nuPlan's `principal_value`: `(a + π) mod 2π − π` with a floored modulo.

@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
+use crate::PdmError;
 use crate::scene::Proposal;
 use crate::state::NUM_POSES;
-use crate::PdmError;
 
 /// Reads a vocabulary from `.npy` bytes.
 pub fn from_npy_bytes(bytes: &[u8], path: &str) -> Result<Vec<Proposal>, PdmError> {

@@ -27,6 +27,14 @@ fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, file: &str) -> Res
 }
 
 pub fn parse(bytes: &[u8], source_file: &str, map_id: &str) -> Result<(SceneRow, Vec<ErrorRow>), ErrorRow> {
+    // The Parquet decoder is not guaranteed panic-free on corrupt input; a corrupt file must
+    // become an `errors` row.
+    std::panic::catch_unwind(|| parse_unguarded(bytes, source_file, map_id)).unwrap_or_else(|_| {
+        Err(Problems::file_error(source_file, "corrupt Parquet file: the decoder failed on its structure"))
+    })
+}
+
+fn parse_unguarded(bytes: &[u8], source_file: &str, map_id: &str) -> Result<(SceneRow, Vec<ErrorRow>), ErrorRow> {
     let file_error = |m: String| Problems::file_error(source_file, m);
     let reader = ParquetRecordBatchReaderBuilder::try_new(Bytes::copy_from_slice(bytes))
         .and_then(|b| b.build())

@@ -209,11 +209,19 @@ pub fn parse_csv(
 }
 
 fn read_ipc(bytes: &[u8], source_file: &str) -> Result<Vec<RecordBatch>, ErrorRow> {
-    let reader = FileReader::try_new(Cursor::new(bytes.to_vec()), None)
-        .map_err(|e| Problems::file_error(source_file, format!("not an Arrow IPC (feather v2) file: {e}")))?;
-    reader
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| Problems::file_error(source_file, format!("cannot decode a record batch: {e}")))
+    // arrow-ipc 60 can panic on corrupt files instead of returning an error (fuzzing found an
+    // out-of-bounds slice in its reader); a corrupt file must become an `errors` row, so the
+    // decoder runs behind `catch_unwind`.
+    let decoded = std::panic::catch_unwind(|| {
+        let reader = FileReader::try_new(Cursor::new(bytes.to_vec()), None)
+            .map_err(|e| format!("not an Arrow IPC (feather v2) file: {e}"))?;
+        reader.collect::<Result<Vec<_>, _>>().map_err(|e| format!("cannot decode a record batch: {e}"))
+    });
+    match decoded {
+        Ok(Ok(batches)) => Ok(batches),
+        Ok(Err(message)) => Err(Problems::file_error(source_file, message)),
+        Err(_) => Err(Problems::file_error(source_file, "corrupt Arrow IPC file: the decoder failed on its structure")),
+    }
 }
 
 fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, source_file: &str) -> Result<&'a T, ErrorRow> {

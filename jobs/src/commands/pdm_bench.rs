@@ -1,0 +1,213 @@
+//! `collisiongen pdm bench`: the time per proposal to simulate and to score, beside NAVSIM's.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pdm::scene::{Normalisation, Proposal, evaluate};
+use pdm::scorer::{ScoringContext, aggregate, score_proposal};
+use pdm::simulate::{SimulatorConfig, simulate};
+use pdm::state::{NUM_STATES, State};
+use pdm::trajectory::proposal_states;
+use rayon::prelude::*;
+use serde_json::Value;
+
+use crate::summary::TextTable;
+
+/// Time the PDM simulator and scorer per proposal, single-threaded, beside NAVSIM v1.1.
+///
+/// Reads the three bench scenes NAVSIM was timed on (bench_a0, bench_a10, bench_a30 in
+/// --scenes, with navsim_v1_1_timings.json) and the planning vocabulary (--vocab). For each
+/// scene it first reproduces NAVSIM's k = 1024 metrics (batch [PDM-Closed, 1024 proposals]),
+/// then times batches of 1 + k vocabulary proposals: conversion to states, simulation, scoring,
+/// each divided by 1 + k, on one thread; and the largest batch on every core with rayon.
+/// Prints tables; writes nothing.
+///
+/// Example: collisiongen pdm bench --k 64,1024,8192
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct BenchArgs {
+    /// Folder with bench_a*.inputs.json, proposals_4096.json and navsim_v1_1_timings.json.
+    #[arg(long, default_value = "tests/pdm_speed")]
+    pub scenes: PathBuf,
+    /// Planning vocabulary, .npy [k, 40, 3].
+    #[arg(long, default_value = "data/vocab/hydra_8192.npy")]
+    pub vocab: PathBuf,
+    /// Batch sizes k (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "64,256,1024,4096,8192")]
+    pub k: Vec<usize>,
+    /// Repetitions per measurement (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+}
+
+fn read_json(path: &PathBuf) -> Result<Value> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))?)
+}
+
+fn reference_row(doc: &Value) -> Result<[State; NUM_STATES]> {
+    let rows: Vec<Vec<f64>> = serde_json::from_value(doc["pdm_closed"]["interpolated_states_41"].clone())
+        .context("bench scene without pdm_closed.interpolated_states_41")?;
+    if rows.len() != NUM_STATES || rows.iter().any(|r| r.len() != 11) {
+        bail!("pdm_closed.interpolated_states_41 must be [41][11]");
+    }
+    Ok(std::array::from_fn(|t| std::array::from_fn(|k| rows[t][k])))
+}
+
+/// Seconds of to-states, simulation and scoring for one batch, on the calling thread.
+fn time_batch(
+    scene: &pdm::scene::Scene,
+    observation: &pdm::observation::Observation,
+    reference: &[State; NUM_STATES],
+    proposals: &[Proposal],
+) -> [f64; 3] {
+    let simulator = SimulatorConfig::default();
+    let t0 = Instant::now();
+    let mut interpolated = Vec::with_capacity(proposals.len() + 1);
+    interpolated.push(*reference);
+    interpolated.extend(proposals.iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)));
+    let t1 = Instant::now();
+    let simulated: Vec<[State; NUM_STATES]> =
+        interpolated.iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
+    let t2 = Instant::now();
+    let map = scene.drivable_map();
+    let centerline = scene.centerline();
+    let ctx = ScoringContext {
+        observation,
+        map: &map,
+        centerline: &centerline,
+        vehicle: scene.vehicle,
+        config: Default::default(),
+    };
+    let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
+    let t3 = Instant::now();
+    std::hint::black_box(scores);
+    [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()]
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let vocab = pdm::vocab::from_npy(&args.vocab)?;
+    let timings = read_json(&args.scenes.join("navsim_v1_1_timings.json"))?;
+    let all_4096 = read_json(&args.scenes.join("proposals_4096.json"))?;
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let mut table = TextTable::new(&[
+        "scene",
+        "agents",
+        "k",
+        "to_states µs/prop",
+        "simulate µs/prop",
+        "score µs/prop",
+        "sim+score µs/prop",
+        "NAVSIM sim+score ms/prop",
+        "speed-up",
+    ]);
+    let mut parallel = TextTable::new(&["scene", "k", "1 thread ms", "all threads ms", "threads", "speed-up"]);
+    for name in ["bench_a0", "bench_a10", "bench_a30"] {
+        let doc = read_json(&args.scenes.join(format!("{name}.inputs.json")))?;
+        let case = pdm::case::parse(doc.clone()).with_context(|| format!("{name}: bench scene"))?;
+        let reference = reference_row(&doc)?;
+        let observation = case.scene.logged_observation();
+
+        // NAVSIM's k = 1024 metrics on its own proposals.
+        let proposals_1024: Vec<Proposal> =
+            serde_json::from_value::<Vec<Vec<[f64; 3]>>>(all_4096["proposals_local_xyh"].clone())?
+                .into_iter()
+                .take(1024)
+                .map(|p| std::array::from_fn(|t| p[t]))
+                .collect();
+        let evaluation =
+            evaluate(&case.scene, &observation, &reference, &proposals_1024, case.config, Normalisation::Batch);
+        let ours = pdm::case::metrics_json(&evaluation.scores);
+        let differences = pdm::case::compare_metrics(
+            "k1024",
+            &doc["reference_outputs_k1024"]["metrics"],
+            &ours,
+            pdm::check::TOLERANCE,
+        );
+        let failed: Vec<_> = differences.iter().filter(|d| !d.ok()).collect();
+        println!(
+            "{name}: NAVSIM's k = 1024 metrics {} ({} keys, largest continuous difference {:.1e})",
+            if failed.is_empty() { "reproduced" } else { "NOT reproduced" },
+            differences.len(),
+            differences.iter().filter(|d| d.tolerance > 0.0).filter_map(|d| d.max_abs).fold(0.0, f64::max)
+        );
+        for d in &failed {
+            println!("  {} differs by {:?}", d.key, d.max_abs);
+        }
+        let agents = case.scene.agents.len();
+        for &k in &args.k {
+            let k = k.min(vocab.len());
+            let proposals = &vocab[..k];
+            let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
+                .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)))
+                .collect();
+            let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
+            let (conv, sim, score) = (per(0), per(1), per(2));
+            let navsim = timings.pointer(&format!("/scenes/{name}/by_k/{k}")).map(|t| {
+                let f = |key: &str| {
+                    t[key].as_str().and_then(|s| s.parse::<f64>().ok()).or_else(|| t[key].as_f64()).unwrap_or(f64::NAN)
+                };
+                f("simulate_ms_per_proposal") + f("score_ms_per_proposal")
+            });
+            table.row(vec![
+                name.to_string(),
+                agents.to_string(),
+                k.to_string(),
+                format!("{conv:.2}"),
+                format!("{sim:.2}"),
+                format!("{score:.2}"),
+                format!("{:.2}", sim + score),
+                navsim.map_or("–".into(), |n| format!("{n:.3}")),
+                navsim.map_or("–".into(), |n| format!("{:.0}×", n * 1000.0 / (sim + score))),
+            ]);
+        }
+        // One large batch on every core.
+        let k = args.k.iter().copied().max().unwrap_or(1024).min(vocab.len());
+        let proposals = &vocab[..k];
+        let single = median(
+            (0..args.repeat.max(1))
+                .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)).iter().sum())
+                .collect(),
+        );
+        let all = median(
+            (0..args.repeat.max(1))
+                .map(|_| {
+                    let t = Instant::now();
+                    std::hint::black_box(evaluate(
+                        &case.scene,
+                        &observation,
+                        &reference,
+                        proposals,
+                        case.config,
+                        Normalisation::Batch,
+                    ));
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
+        parallel.row(vec![
+            name.to_string(),
+            k.to_string(),
+            format!("{:.1}", single * 1e3),
+            format!("{:.1}", all * 1e3),
+            rayon::current_num_threads().to_string(),
+            format!("{:.2}×", single / all),
+        ]);
+    }
+    println!(
+        "\nsingle-threaded, per proposal (median of {} runs; NAVSIM v1.1 on one core of the same kind of machine):",
+        args.repeat
+    );
+    print!("{}", table.render());
+    println!("\nthe largest batch, to-states + simulate + score:");
+    print!("{}", parallel.render());
+    let _ = (0..1).into_par_iter();
+    Ok(())
+}
