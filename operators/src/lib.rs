@@ -12,5 +12,6 @@
 pub mod geom;
 pub mod ingest;
 pub mod lane_index;
+pub mod pdm_scene;
 pub mod regions;
 pub mod render;

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use operators::render::Picture;
-use operators::render::draw::{Frame, MapLayers, draw_region, draw_scene};
+use operators::render::draw::{Frame, MapLayers, Overlay, draw_region, draw_scene};
+use operators::render::Rgba;
 use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, RegionRow, SceneRow};
 
 use super::open_output;
@@ -56,6 +57,18 @@ pub struct RenderArgs {
     /// Seconds of fading history behind each box in scene pictures.
     #[arg(long, default_value_t = 3.0)]
     pub history: f64,
+    /// With --scene: plan from --step with these planners and draw their 4 s trajectories
+    /// (with their NAVSIM PDM score against the log) and the logged ego future.
+    #[arg(long, value_enum, value_delimiter = ',', requires = "scene")]
+    pub plan: Vec<PlannerArg>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlannerArg {
+    /// NAVSIM's PDM-Closed: 15 IDM proposals on 3 paths, simulated, scored, best chosen.
+    PdmClosed,
+    /// One IDM policy at the speed limit along the route centerline.
+    Idm,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -82,6 +95,42 @@ impl Tables {
 
 fn file_name(id: &str) -> String {
     id.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// Plans from `step` of a scene and returns the trajectories to draw, each labelled with its
+/// NAVSIM PDM score (pairwise with PDM-Closed, against the logged future).
+fn plan_overlays(scene: &SceneRow, step: usize, planners: &[PlannerArg], tables: &Tables) -> Result<Vec<Overlay>> {
+    use operators::pdm_scene::{MapContext, scene_at};
+    use pdm::pdm_closed::{PdmClosedConfig, idm_planner, plan};
+    use pdm::scene::{Normalisation, evaluate, to_proposal};
+    let (lanes, areas, _) = tables.layers(&scene.map_id);
+    let context = MapContext::new(&lanes, &areas);
+    let scoring = scene_at(scene, scene.ego_index as usize, step, &context).map_err(anyhow::Error::msg)?;
+    let config = PdmClosedConfig::default();
+    let closed = plan(&scoring, &config);
+    let observation = scoring.logged_observation();
+    let mut overlays = Vec::new();
+    let ego = &scene.tracks[scene.ego_index as usize];
+    let logged: Vec<[f64; 2]> = (step..ego.valid.len().min(step + 41)).filter(|k| ego.valid[*k]).map(|k| [ego.x[k], ego.y[k]]).collect();
+    overlays.push(Overlay { points: logged, color: Rgba::rgb(60, 60, 60), label: Some("logged ego future".into()) });
+    for planner in planners {
+        let (states, name, color) = match planner {
+            PlannerArg::PdmClosed => (closed.states_41, "PDM-Closed", Rgba::rgb(44, 160, 44)),
+            PlannerArg::Idm => (idm_planner(&scoring, &config), "IDM", Rgba::rgb(255, 127, 14)),
+        };
+        let proposal = to_proposal(&scoring.ego, &states);
+        let evaluation = evaluate(&scoring, &observation, &closed.states_41, &[proposal], Default::default(), Normalisation::Pairwise);
+        let score = evaluation.scores.score[0];
+        let p = &evaluation.scores.proposals[0];
+        println!(
+            "{name}: PDM score {score:.3} (NC {} DAC {} TTC {} C {} EP {:.3})",
+            p.no_at_fault_collisions, p.drivable_area_compliance, p.time_to_collision_within_bound, p.comfort, evaluation.scores.ego_progress[0]
+        );
+        // Rear-axle path, drawn in the map frame.
+        let points = states.iter().map(|s| [s[0], s[1]]).collect();
+        overlays.push(Overlay { points, color, label: Some(format!("{name}: PDM score {score:.3}")) });
+    }
+    Ok(overlays)
 }
 
 /// Writes PATH.png and PATH.svg.
@@ -125,7 +174,15 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let scene = scenes.iter().find(|s| &s.scene_id == id).with_context(|| {
             format!("no scene `{id}` in {}; `collisiongen render --all` draws them all", output.location())
         })?;
-        return save(&scene_picture(scene, args.step), &default_path(id));
+        if args.plan.is_empty() {
+            return save(&scene_picture(scene, args.step), &default_path(id));
+        }
+        let step = args.step.unwrap_or(0);
+        let overlays = plan_overlays(scene, step, &args.plan, &tables)?;
+        let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);
+        let history = (args.history / scene.dt_s.max(1e-3)).round() as usize;
+        let picture = draw_scene(scene, &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks }, step, history, frame, &overlays);
+        return save(&picture, &default_path(&format!("{id}_plan")));
     }
     let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
     if let Some(id) = &args.region {

@@ -150,3 +150,15 @@ pub fn evaluate(
     };
     Evaluation { interpolated, simulated, scores }
 }
+
+/// A trajectory of 41 global states (t = 0 … 4 s) as a proposal: its poses at 0.1 … 4.0 s in
+/// the frame of the ego's initial rear axle.
+pub fn to_proposal(ego: &State, states: &[State; NUM_STATES]) -> Proposal {
+    let (x0, y0, h0) = (ego[crate::state::idx::X], ego[crate::state::idx::Y], ego[crate::state::idx::HEADING]);
+    let (s, c) = h0.sin_cos();
+    std::array::from_fn(|t| {
+        let state = &states[t + 1];
+        let (dx, dy) = (state[crate::state::idx::X] - x0, state[crate::state::idx::Y] - y0);
+        [c * dx + s * dy, -s * dx + c * dy, crate::state::normalize_angle(state[crate::state::idx::HEADING] - h0)]
+    })
+}

@@ -1,0 +1,212 @@
+//! A PDM scoring scene from the canonical tables: a logged scene at one step, seen from one of
+//! its vehicles, on its map.
+//!
+//! NAVSIM's metric cache takes the ego from the log, the 2 Hz boxes of every other object over
+//! the next 5 s, the drivable-area and lane polygons around the ego, the lanes of the route and
+//! its centerline. From our tables:
+//!
+//! * the ego's rear axle is its box centre moved back by the Pacifica's rear-axle-to-centre
+//!   distance (1.461 m); velocity and acceleration are turned into the body frame;
+//! * objects are sampled every 0.5 s from the step (the nearest logged step within 50 ms);
+//! * drivable areas become `DRIVABLE_AREA` polygons, lanes `LANE` (or `LANE_CONNECTOR` inside
+//!   intersections) polygons from their two boundaries;
+//! * the route starts on the vehicle lane nearest the rear axle whose direction is within 45° of
+//!   the ego heading, follows the successor nearest the ego's logged future (the straightest one
+//!   where the log ends) for at least 120 m, and includes the same-direction neighbours of every
+//!   route lane (NAVSIM's route holds every lane of the on-route roadblocks);
+//! * the centerline is the route chain's centerlines, resampled every 0.5 m.
+
+use std::collections::{BTreeSet, HashMap};
+
+use pdm::map::{Layer, MapPolygon};
+use pdm::observation::{AgentTrack, ObjectType};
+use pdm::scene::Scene;
+use pdm::state::{State, Vehicle, idx};
+use schemas::{DrivableAreaRow, LaneRow, Point2, SceneRow};
+
+use crate::geom::{cumulative_length, point_at, wrap_angle};
+use crate::lane_index::LaneIndex;
+use crate::regions::is_vehicle_lane;
+
+/// Radius around the ego within which map polygons and objects are kept, metres (NAVSIM's
+/// metric cache uses 100 m; objects that far cannot reach a 4 s ego trajectory).
+pub const KEEP_RADIUS_M: f64 = 120.0;
+/// Route length to follow, metres.
+pub const ROUTE_LENGTH_M: f64 = 120.0;
+
+/// The map layers of one map, with a lane index.
+pub struct MapContext<'a> {
+    pub lanes: &'a [LaneRow],
+    pub drivable_areas: &'a [DrivableAreaRow],
+    pub index: LaneIndex,
+    by_id: HashMap<i64, usize>,
+}
+
+impl<'a> MapContext<'a> {
+    pub fn new(lanes: &'a [LaneRow], drivable_areas: &'a [DrivableAreaRow]) -> Self {
+        let index = LaneIndex::build(lanes, is_vehicle_lane);
+        let by_id = lanes.iter().enumerate().map(|(i, l)| (l.lane_id, i)).collect();
+        Self { lanes, drivable_areas, index, by_id }
+    }
+
+    fn lane(&self, id: i64) -> Option<&'a LaneRow> {
+        self.by_id.get(&id).map(|&i| &self.lanes[i])
+    }
+}
+
+fn object_type(name: &str) -> ObjectType {
+    ObjectType::parse(name).unwrap_or(ObjectType::GenericObject)
+}
+
+/// The step whose time is nearest `t` (seconds since step 0), if within 50 ms.
+fn step_at(scene: &SceneRow, t: f64) -> Option<usize> {
+    let k = scene.step_time_s.partition_point(|&s| s < t);
+    [k.checked_sub(1), Some(k)]
+        .into_iter()
+        .flatten()
+        .filter(|&k| k < scene.step_time_s.len())
+        .min_by(|&a, &b| (scene.step_time_s[a] - t).abs().total_cmp(&(scene.step_time_s[b] - t).abs()))
+        .filter(|&k| (scene.step_time_s[k] - t).abs() <= 0.05)
+}
+
+fn lane_polygon(lane: &LaneRow) -> Vec<Point2> {
+    lane.left_boundary.iter().chain(lane.right_boundary.iter().rev()).copied().collect()
+}
+
+fn near(ring: &[Point2], centre: Point2, radius: f64) -> bool {
+    ring.iter().any(|p| (p[0] - centre[0]).abs() <= radius && (p[1] - centre[1]).abs() <= radius)
+}
+
+/// Builds the scoring scene of `scene` at `step`, with track `ego` as the ego.
+pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> Result<Scene, String> {
+    let track = scene.tracks.get(ego).ok_or_else(|| format!("{}: no track {ego}", scene.scene_id))?;
+    if !track.valid.get(step).copied().unwrap_or(false) {
+        return Err(format!("{}: track {} is not observed at step {step}", scene.scene_id, track.track_id));
+    }
+    let vehicle = Vehicle::PACIFICA;
+    let heading = track.heading[step];
+    let (sin, cos) = heading.sin_cos();
+    let r = vehicle.rear_axle_to_center();
+    let rear_axle = [track.x[step] - r * cos, track.y[step] - r * sin];
+    let body = |vx: f64, vy: f64| [vx * cos + vy * sin, -vx * sin + vy * cos];
+    let velocity = body(track.vx[step], track.vy[step]);
+    let acceleration = match (step.checked_sub(1), step + 1 < track.valid.len()) {
+        (Some(p), true) if track.valid[p] && track.valid[step + 1] => {
+            let dt = scene.step_time_s[step + 1] - scene.step_time_s[p];
+            body((track.vx[step + 1] - track.vx[p]) / dt, (track.vy[step + 1] - track.vy[p]) / dt)
+        }
+        _ => [0.0, 0.0],
+    };
+    let mut ego_state: State = [0.0; pdm::state::STATE_SIZE];
+    ego_state[idx::X] = rear_axle[0];
+    ego_state[idx::Y] = rear_axle[1];
+    ego_state[idx::HEADING] = heading;
+    ego_state[idx::VX] = velocity[0];
+    ego_state[idx::VY] = velocity[1];
+    ego_state[idx::AX] = acceleration[0];
+    ego_state[idx::AY] = acceleration[1];
+
+    // Objects at 2 Hz over the next 5 s.
+    let t0 = scene.step_time_s[step];
+    let centre = [track.x[step], track.y[step]];
+    let samples: Vec<(f64, usize)> = (0..=10).filter_map(|j| step_at(scene, t0 + 0.5 * j as f64).map(|k| (0.5 * j as f64, k))).collect();
+    let mut agents = Vec::new();
+    for (i, other) in scene.tracks.iter().enumerate() {
+        if i == ego {
+            continue;
+        }
+        let states: Vec<[f64; 6]> = samples
+            .iter()
+            .filter(|(_, k)| other.valid[*k])
+            .map(|(t, k)| [*t, other.x[*k], other.y[*k], other.heading[*k], other.vx[*k], other.vy[*k]])
+            .collect();
+        if states.is_empty() || !states.iter().any(|s| (s[1] - centre[0]).hypot(s[2] - centre[1]) <= KEEP_RADIUS_M) {
+            continue;
+        }
+        // The recording vehicle is an ordinary vehicle when another one is the ego.
+        let kind = if other.object_type == "EGO" { ObjectType::Vehicle } else { object_type(&other.object_type) };
+        agents.push(AgentTrack { token: other.track_id.clone(), object_type: kind, length: other.length_m, width: other.width_m, height: other.height_m, states });
+    }
+
+    // Map polygons around the ego.
+    let mut map_polygons = Vec::new();
+    for area in map.drivable_areas.iter().filter(|a| near(&a.polygon, centre, KEEP_RADIUS_M * 2.0)) {
+        map_polygons.push(MapPolygon::new(format!("area_{}", area.area_id), Layer::DrivableArea, area.polygon.clone()));
+    }
+    for lane in map.lanes.iter().filter(|l| is_vehicle_lane(l) && near(&lane_polygon(l), centre, KEEP_RADIUS_M)) {
+        let layer = if lane.is_intersection { Layer::LaneConnector } else { Layer::Lane };
+        map_polygons.push(MapPolygon::new(format!("lane_{}", lane.lane_id), layer, lane_polygon(lane)));
+    }
+
+    // Route: the start lane, then successors along the logged future.
+    let start = map
+        .index
+        .within(rear_axle, 5.0)
+        .into_iter()
+        .find(|n| wrap_angle(n.segment.heading() - heading).abs() < std::f64::consts::FRAC_PI_4)
+        .ok_or_else(|| format!("{}: no vehicle lane within 5 m of the ego heading its way at step {step}", scene.scene_id))?;
+    let future: Vec<Point2> = (step..track.valid.len()).filter(|k| track.valid[*k]).map(|k| [track.x[k], track.y[k]]).collect();
+    let mut chain = vec![map.lanes[start.segment.lane].lane_id];
+    let mut length = map.lanes[start.segment.lane].length_m;
+    while length < ROUTE_LENGTH_M && chain.len() < 64 {
+        let current = map.lane(*chain.last().expect("non-empty")).expect("indexed lane");
+        let end_heading = crate::geom::overall_heading(&current.centerline[current.centerline.len().saturating_sub(2)..]).unwrap_or(heading);
+        let next = current
+            .successors
+            .iter()
+            .filter_map(|id| map.lane(*id))
+            .filter(|l| !chain.contains(&l.lane_id))
+            .min_by(|a, b| {
+                let score = |l: &LaneRow| {
+                    let nearest_future = future
+                        .iter()
+                        .map(|p| l.centerline.iter().map(|c| (c[0] - p[0]).hypot(c[1] - p[1])).fold(f64::INFINITY, f64::min))
+                        .fold(f64::INFINITY, f64::min);
+                    let turn = crate::geom::overall_heading(&l.centerline).map_or(0.0, |h| wrap_angle(h - end_heading).abs());
+                    if future.len() > 5 { nearest_future } else { turn }
+                };
+                score(a).total_cmp(&score(b))
+            });
+        let Some(next) = next else { break };
+        length += next.length_m;
+        chain.push(next.lane_id);
+    }
+    let mut route: BTreeSet<i64> = chain.iter().copied().collect();
+    let mut frontier: Vec<i64> = chain.clone();
+    while let Some(id) = frontier.pop() {
+        let Some(lane) = map.lane(id) else { continue };
+        for (neighbor, same) in [
+            (lane.left_neighbor_id, lane.left_neighbor_same_direction),
+            (lane.right_neighbor_id, lane.right_neighbor_same_direction),
+        ] {
+            if let (Some(n), Some(true)) = (neighbor, same)
+                && route.insert(n)
+            {
+                frontier.push(n);
+            }
+        }
+    }
+    let route_lane_ids = route.iter().map(|id| format!("lane_{id}")).collect();
+    let mut points: Vec<Point2> = Vec::new();
+    for id in &chain {
+        let lane = map.lane(*id).expect("route lane");
+        for p in &lane.centerline {
+            if points.last().is_none_or(|q| (q[0] - p[0]).hypot(q[1] - p[1]) > 1e-6) {
+                points.push(*p);
+            }
+        }
+    }
+    let cumulative = cumulative_length(&points);
+    let total = *cumulative.last().unwrap_or(&0.0);
+    let count = (total / 0.5).floor() as usize + 1;
+    let centerline_xyh: Vec<[f64; 3]> = (0..count)
+        .map(|i| {
+            let (p, h) = point_at(&points, &cumulative, i as f64 * 0.5);
+            [p[0], p[1], h]
+        })
+        .collect();
+    let speed_limit_mps = map.lanes[start.segment.lane].speed_limit_mps;
+    let scoring = Scene { ego: ego_state, ego_time_us: 0, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
+    scoring.validate().map_err(|e| format!("{} seen from `{}` at step {step}: {e}", scene.scene_id, track.track_id))?;
+    Ok(scoring)
+}
