@@ -109,7 +109,8 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
     // Objects at 2 Hz over the next 5 s.
     let t0 = scene.step_time_s[step];
     let centre = [track.x[step], track.y[step]];
-    let samples: Vec<(f64, usize)> = (0..=10).filter_map(|j| step_at(scene, t0 + 0.5 * j as f64).map(|k| (0.5 * j as f64, k))).collect();
+    let samples: Vec<(f64, usize)> =
+        (0..=10).filter_map(|j| step_at(scene, t0 + 0.5 * j as f64).map(|k| (0.5 * j as f64, k))).collect();
     let mut agents = Vec::new();
     for (i, other) in scene.tracks.iter().enumerate() {
         if i == ego {
@@ -125,7 +126,14 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         }
         // The recording vehicle is an ordinary vehicle when another one is the ego.
         let kind = if other.object_type == "EGO" { ObjectType::Vehicle } else { object_type(&other.object_type) };
-        agents.push(AgentTrack { token: other.track_id.clone(), object_type: kind, length: other.length_m, width: other.width_m, height: other.height_m, states });
+        agents.push(AgentTrack {
+            token: other.track_id.clone(),
+            object_type: kind,
+            length: other.length_m,
+            width: other.width_m,
+            height: other.height_m,
+            states,
+        });
     }
 
     // Map polygons around the ego.
@@ -144,13 +152,18 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         .within(rear_axle, 5.0)
         .into_iter()
         .find(|n| wrap_angle(n.segment.heading() - heading).abs() < std::f64::consts::FRAC_PI_4)
-        .ok_or_else(|| format!("{}: no vehicle lane within 5 m of the ego heading its way at step {step}", scene.scene_id))?;
-    let future: Vec<Point2> = (step..track.valid.len()).filter(|k| track.valid[*k]).map(|k| [track.x[k], track.y[k]]).collect();
+        .ok_or_else(|| {
+            format!("{}: no vehicle lane within 5 m of the ego heading its way at step {step}", scene.scene_id)
+        })?;
+    let future: Vec<Point2> =
+        (step..track.valid.len()).filter(|k| track.valid[*k]).map(|k| [track.x[k], track.y[k]]).collect();
     let mut chain = vec![map.lanes[start.segment.lane].lane_id];
     let mut length = map.lanes[start.segment.lane].length_m;
     while length < ROUTE_LENGTH_M && chain.len() < 64 {
         let current = map.lane(*chain.last().expect("non-empty")).expect("indexed lane");
-        let end_heading = crate::geom::overall_heading(&current.centerline[current.centerline.len().saturating_sub(2)..]).unwrap_or(heading);
+        let end_heading =
+            crate::geom::overall_heading(&current.centerline[current.centerline.len().saturating_sub(2)..])
+                .unwrap_or(heading);
         let next = current
             .successors
             .iter()
@@ -160,9 +173,12 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
                 let score = |l: &LaneRow| {
                     let nearest_future = future
                         .iter()
-                        .map(|p| l.centerline.iter().map(|c| (c[0] - p[0]).hypot(c[1] - p[1])).fold(f64::INFINITY, f64::min))
+                        .map(|p| {
+                            l.centerline.iter().map(|c| (c[0] - p[0]).hypot(c[1] - p[1])).fold(f64::INFINITY, f64::min)
+                        })
                         .fold(f64::INFINITY, f64::min);
-                    let turn = crate::geom::overall_heading(&l.centerline).map_or(0.0, |h| wrap_angle(h - end_heading).abs());
+                    let turn =
+                        crate::geom::overall_heading(&l.centerline).map_or(0.0, |h| wrap_angle(h - end_heading).abs());
                     if future.len() > 5 { nearest_future } else { turn }
                 };
                 score(a).total_cmp(&score(b))
@@ -206,7 +222,16 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         })
         .collect();
     let speed_limit_mps = map.lanes[start.segment.lane].speed_limit_mps;
-    let scoring = Scene { ego: ego_state, ego_time_us: 0, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
+    let scoring = Scene {
+        ego: ego_state,
+        ego_time_us: 0,
+        map_polygons,
+        route_lane_ids,
+        centerline_xyh,
+        speed_limit_mps,
+        agents,
+        vehicle,
+    };
     scoring.validate().map_err(|e| format!("{} seen from `{}` at step {step}: {e}", scene.scene_id, track.track_id))?;
     Ok(scoring)
 }

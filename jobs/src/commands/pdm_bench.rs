@@ -40,11 +40,41 @@ pub struct BenchArgs {
     /// Repetitions per measurement (the median is reported).
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
+    /// Data folder to take the real scene from (ingested in memory).
+    #[arg(long, default_value = "data")]
+    pub data: PathBuf,
+    /// A real logged scene to time as well: scene id and step.
+    #[arg(long, default_value = "av2_sensor:3bffdcff-c3a7-38b6-a0f2-64196d130958")]
+    pub real_scene: String,
+    #[arg(long, default_value_t = 60)]
+    pub real_step: usize,
+}
+
+/// The real scene as a bench scene: (name, scene, observation, PDM-Closed row).
+fn real_scene(
+    args: &BenchArgs,
+) -> Result<(String, pdm::scene::Scene, pdm::observation::Observation, [State; NUM_STATES])> {
+    let ingested = operators::ingest::ingest_dir(&args.data, &Default::default())
+        .with_context(|| format!("ingesting {}", args.data.display()))?;
+    let scene = ingested
+        .scenes
+        .iter()
+        .find(|s| s.scene_id == args.real_scene)
+        .with_context(|| format!("no scene {} in {}", args.real_scene, args.data.display()))?;
+    let lanes: Vec<_> = ingested.lanes.iter().filter(|l| l.map_id == scene.map_id).cloned().collect();
+    let areas: Vec<_> = ingested.drivable_areas.iter().filter(|a| a.map_id == scene.map_id).cloned().collect();
+    let context = operators::pdm_scene::MapContext::new(&lanes, &areas);
+    let scoring = operators::pdm_scene::scene_at(scene, scene.ego_index as usize, args.real_step, &context)
+        .map_err(anyhow::Error::msg)?;
+    let closed = pdm::pdm_closed::plan(&scoring, &Default::default());
+    let observation = scoring.logged_observation();
+    let short = args.real_scene.split(':').next_back().unwrap_or(&args.real_scene).chars().take(8).collect::<String>();
+    Ok((format!("av2 {short}@{}", args.real_step), scoring, observation, closed.states_41))
 }
 
 fn read_json(path: &PathBuf) -> Result<Value> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))?)
+    serde_json::from_slice(&bytes).with_context(|| format!("parsing {}", path.display()))
 }
 
 fn reference_row(doc: &Value) -> Result<[State; NUM_STATES]> {
@@ -142,6 +172,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             println!("  {} differs by {:?}", d.key, d.max_abs);
         }
         let agents = case.scene.agents.len();
+        // Warm caches, the allocator and the shared solver factors before timing.
+        pool1.install(|| time_batch(&case.scene, &observation, &reference, &vocab[..256.min(vocab.len())]));
         for &k in &args.k {
             let k = k.min(vocab.len());
             let proposals = &vocab[..k];
@@ -199,6 +231,27 @@ pub fn run(args: BenchArgs) -> Result<()> {
             format!("{:.1}", all * 1e3),
             rayon::current_num_threads().to_string(),
             format!("{:.2}×", single / all),
+        ]);
+    }
+    // A real Argoverse 2 scene with its nearby agents (no NAVSIM timing exists for it).
+    let (name, scene, observation, reference) = real_scene(&args)?;
+    for &k in &args.k {
+        let k = k.min(vocab.len());
+        let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
+            .map(|_| pool1.install(|| time_batch(&scene, &observation, &reference, &vocab[..k])))
+            .collect();
+        let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
+        let (conv, sim, score) = (per(0), per(1), per(2));
+        table.row(vec![
+            name.clone(),
+            scene.agents.len().to_string(),
+            k.to_string(),
+            format!("{conv:.2}"),
+            format!("{sim:.2}"),
+            format!("{score:.2}"),
+            format!("{:.2}", sim + score),
+            "–".into(),
+            "–".into(),
         ]);
     }
     println!(

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use operators::render::Picture;
-use operators::render::draw::{Frame, MapLayers, Overlay, draw_region, draw_scene};
 use operators::render::Rgba;
+use operators::render::draw::{Frame, MapLayers, Overlay, draw_region, draw_scene};
 use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, RegionRow, SceneRow};
 
 use super::open_output;
@@ -111,7 +111,8 @@ fn plan_overlays(scene: &SceneRow, step: usize, planners: &[PlannerArg], tables:
     let observation = scoring.logged_observation();
     let mut overlays = Vec::new();
     let ego = &scene.tracks[scene.ego_index as usize];
-    let logged: Vec<[f64; 2]> = (step..ego.valid.len().min(step + 41)).filter(|k| ego.valid[*k]).map(|k| [ego.x[k], ego.y[k]]).collect();
+    let logged: Vec<[f64; 2]> =
+        (step..ego.valid.len().min(step + 41)).filter(|k| ego.valid[*k]).map(|k| [ego.x[k], ego.y[k]]).collect();
     overlays.push(Overlay { points: logged, color: Rgba::rgb(60, 60, 60), label: Some("logged ego future".into()) });
     for planner in planners {
         let (states, name, color) = match planner {
@@ -119,12 +120,23 @@ fn plan_overlays(scene: &SceneRow, step: usize, planners: &[PlannerArg], tables:
             PlannerArg::Idm => (idm_planner(&scoring, &config), "IDM", Rgba::rgb(255, 127, 14)),
         };
         let proposal = to_proposal(&scoring.ego, &states);
-        let evaluation = evaluate(&scoring, &observation, &closed.states_41, &[proposal], Default::default(), Normalisation::Pairwise);
+        let evaluation = evaluate(
+            &scoring,
+            &observation,
+            &closed.states_41,
+            &[proposal],
+            Default::default(),
+            Normalisation::Pairwise,
+        );
         let score = evaluation.scores.score[0];
         let p = &evaluation.scores.proposals[0];
         println!(
             "{name}: PDM score {score:.3} (NC {} DAC {} TTC {} C {} EP {:.3})",
-            p.no_at_fault_collisions, p.drivable_area_compliance, p.time_to_collision_within_bound, p.comfort, evaluation.scores.ego_progress[0]
+            p.no_at_fault_collisions,
+            p.drivable_area_compliance,
+            p.time_to_collision_within_bound,
+            p.comfort,
+            evaluation.scores.ego_progress[0]
         );
         // Rear-axle path, drawn in the map frame.
         let points = states.iter().map(|s| [s[0], s[1]]).collect();
@@ -181,7 +193,14 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let overlays = plan_overlays(scene, step, &args.plan, &tables)?;
         let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);
         let history = (args.history / scene.dt_s.max(1e-3)).round() as usize;
-        let picture = draw_scene(scene, &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks }, step, history, frame, &overlays);
+        let picture = draw_scene(
+            scene,
+            &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks },
+            step,
+            history,
+            frame,
+            &overlays,
+        );
         return save(&picture, &default_path(&format!("{id}_plan")));
     }
     let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;

@@ -43,7 +43,7 @@ fn factorial(n: usize) -> f64 {
 /// Filter weights for offsets `j − pos`, j = 0 … window−1 (scipy `savgol_coeffs` with
 /// `use='dot'`): the minimum-norm solution of Σ_j h_j (j − pos)^k = k!/δ^k · [k = deriv].
 fn savgol_weights(window: usize, polyorder: usize, deriv: usize, delta: f64) -> Vec<f64> {
-    let pos = if window % 2 == 0 { window as f64 / 2.0 - 0.5 } else { (window / 2) as f64 };
+    let pos = if window.is_multiple_of(2) { window as f64 / 2.0 - 0.5 } else { (window / 2) as f64 };
     let offsets: Vec<f64> = (0..window).map(|j| j as f64 - pos).collect();
     let m = polyorder + 1;
     // h = Vᵀ (V Vᵀ)⁻¹ e with V[k][j] = offset_j^k.
@@ -105,7 +105,7 @@ impl SavgolPlan {
         let weights = savgol_weights(window, polyorder, deriv, delta);
         // convolve1d with an even kernel shifts it by one sample: the first sample used for
         // output i is i − (window/2 − 1); for an odd kernel, i − window/2.
-        let start = if window % 2 == 0 { window / 2 - 1 } else { window / 2 };
+        let start = if window.is_multiple_of(2) { window / 2 - 1 } else { window / 2 };
         let half = window / 2;
         // The edge fits are linear in the samples: fit each unit vector.
         let edge = |at: std::ops::Range<usize>| -> Vec<Vec<f64>> {

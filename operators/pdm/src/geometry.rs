@@ -45,6 +45,12 @@ fn orient(a: Point, b: Point, c: Point) -> f64 {
     (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 }
 
+/// Whether `p` lies on the closed segment a–b (exactly).
+#[inline]
+pub fn on_segment_pub(p: Point, a: Point, b: Point) -> bool {
+    on_segment(p, a, b)
+}
+
 #[inline]
 fn on_segment(p: Point, a: Point, b: Point) -> bool {
     orient(a, b, p) == 0.0

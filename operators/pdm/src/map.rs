@@ -47,18 +47,117 @@ pub struct MapPolygon {
     /// Exterior ring without a repeated first point.
     pub ring: Vec<Point>,
     pub aabb: Aabb,
+    /// For rings with many vertices: the edges crossing each horizontal band of the ring's
+    /// y-extent, so a point test looks only at the edges its ray can meet.
+    bands: Option<EdgeBands>,
 }
+
+/// Edge indices per horizontal band.
+#[derive(Debug, Clone, PartialEq)]
+struct EdgeBands {
+    min_y: f64,
+    height: f64,
+    edges: Vec<Vec<u32>>,
+}
+
+/// Rings with more vertices than this get [`EdgeBands`].
+const BANDED_RING: usize = 24;
 
 impl MapPolygon {
     pub fn new(token: impl Into<String>, layer: Layer, ring: Vec<Point>) -> Self {
         let aabb = Aabb::of(&ring);
-        Self { token: token.into(), layer, ring, aabb }
+        let bands = (ring.len() > BANDED_RING).then(|| {
+            let count = (ring.len() / 4).clamp(8, 256);
+            let height = ((aabb.max[1] - aabb.min[1]) / count as f64).max(1e-9);
+            let mut edges = vec![Vec::new(); count];
+            let n = ring.len();
+            for i in 0..n {
+                let (a, b) = (ring[i], ring[(i + n - 1) % n]);
+                let band = |y: f64| (((y - aabb.min[1]) / height).floor().max(0.0) as usize).min(count - 1);
+                for e in &mut edges[band(a[1].min(b[1]))..=band(a[1].max(b[1]))] {
+                    e.push(i as u32);
+                }
+            }
+            EdgeBands { min_y: aabb.min[1], height, edges }
+        });
+        Self { token: token.into(), layer, ring, aabb, bands }
     }
 
     /// Strict interior, as `shapely.vectorized.contains`.
     #[inline]
     pub fn contains(&self, p: Point) -> bool {
-        self.aabb.contains_point(p) && point_strictly_inside(p, &self.ring)
+        if !self.aabb.contains_point(p) {
+            return false;
+        }
+        let Some(bands) = &self.bands else { return point_strictly_inside(p, &self.ring) };
+        // Only edges whose y-range holds p.y can cross its ray or hold p on the boundary.
+        let band = (((p[1] - bands.min_y) / bands.height).floor().max(0.0) as usize).min(bands.edges.len() - 1);
+        let n = self.ring.len();
+        let mut inside = false;
+        for &i in &bands.edges[band] {
+            let (b, a) = (self.ring[i as usize], self.ring[(i as usize + n - 1) % n]);
+            if crate::geometry::on_segment_pub(p, a, b) {
+                return false;
+            }
+            if (b[1] > p[1]) != (a[1] > p[1]) {
+                let x = b[0] + (p[1] - b[1]) * (a[0] - b[0]) / (a[1] - b[1]);
+                if p[0] < x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+}
+
+/// A uniform grid of polygon indices by bounding box, for point queries.
+#[derive(Debug, Clone, PartialEq)]
+struct Grid {
+    origin: Point,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<u32>>,
+}
+
+impl Grid {
+    fn new(polygons: &[MapPolygon], members: &[usize]) -> Self {
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for &i in members {
+            let a = &polygons[i].aabb;
+            min = [min[0].min(a.min[0]), min[1].min(a.min[1])];
+            max = [max[0].max(a.max[0]), max[1].max(a.max[1])];
+        }
+        if members.is_empty() {
+            return Self { origin: [0.0, 0.0], cell: 1.0, nx: 0, ny: 0, cells: Vec::new() };
+        }
+        let cell = 10.0f64.max(((max[0] - min[0]).max(max[1] - min[1])) / 256.0);
+        let nx = (((max[0] - min[0]) / cell).floor() as usize + 1).max(1);
+        let ny = (((max[1] - min[1]) / cell).floor() as usize + 1).max(1);
+        let mut cells = vec![Vec::new(); nx * ny];
+        for &i in members {
+            let a = &polygons[i].aabb;
+            let x0 = ((a.min[0] - min[0]) / cell).floor() as usize;
+            let x1 = (((a.max[0] - min[0]) / cell).floor() as usize).min(nx - 1);
+            let y0 = ((a.min[1] - min[1]) / cell).floor() as usize;
+            let y1 = (((a.max[1] - min[1]) / cell).floor() as usize).min(ny - 1);
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    cells[y * nx + x].push(i as u32);
+                }
+            }
+        }
+        Self { origin: min, cell, nx, ny, cells }
+    }
+
+    #[inline]
+    fn at(&self, p: Point) -> &[u32] {
+        let (fx, fy) = ((p[0] - self.origin[0]) / self.cell, (p[1] - self.origin[1]) / self.cell);
+        if !(fx >= 0.0 && fy >= 0.0) || fx as usize >= self.nx || fy as usize >= self.ny {
+            return &[];
+        }
+        &self.cells[fy as usize * self.nx + fx as usize]
     }
 }
 
@@ -73,7 +172,17 @@ pub struct DrivableMap {
     /// ROADBLOCK, INTERSECTION, DRIVABLE_AREA and CARPARK_AREA polygons.
     pub drivable: Vec<usize>,
     pub intersections: Vec<usize>,
+    lane_grid: Grid,
+    route_grid: Grid,
+    drivable_grid: Grid,
+    intersection_grid: Grid,
+    /// Small maps are scanned linearly; the grids pay off from a few dozen polygons on.
+    use_grid: bool,
+    all_lanes: Vec<u32>,
 }
+
+/// Maps with more polygons than this are queried through the grids.
+const GRID_FROM_POLYGONS: usize = 32;
 
 impl DrivableMap {
     pub fn new(polygons: Vec<MapPolygon>, route_lane_ids: &[String]) -> Self {
@@ -84,10 +193,49 @@ impl DrivableMap {
         let route_lanes = pick(&|p| p.layer.is_lane() && route_lane_ids.iter().any(|id| id == &p.token));
         let drivable = pick(&|p| p.layer.is_drivable_area());
         let intersections = pick(&|p| p.layer == Layer::Intersection);
-        Self { polygons, lanes, route_lanes, drivable, intersections }
+        let (lane_grid, route_grid) = (Grid::new(&polygons, &lanes), Grid::new(&polygons, &route_lanes));
+        let (drivable_grid, intersection_grid) =
+            (Grid::new(&polygons, &drivable), Grid::new(&polygons, &intersections));
+        let use_grid = polygons.len() > GRID_FROM_POLYGONS;
+        let all_lanes = lanes.iter().map(|&i| i as u32).collect();
+        Self {
+            polygons,
+            lanes,
+            route_lanes,
+            drivable,
+            intersections,
+            lane_grid,
+            route_grid,
+            drivable_grid,
+            intersection_grid,
+            use_grid,
+            all_lanes,
+        }
+    }
+
+    fn any_contains(&self, grid: &Grid, members: &[usize], p: Point) -> bool {
+        if self.use_grid {
+            grid.at(p).iter().any(|&i| self.polygons[i as usize].contains(p))
+        } else {
+            members.iter().any(|&i| self.polygons[i].contains(p))
+        }
+    }
+
+    /// Lane polygons that may contain `p` (a superset; test with `contains`).
+    #[inline]
+    pub fn lanes_near(&self, p: Point) -> &[u32] {
+        if self.use_grid { self.lane_grid.at(p) } else { &self.all_lanes }
+    }
+
+    pub fn in_route_lane(&self, p: Point) -> bool {
+        self.any_contains(&self.route_grid, &self.route_lanes, p)
+    }
+
+    pub fn in_drivable_area(&self, p: Point) -> bool {
+        self.any_contains(&self.drivable_grid, &self.drivable, p)
     }
 
     pub fn in_intersection(&self, p: Point) -> bool {
-        self.intersections.iter().any(|&i| self.polygons[i].contains(p))
+        self.any_contains(&self.intersection_grid, &self.intersections, p)
     }
 }

@@ -312,7 +312,7 @@ impl Generator<'_> {
     /// one leader record per step is reused across the batch, so fields an earlier proposal set
     /// survive into a later one that does not overwrite them.
     fn update_leaders(&mut self, unroll: &mut Unroll, lateral: usize, batch: &[usize], t: usize) {
-        if t % self.update_rate != 0 {
+        if !t.is_multiple_of(self.update_rate) {
             for &p in batch {
                 unroll.leaders[p][t] = unroll.leaders[p][t - 1];
             }
@@ -485,8 +485,8 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
 pub fn idm_planner(scene: &Scene, config: &PdmClosedConfig) -> [State; NUM_STATES] {
     let single = PdmClosedConfig { speed_limit_fractions: [1.0; 5], lateral_offsets: [0.0, 0.0], ..config.clone() };
     // With identical policies and paths every proposal is the same: take the first.
-    let result = plan_without_scoring(scene, &single);
-    result
+
+    plan_without_scoring(scene, &single)
 }
 
 fn plan_without_scoring(scene: &Scene, config: &PdmClosedConfig) -> [State; NUM_STATES] {

@@ -168,17 +168,53 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let mut oncoming = [false; NUM_STATES];
     for t in 0..NUM_STATES {
         let corners = &coords[t][..4];
+        // Lanes holding at least one corner, and whether one holds all four. Candidates come
+        // from the grid cells of the corners; a lane can only count once.
         let mut lanes_touched = 0;
         let mut some_lane_holds_all = false;
-        for &li in &map.lanes {
-            let polygon = &map.polygons[li];
-            let inside = corners.iter().filter(|c| polygon.contains(**c)).count();
-            lanes_touched += (inside > 0) as usize;
-            some_lane_holds_all |= inside == 4;
+        let mut candidates: [u32; 64] = [0; 64];
+        let mut count = 0;
+        let mut overflow = false;
+        for corner in corners.iter().take(if map.lanes_near(corners[0]).len() == map.lanes.len() { 1 } else { 4 }) {
+            for &li in map.lanes_near(*corner) {
+                if candidates[..count].contains(&li) {
+                    continue;
+                }
+                if count == candidates.len() {
+                    overflow = true;
+                    break;
+                }
+                candidates[count] = li;
+                count += 1;
+            }
+        }
+        let ego_aabb = Aabb::of(corners);
+        let mut count_lane = |polygon: &crate::map::MapPolygon| {
+            if !polygon.aabb.overlaps(&ego_aabb) {
+                return;
+            }
+            // Only "some corner inside" and "all four inside" matter: stop as soon as both are
+            // decided.
+            let (mut any, mut all) = (false, true);
+            for c in corners {
+                let inside = polygon.contains(*c);
+                any |= inside;
+                all &= inside;
+                if any && !all {
+                    break;
+                }
+            }
+            lanes_touched += any as usize;
+            some_lane_holds_all |= all;
+        };
+        if overflow {
+            map.lanes.iter().for_each(|&li| count_lane(&map.polygons[li]));
+        } else {
+            candidates[..count].iter().for_each(|&li| count_lane(&map.polygons[li as usize]));
         }
         multiple_lanes[t] = lanes_touched > 1 && !some_lane_holds_all;
-        non_drivable[t] = corners.iter().any(|c| !map.drivable.iter().any(|&di| map.polygons[di].contains(*c)));
-        oncoming[t] = !map.route_lanes.iter().any(|&ri| map.polygons[ri].contains(coords[t][CENTER]));
+        non_drivable[t] = corners.iter().any(|c| !map.in_drivable_area(*c));
+        oncoming[t] = !map.in_route_lane(coords[t][CENTER]);
     }
 
     // NC.

@@ -33,6 +33,9 @@ pub struct SimulatorConfig {
     pub max_steering_angle: f64,
     pub accel_time_constant: f64,
     pub steering_angle_time_constant: f64,
+    /// Solve the curvature fit in O(M) where the speeds determine it well (see
+    /// [`NEAR_STANDSTILL_SPEED_SUM`]); `false` always uses Cholesky on the normal matrix.
+    pub fast_curvature_fit: bool,
 }
 
 impl Default for SimulatorConfig {
@@ -51,11 +54,16 @@ impl Default for SimulatorConfig {
             max_steering_angle: std::f64::consts::PI / 3.0,
             accel_time_constant: 0.2,
             steering_angle_time_constant: 0.05,
+            fast_curvature_fit: true,
         }
     }
 }
 
 const M: usize = NUM_POSES;
+
+/// Below this Σ v_i² (m²/s² over the 40 reference velocities, i.e. a mean speed under about
+/// 1.6 m/s) the curvature fit uses Cholesky instead of the O(M) solve.
+pub const NEAR_STANDSTILL_SPEED_SUM: f64 = 100.0;
 
 /// Dot product of two equally long slices with four accumulators (the order of the sum
 /// differs from a plain loop only in rounding).
@@ -196,6 +204,32 @@ pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConf
     // With z = L W x the ridge problem ‖y − A x‖² + xᵀQx becomes ‖y − V z‖² + zᵀ T z, T =
     // L⁻ᵀ W⁻¹ Q W⁻¹ L⁻¹ tridiagonal, so (V² + T) z = V y is solved in O(M) and
     // x_j = (z_j − z_{j−1}) / w_j. Same minimiser as NAVSIM's pinv of (AᵀA + Q), to rounding.
+    let speed_sum: f64 = velocity.iter().map(|v| v * v).sum();
+    if !config.fast_curvature_fit || speed_sum < NEAR_STANDSTILL_SPEED_SUM {
+        // Near standstill the data hardly determine κ0 and NAVSIM's pinv of the normal matrix
+        // returns whatever its rounding gives; Cholesky on the same normal matrix reproduces
+        // that much more closely than the exact O(M) solve.
+        let mut n = [0.0; M * M];
+        let mut b = [0.0; M];
+        let mut suffix_v2 = [0.0; M + 1];
+        let mut suffix_vy = [0.0; M + 1];
+        for i in (0..M).rev() {
+            suffix_v2[i] = suffix_v2[i + 1] + velocity[i] * velocity[i];
+            suffix_vy[i] = suffix_vy[i + 1] + velocity[i] * dheading[i];
+        }
+        for j in 0..M {
+            b[j] = weight(j) * suffix_vy[j];
+            for k in 0..M {
+                n[j * M + k] = weight(j) * weight(k) * suffix_v2[j.max(k)];
+            }
+            n[j * M + j] += if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
+        }
+        cholesky_factor(&mut n);
+        cholesky_substitute(&n, &mut b);
+        let mut curvature = [0.0; M];
+        integrate_profile(b[0], &b[1..], &mut curvature);
+        return (velocity, curvature);
+    }
     let q = |j: usize| if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
     let g: [f64; M] = std::array::from_fn(|j| q(j) / (weight(j) * weight(j)));
     let mut diag = [0.0; M];
@@ -355,4 +389,34 @@ pub fn simulate(
         out[k + 1] = propagate(&out[k], accel, steering_rate, config, vehicle.wheel_base);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::proposal_states;
+
+    /// The O(M) curvature solve and Cholesky on the normal matrix agree wherever the fast path
+    /// is taken: over the whole Hydra vocabulary, from several ego speeds.
+    #[test]
+    fn fast_and_exact_curvature_fits_agree() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
+        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let fast = SimulatorConfig::default();
+        let exact = SimulatorConfig { fast_curvature_fit: false, ..fast };
+        let mut worst: f64 = 0.0;
+        for v0 in [0.0, 1.0, 3.0, 8.0, 15.0] {
+            let mut ego = [0.0; crate::state::STATE_SIZE];
+            ego[idx::VX] = v0;
+            for p in vocab.iter().step_by(7) {
+                let states = proposal_states(&ego, 0, p);
+                let a = simulate(&ego, &states, &Vehicle::PACIFICA, &fast);
+                let b = simulate(&ego, &states, &Vehicle::PACIFICA, &exact);
+                for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
+                    worst = worst.max((x - y).abs());
+                }
+            }
+        }
+        assert!(worst < 1e-10, "the two solves differ by {worst}");
+    }
 }

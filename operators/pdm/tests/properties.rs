@@ -1,0 +1,179 @@
+//! Properties of the scorer over random scenes and vocabulary proposals, and its answers to
+//! bad input.
+
+use pdm::map::{Layer, MapPolygon};
+use pdm::observation::{AgentTrack, ObjectType, from_logged_tracks};
+use pdm::scene::{Normalisation, Proposal, Scene, evaluate, validate_proposal};
+use pdm::scorer::{ScorerConfig, ScoringContext, aggregate, score_proposal};
+use pdm::simulate::{SimulatorConfig, simulate};
+use pdm::state::{STATE_SIZE, State, Vehicle, idx};
+use pdm::trajectory::proposal_states;
+use proptest::prelude::*;
+
+fn vocabulary() -> &'static [Proposal] {
+    static VOCAB: std::sync::OnceLock<Vec<Proposal>> = std::sync::OnceLock::new();
+    VOCAB.get_or_init(|| {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
+        pdm::vocab::from_npy(&path).expect("the shipped vocabulary")
+    })
+}
+
+fn scene(speed: f64, agents: Vec<AgentTrack>) -> Scene {
+    let rect = |y0: f64, y1: f64| vec![[-60.0, y0], [260.0, y0], [260.0, y1], [-60.0, y1]];
+    let mut ego: State = [0.0; STATE_SIZE];
+    ego[idx::VX] = speed;
+    Scene {
+        ego,
+        ego_time_us: 0,
+        map_polygons: vec![
+            MapPolygon::new("rb", Layer::Roadblock, rect(-5.25, 5.25)),
+            MapPolygon::new("right", Layer::Lane, rect(-5.25, -1.75)),
+            MapPolygon::new("ego", Layer::Lane, rect(-1.75, 1.75)),
+            MapPolygon::new("left", Layer::Lane, rect(1.75, 5.25)),
+            MapPolygon::new("box", Layer::Intersection, vec![[40.0, -5.25], [60.0, -5.25], [60.0, 5.25], [40.0, 5.25]]),
+        ],
+        route_lane_ids: vec!["ego".into(), "right".into()],
+        centerline_xyh: (0..=600).map(|i| [-50.0 + 0.5 * i as f64, 0.0, 0.0]).collect(),
+        speed_limit_mps: Some(15.0),
+        agents,
+        vehicle: Vehicle::PACIFICA,
+    }
+}
+
+const TYPES: [ObjectType; 5] = [
+    ObjectType::Vehicle,
+    ObjectType::Pedestrian,
+    ObjectType::Bicycle,
+    ObjectType::TrafficCone,
+    ObjectType::GenericObject,
+];
+
+fn agents() -> impl Strategy<Value = Vec<AgentTrack>> {
+    prop::collection::vec((0usize..5, -20.0..80.0f64, -6.0..6.0f64, -12.0..12.0f64, -3.0..3.0f64, 0usize..6), 0..12)
+        .prop_map(|specs| {
+            specs
+                .into_iter()
+                .enumerate()
+                .map(|(i, (kind, x, y, vx, vy, start))| {
+                    let object_type = TYPES[kind];
+                    let (vx, vy) = if object_type.is_agent() { (vx, vy) } else { (0.0, 0.0) };
+                    AgentTrack {
+                        token: format!("a{i}"),
+                        object_type,
+                        length: if object_type == ObjectType::Vehicle { 4.5 } else { 0.8 },
+                        width: if object_type == ObjectType::Vehicle { 2.0 } else { 0.8 },
+                        height: 1.5,
+                        // Some tracks start late: absent before their first sample.
+                        states: (start..=10)
+                            .map(|j| {
+                                let t = 0.5 * j as f64;
+                                [t, x + vx * t, y + vy * t, vy.atan2(vx.max(1e-9)), vx, vy]
+                            })
+                            .collect(),
+                    }
+                })
+                .collect()
+        })
+}
+
+fn proposals() -> impl Strategy<Value = Vec<Proposal>> {
+    prop::collection::vec(0usize..8192, 2..12).prop_map(|ids| ids.into_iter().map(|i| vocabulary()[i]).collect())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn scores_lie_in_their_ranges(speed in 0.0..15.0f64, agents in agents(), proposals in proposals()) {
+        let scene = scene(speed, agents);
+        let observation = from_logged_tracks(&scene.agents);
+        let reference = proposal_states(&scene.ego, 0, &proposals[0]);
+        let s = evaluate(&scene, &observation, &reference, &proposals, ScorerConfig::default(), Normalisation::Batch).scores;
+        for (i, p) in s.proposals.iter().enumerate() {
+            prop_assert!([0.0, 0.5, 1.0].contains(&p.no_at_fault_collisions));
+            prop_assert!([0.0, 1.0].contains(&p.drivable_area_compliance));
+            prop_assert!([0.0, 0.5, 1.0].contains(&s.driving_direction_compliance[i]));
+            prop_assert!([0.0, 1.0].contains(&p.time_to_collision_within_bound));
+            prop_assert!([0.0, 1.0].contains(&p.comfort));
+            prop_assert!((0.0..=1.0).contains(&s.ego_progress[i]));
+            prop_assert!((0.0..=1.0).contains(&s.score[i]));
+            prop_assert!(p.progress_raw_m >= 0.0);
+        }
+    }
+
+    #[test]
+    fn permuting_the_agents_changes_nothing(speed in 0.0..15.0f64, agents in agents(), proposals in proposals(), seed in 0u64..1000) {
+        let a = scene(speed, agents.clone());
+        let mut shuffled = agents;
+        // A deterministic permutation from the seed.
+        let n = shuffled.len();
+        for i in 0..n {
+            let j = ((seed as usize).wrapping_mul(2654435761).wrapping_add(i * 40503)) % n.max(1);
+            shuffled.swap(i, j);
+        }
+        let b = scene(speed, shuffled);
+        let reference = proposal_states(&a.ego, 0, &proposals[0]);
+        let sa = evaluate(&a, &from_logged_tracks(&a.agents), &reference, &proposals, ScorerConfig::default(), Normalisation::Batch).scores;
+        let sb = evaluate(&b, &from_logged_tracks(&b.agents), &reference, &proposals, ScorerConfig::default(), Normalisation::Batch).scores;
+        prop_assert_eq!(sa.score, sb.score);
+        for (x, y) in sa.proposals.iter().zip(&sb.proposals) {
+            prop_assert_eq!(x.no_at_fault_collisions, y.no_at_fault_collisions);
+            prop_assert_eq!(x.time_to_collision_within_bound, y.time_to_collision_within_bound);
+            prop_assert_eq!(x.collision_time_idx, y.collision_time_idx);
+            prop_assert_eq!(x.ttc_time_idx, y.ttc_time_idx);
+        }
+    }
+
+    #[test]
+    fn batch_and_single_scoring_agree_under_the_same_normaliser(speed in 0.0..15.0f64, agents in agents(), proposals in proposals()) {
+        let scene = scene(speed, agents);
+        let observation = from_logged_tracks(&scene.agents);
+        let map = scene.drivable_map();
+        let centerline = scene.centerline();
+        let config = ScorerConfig::default();
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+        let simulated: Vec<_> = proposals
+            .iter()
+            .map(|p| simulate(&scene.ego, &proposal_states(&scene.ego, 0, p), &scene.vehicle, &SimulatorConfig::default()))
+            .collect();
+        let batch = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
+        let normaliser = batch.proposals.iter().zip(&batch.multiplicative_product).map(|(p, m)| p.progress_raw_m * m).fold(f64::NEG_INFINITY, f64::max);
+        for (i, s) in simulated.iter().enumerate() {
+            let alone = score_proposal(&ctx, s);
+            prop_assert_eq!(&alone, &batch.proposals[i]);
+            if normaliser > config.progress_distance_threshold {
+                let ep = alone.progress_raw_m * batch.multiplicative_product[i] / normaliser;
+                prop_assert!((ep - batch.ego_progress[i]).abs() < 1e-15);
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error() {
+    let mut nan = vocabulary()[3];
+    nan[7][1] = f64::NAN;
+    let error = validate_proposal(0, &nan).unwrap_err().to_string();
+    assert!(error.contains("non-finite"), "{error}");
+    let short: Vec<[f64; 3]> = vocabulary()[3][..39].to_vec();
+    assert!(validate_proposal(1, &short).unwrap_err().to_string().contains("39 poses"));
+
+    let mut empty = scene(5.0, vec![]);
+    empty.map_polygons.clear();
+    assert!(empty.validate().unwrap_err().to_string().contains("no polygons"));
+    let mut flat = scene(5.0, vec![]);
+    flat.centerline_xyh = vec![[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
+    assert!(flat.validate().unwrap_err().to_string().contains("zero length"));
+    let mut nan_ego = scene(5.0, vec![]);
+    nan_ego.ego[idx::X] = f64::NAN;
+    assert!(nan_ego.validate().is_err());
+
+    // A case file with a proposal of the wrong length is refused with the proposal named.
+    let case =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/pdm_cases/static_obstacle.v1.1.json");
+    let mut document: serde_json::Value = serde_json::from_slice(&std::fs::read(case).unwrap()).unwrap();
+    document["inputs"]["proposals_local_xyh"][2].as_array_mut().unwrap().pop();
+    let error = pdm::case::parse(document).unwrap_err().to_string();
+    assert!(error.contains("proposal 2 has 39 poses"), "{error}");
+    assert!(pdm::case::parse(serde_json::json!({"inputs": {}})).is_err());
+}
