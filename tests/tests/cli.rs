@@ -58,10 +58,13 @@ fn ingest_regions_render_and_duckdb_read_back() {
 
 #[test]
 fn every_subcommand_help_teaches() {
-    for command in ["ingest", "regions", "render"] {
-        let help = ok(&[command, "--help"]);
-        assert!(help.contains("Example"), "`collisiongen {command} --help` has no example:\n{help}");
-        assert!(help.contains("Writes") || help.contains("written"), "`{command} --help` does not say what it writes");
+    for command in ["ingest", "regions", "render", "pdm check", "pdm bench"] {
+        let command: Vec<&str> = command.split(' ').collect();
+        let mut args = command.clone();
+        args.push("--help");
+        let help = ok(&args);
+        assert!(help.contains("Example"), "`collisiongen {command:?} --help` has no example:\n{help}");
+        assert!(help.contains("Writes") || help.contains("writes"), "`{command:?} --help` does not say what it writes");
     }
 }
 
@@ -79,4 +82,42 @@ fn wrong_input_gives_a_clear_error() {
 
     let output = run(&["ingest", data_dir().to_str().unwrap(), "--out", "gs://bucket/x"]);
     assert!(String::from_utf8_lossy(&output.stderr).contains("unsupported scheme"));
+}
+
+#[test]
+fn pdm_check_reproduces_a_case_and_fails_on_a_tampered_one() {
+    let case = root().join("tests/pdm_cases/slow_lead_vehicle.v1.1.json");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ours.json");
+    let output = run(&["pdm", "check", case.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(stderr.contains("0 beyond tolerance"), "{stderr}");
+    let ours: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert!(ours["outputs"]["batch"]["metrics"]["score"].as_array().unwrap().len() > 1);
+    assert_eq!(ours["intermediate"]["simulated_states"][0].as_array().unwrap().len(), 41);
+
+    // Change an expected score: the check must notice and exit non-zero.
+    let mut document: serde_json::Value = serde_json::from_slice(&std::fs::read(&case).unwrap()).unwrap();
+    let first = document["outputs"]["batch"]["metrics"]["score"][1].as_f64().unwrap();
+    document["outputs"]["batch"]["metrics"]["score"][1] = serde_json::json!(first + 1e-6);
+    let tampered = dir.path().join("tampered.json");
+    std::fs::write(&tampered, serde_json::to_vec(&document).unwrap()).unwrap();
+    let output = run(&["pdm", "check", tampered.to_str().unwrap(), "--mode", "batch", "--quiet"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("outputs.batch.metrics.score"));
+}
+
+#[test]
+fn planners_plan_on_a_real_scene_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    ok(&["ingest", data_dir().to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    let picture = dir.path().join("plan");
+    let stdout = ok(&[
+        "render", out.to_str().unwrap(), "--scene", "av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6", "--step", "60",
+        "--plan", "pdm-closed,idm", "--to", picture.to_str().unwrap(), "--size", "300",
+    ]);
+    assert!(stdout.contains("PDM-Closed: PDM score") && stdout.contains("IDM: PDM score"), "{stdout}");
+    assert!(picture.with_extension("png").exists() && picture.with_extension("svg").exists());
 }

@@ -16,7 +16,7 @@ use super::open_output;
 /// Reads the tables of OUT (an ingest output, with `regions` for region pictures). Draws the
 /// drivable area, lane centerlines with direction arrows (intersection lanes in orange), boxes
 /// over time with fading history (ego red, agents blue, static objects grey) and a scale bar.
-/// Each picture is written twice: PATH.png and PATH.svg.
+/// Writes each picture twice: PATH.png and PATH.svg.
 ///
 /// Examples:
 ///   collisiongen render out/demo --scene av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6 --step 80
