@@ -27,11 +27,3 @@ pub fn shipped() -> &'static Ingested {
     INGESTED.get_or_init(|| ingest_dir(&data_dir(), &IngestOptions::default()).expect("data/ is readable"))
 }
 
-/// The `collisiongen` binary built by this workspace (release or debug, whichever the tests
-/// were built with).
-pub fn collisiongen() -> PathBuf {
-    let exe = std::env::current_exe().expect("test binary path");
-    // target/<profile>/deps/<test> → target/<profile>/collisiongen
-    let profile_dir = exe.parent().and_then(|d| d.parent()).expect("target/<profile>");
-    profile_dir.join("collisiongen")
-}

@@ -1,9 +1,22 @@
-//! The `collisiongen` binary as a user runs it: ingest, regions and render on the shipped data,
+//! The `collisiongen` binary as a user runs it (end-to-end; lives with the binary so that cargo
+//! builds it first): ingest, regions and render on the shipped data,
 //! the written tables read back by DuckDB, and clear errors for wrong input.
 
 use std::process::Command;
 
-use collisiongen_tests::{collisiongen, data_dir, root};
+/// The workspace root.
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("jobs/ sits in the workspace").to_path_buf()
+}
+
+fn data_dir() -> std::path::PathBuf {
+    root().join("data")
+}
+
+/// Cargo builds the binary before this test and says where it is.
+fn collisiongen() -> &'static str {
+    env!("CARGO_BIN_EXE_collisiongen")
+}
 
 fn run(args: &[&str]) -> std::process::Output {
     Command::new(collisiongen()).args(args).output().expect("the collisiongen binary runs")
