@@ -11,7 +11,9 @@
 
 pub mod geom;
 pub mod ingest;
+pub mod interpret;
 pub mod lane_index;
 pub mod pdm_scene;
 pub mod regions;
+pub mod z;
 pub mod render;

@@ -1,0 +1,99 @@
+//! Interpreters: collision descriptions (text) to the structured representation z.
+//!
+//! All implement [`Interpreter`] and are selected by name ([`by_name`]):
+//! * `rules` — an offline, deterministic reader of English collision descriptions;
+//! * `structured` — z given directly, in LCTGen's text format.
+
+pub mod rules;
+
+use crate::z::{Bins, Z, parse_lctgen};
+
+/// Where the striker hits the ego.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ImpactSide {
+    Front,
+    Rear,
+    Left,
+    Right,
+}
+
+impl ImpactSide {
+    pub fn name(self) -> &'static str {
+        match self {
+            ImpactSide::Front => "front",
+            ImpactSide::Rear => "rear",
+            ImpactSide::Left => "left",
+            ImpactSide::Right => "right",
+        }
+    }
+}
+
+/// What an interpreter made of a prompt.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Interpretation {
+    /// In [`Bins::TEXT`] (5 m, 2.5 m/s).
+    pub z: Z,
+    /// One line saying what the scene is.
+    pub summary: String,
+    /// One line per vehicle and one for the map, as LCTGen's explanation.
+    pub explanation: Vec<String>,
+    /// Row of z of the vehicle that strikes the ego (1 = V2), if the text names one.
+    pub striker: Option<usize>,
+    pub impact_side: Option<ImpactSide>,
+    /// Seconds from the first frame to the impact.
+    pub impact_time_s: Option<f64>,
+    /// Phrases the interpreter understood.
+    pub used: Vec<String>,
+    /// Phrases it could not use (it never invents an agent or a value for them).
+    pub unused: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InterpretError {
+    #[error("{0}")]
+    Parse(#[from] crate::z::ParseError),
+    #[error("the description names no vehicle besides the ego: nothing to collide with")]
+    NoOtherVehicle,
+    #[error("{0}")]
+    Invalid(String),
+    #[error("unknown interpreter `{0}`; use `rules` or `structured`")]
+    Unknown(String),
+}
+
+/// Text to z.
+pub trait Interpreter: Send + Sync {
+    fn name(&self) -> &'static str;
+    fn interpret(&self, prompt: &str) -> Result<Interpretation, InterpretError>;
+}
+
+/// z given directly in LCTGen's text format.
+pub struct Structured;
+
+impl Interpreter for Structured {
+    fn name(&self) -> &'static str {
+        "structured"
+    }
+
+    fn interpret(&self, prompt: &str) -> Result<Interpretation, InterpretError> {
+        let (summary, explanation, z) = parse_lctgen(prompt, Bins::TEXT)?;
+        Ok(Interpretation {
+            striker: (z.agents.len() > 1).then_some(1),
+            z,
+            summary,
+            explanation: explanation.lines().map(str::to_string).collect(),
+            impact_side: None,
+            impact_time_s: None,
+            used: vec!["LCTGen actor and map vectors".into()],
+            unused: Vec::new(),
+        })
+    }
+}
+
+/// The interpreter of a job spec's name.
+pub fn by_name(name: &str) -> Result<Box<dyn Interpreter>, InterpretError> {
+    match name {
+        "rules" => Ok(Box::new(rules::Rules::default())),
+        "structured" => Ok(Box::new(Structured)),
+        other => Err(InterpretError::Unknown(other.to_string())),
+    }
+}
