@@ -32,6 +32,8 @@ enum Command {
     Regions(commands::regions::RegionsArgs),
     Render(commands::render::RenderArgs),
     Pdm(commands::pdm::PdmArgs),
+    Prompt(commands::prompt::PromptArgs),
+    Prompts(commands::prompt::PromptsArgs),
 }
 
 fn main() {
@@ -47,6 +49,8 @@ fn main() {
         Command::Regions(args) => commands::regions::run(args),
         Command::Render(args) => commands::render::run(args),
         Command::Pdm(args) => commands::pdm::run(args),
+        Command::Prompt(args) => commands::prompt::run(args),
+        Command::Prompts(args) => commands::prompt::list(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -128,8 +128,18 @@ fn planners_plan_on_a_real_scene_and_render() {
     ok(&["ingest", data_dir().to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     let picture = dir.path().join("plan");
     let stdout = ok(&[
-        "render", out.to_str().unwrap(), "--scene", "av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6", "--step", "60",
-        "--plan", "pdm-closed,idm", "--to", picture.to_str().unwrap(), "--size", "300",
+        "render",
+        out.to_str().unwrap(),
+        "--scene",
+        "av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6",
+        "--step",
+        "60",
+        "--plan",
+        "pdm-closed,idm",
+        "--to",
+        picture.to_str().unwrap(),
+        "--size",
+        "300",
     ]);
     assert!(stdout.contains("PDM-Closed: PDM score") && stdout.contains("IDM: PDM score"), "{stdout}");
     assert!(picture.with_extension("png").exists() && picture.with_extension("svg").exists());

@@ -14,6 +14,7 @@ pub mod ingest;
 pub mod interpret;
 pub mod lane_index;
 pub mod pdm_scene;
+pub mod prompts;
 pub mod regions;
-pub mod z;
 pub mod render;
+pub mod z;

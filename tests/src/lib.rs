@@ -26,4 +26,3 @@ pub fn shipped() -> &'static Ingested {
     static INGESTED: OnceLock<Ingested> = OnceLock::new();
     INGESTED.get_or_init(|| ingest_dir(&data_dir(), &IngestOptions::default()).expect("data/ is readable"))
 }
-

@@ -3,6 +3,7 @@
 pub mod ingest;
 pub mod pdm;
 pub mod pdm_bench;
+pub mod prompt;
 pub mod regions;
 pub mod render;
 

@@ -85,7 +85,8 @@ fn sentences(text: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut current = String::new();
     for (i, &c) in chars.iter().enumerate() {
-        let decimal = c == '.' && i > 0 && i + 1 < chars.len() && chars[i - 1].is_ascii_digit() && chars[i + 1].is_ascii_digit();
+        let decimal =
+            c == '.' && i > 0 && i + 1 < chars.len() && chars[i - 1].is_ascii_digit() && chars[i + 1].is_ascii_digit();
         if matches!(c, '.' | ';' | '!' | '?' | '\n') && !decimal {
             if !current.trim().is_empty() {
                 out.push(current.trim().to_string());
@@ -138,12 +139,51 @@ fn actions_in(s: &str, used: &mut Vec<String>) -> Vec<Action> {
     let table: [(&[&str], Action); 8] = [
         (&["turns left", "turning left", "left turn", "turn left"], Action::TurnLeft),
         (&["turns right", "turning right", "right turn", "turn right"], Action::TurnRight),
-        (&["changes lanes to the left", "changes lane to the left", "merges left", "moves left", "cuts in from the right", "swerves left", "lane change to the left"], Action::LeftLaneChange),
-        (&["changes lanes to the right", "changes lane to the right", "merges right", "moves right", "cuts in from the left", "swerves right", "lane change to the right"], Action::RightLaneChange),
+        (
+            &[
+                "changes lanes to the left",
+                "changes lane to the left",
+                "merges left",
+                "moves left",
+                "cuts in from the right",
+                "swerves left",
+                "lane change to the left",
+            ],
+            Action::LeftLaneChange,
+        ),
+        (
+            &[
+                "changes lanes to the right",
+                "changes lane to the right",
+                "merges right",
+                "moves right",
+                "cuts in from the left",
+                "swerves right",
+                "lane change to the right",
+            ],
+            Action::RightLaneChange,
+        ),
         (&["accelerat", "speeds up", "speeding up"], Action::Accelerate),
         (&["decelerat", "slows down", "slowing down", "brakes", "braking"], Action::Decelerate),
         (&["comes to a stop", "stops", "stopped", "halts", "stationary", "standing still", "parked"], Action::Stop),
-        (&["keeps its speed", "keeps speed", "constant speed", "steady speed", "maintains", "drives straight", "driving straight", "goes straight", "going straight", "continues straight", "driving normally", "drives normally", "proceeds"], Action::KeepSpeed),
+        (
+            &[
+                "keeps its speed",
+                "keeps speed",
+                "constant speed",
+                "steady speed",
+                "maintains",
+                "drives straight",
+                "driving straight",
+                "goes straight",
+                "going straight",
+                "continues straight",
+                "driving normally",
+                "drives normally",
+                "proceeds",
+            ],
+            Action::KeepSpeed,
+        ),
     ];
     let mut found: Vec<(usize, Action)> = Vec::new();
     for (phrases, action) in table {
@@ -223,7 +263,8 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             };
         }
         // Road context, wherever it is said.
-        if let Some(w) = contains_any(s, &["intersection", "junction", "crossroads", "crossing street", "cross street"]) {
+        if let Some(w) = contains_any(s, &["intersection", "junction", "crossroads", "crossing street", "cross street"])
+        {
             intersection = true;
             used.push(w);
         }
@@ -231,7 +272,8 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             used.push(w);
         }
         if let Some(c) = p.lanes.captures(s) {
-            let per_direction = s.contains("each direction") || s.contains("per direction") || s.contains("in each way");
+            let per_direction =
+                s.contains("each direction") || s.contains("per direction") || s.contains("in each way");
             if let Some(n) = word_number(&c[1]) {
                 lanes = Some((n, per_direction));
                 used.push(c[0].to_string());
@@ -241,7 +283,14 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             one_way = true;
             used.push(w);
         }
-        for (w, lane) in [("left lane", "left"), ("leftmost lane", "left"), ("right lane", "right"), ("rightmost lane", "right"), ("middle lane", "middle"), ("center lane", "middle")] {
+        for (w, lane) in [
+            ("left lane", "left"),
+            ("leftmost lane", "left"),
+            ("right lane", "right"),
+            ("rightmost lane", "right"),
+            ("middle lane", "middle"),
+            ("center lane", "middle"),
+        ] {
             if subject_is_ego && s.contains(w) {
                 ego_lane = Some(lane);
                 used.push(w.to_string());
@@ -287,7 +336,16 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             used.push(w);
         }
         if let Some(c) = p.time.captures(&rest) {
-            if s.contains("strike") || s.contains("struck") || s.contains("hit") || s.contains("collid") || s.contains("crash") || s.contains("impact") || s.contains("ram") || s.contains("slam") || s.contains("contact") {
+            if s.contains("strike")
+                || s.contains("struck")
+                || s.contains("hit")
+                || s.contains("collid")
+                || s.contains("crash")
+                || s.contains("impact")
+                || s.contains("ram")
+                || s.contains("slam")
+                || s.contains("contact")
+            {
                 impact_time = c[1].parse().ok();
                 used.push(c[0].to_string());
             }
@@ -300,10 +358,58 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
         }
         // Relative position (longest phrases first).
         let positions: [(&[&str], f64, Side); 8] = [
-            (&["front-left", "left-front", "front left", "left front", "ahead on the left", "ahead to the left", "ahead and to the left"], 1.0, Side::Left),
-            (&["front-right", "right-front", "front right", "right front", "ahead on the right", "ahead to the right", "ahead and to the right"], 1.0, Side::Right),
-            (&["rear-left", "left-rear", "rear left", "left rear", "behind on the left", "behind to the left", "back left"], -1.0, Side::Left),
-            (&["rear-right", "right-rear", "rear right", "right rear", "behind on the right", "behind to the right", "back right"], -1.0, Side::Right),
+            (
+                &[
+                    "front-left",
+                    "left-front",
+                    "front left",
+                    "left front",
+                    "ahead on the left",
+                    "ahead to the left",
+                    "ahead and to the left",
+                ],
+                1.0,
+                Side::Left,
+            ),
+            (
+                &[
+                    "front-right",
+                    "right-front",
+                    "front right",
+                    "right front",
+                    "ahead on the right",
+                    "ahead to the right",
+                    "ahead and to the right",
+                ],
+                1.0,
+                Side::Right,
+            ),
+            (
+                &[
+                    "rear-left",
+                    "left-rear",
+                    "rear left",
+                    "left rear",
+                    "behind on the left",
+                    "behind to the left",
+                    "back left",
+                ],
+                -1.0,
+                Side::Left,
+            ),
+            (
+                &[
+                    "rear-right",
+                    "right-rear",
+                    "rear right",
+                    "right rear",
+                    "behind on the right",
+                    "behind to the right",
+                    "back right",
+                ],
+                -1.0,
+                Side::Right,
+            ),
             (&["from the left", "coming from the left", "approaching from the left"], 1.0, Side::Left),
             (&["from the right", "coming from the right", "approaching from the right"], 1.0, Side::Right),
             (&["ahead", "in front", "directly in front", "leading"], 1.0, Side::Centre),
@@ -321,26 +427,47 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
                 }
             }
             if actor.side.is_none() || actor.side == Some(Side::Centre) {
-                if let Some(w) = contains_any(s, &["on the left", "to the left", "left lane", "left of the ego", "alongside on the left"]) {
+                if let Some(w) = contains_any(
+                    s,
+                    &["on the left", "to the left", "left lane", "left of the ego", "alongside on the left"],
+                ) {
                     actor.side = Some(Side::Left);
                     actor.longitudinal.get_or_insert(0.0);
                     used.push(w);
-                } else if let Some(w) = contains_any(s, &["on the right", "to the right", "right lane", "right of the ego", "alongside on the right"]) {
+                } else if let Some(w) = contains_any(
+                    s,
+                    &["on the right", "to the right", "right lane", "right of the ego", "alongside on the right"],
+                ) {
                     actor.side = Some(Side::Right);
                     actor.longitudinal.get_or_insert(0.0);
                     used.push(w);
                 }
             }
             // Heading relative to the ego.
-            if let Some(w) = contains_any(s, &["oncoming", "opposite direction", "head-on", "towards the ego", "toward the ego", "wrong way", "wrong-way"]) {
+            if let Some(w) = contains_any(
+                s,
+                &[
+                    "oncoming",
+                    "opposite direction",
+                    "head-on",
+                    "towards the ego",
+                    "toward the ego",
+                    "wrong way",
+                    "wrong-way",
+                ],
+            ) {
                 actor.direction = Some(Direction::Opposite);
                 used.push(w);
-            } else if let Some(w) = contains_any(s, &["crossing from the left", "crosses from the left", "from the left"]) {
+            } else if let Some(w) =
+                contains_any(s, &["crossing from the left", "crosses from the left", "from the left"])
+            {
                 if intersection || s.contains("cross") {
                     actor.direction = Some(Direction::PerpendicularDown);
                     used.push(w);
                 }
-            } else if let Some(w) = contains_any(s, &["crossing from the right", "crosses from the right", "from the right"]) {
+            } else if let Some(w) =
+                contains_any(s, &["crossing from the right", "crosses from the right", "from the right"])
+            {
                 if intersection || s.contains("cross") {
                     actor.direction = Some(Direction::PerpendicularUp);
                     used.push(w);
@@ -357,16 +484,34 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
         let actions = actions_in(s, &mut used);
         actor.actions.extend(actions);
         // The impact.
-        let verbs = ["strikes", "hits", "collides", "crashes", "rams", "slams", "runs into", "rear-ends", "t-bones", "sideswipes", "struck", "impacts"];
+        let verbs = [
+            "strikes",
+            "hits",
+            "collides",
+            "crashes",
+            "rams",
+            "slams",
+            "runs into",
+            "rear-ends",
+            "t-bones",
+            "sideswipes",
+            "struck",
+            "impacts",
+        ];
         if let Some(v) = contains_any(s, &verbs) {
             used.push(v.clone());
             let after = &s[s.find(&v).unwrap_or(0)..];
             let side = if v == "rear-ends" {
                 Some(ImpactSide::Rear)
-            } else if let Some(w) = contains_any(after, &["left side", "left front", "left rear", "driver side", "driver's side", "left"]) {
+            } else if let Some(w) =
+                contains_any(after, &["left side", "left front", "left rear", "driver side", "driver's side", "left"])
+            {
                 used.push(w);
                 Some(ImpactSide::Left)
-            } else if let Some(w) = contains_any(after, &["right side", "right front", "right rear", "passenger side", "passenger's side", "right"]) {
+            } else if let Some(w) = contains_any(
+                after,
+                &["right side", "right front", "right rear", "passenger side", "passenger's side", "right"],
+            ) {
                 used.push(w);
                 Some(ImpactSide::Right)
             } else if let Some(w) = contains_any(after, &["rear", "back", "from behind", "tail"]) {
@@ -415,8 +560,18 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
     let ego_speed = ego.speed_mps.unwrap_or(DEFAULT_SPEED_MPS);
     let bins = Bins::TEXT;
     let ego_actions = four(&ego.actions, if ego_speed == 0.0 { Action::Stop } else { Action::KeepSpeed });
-    let mut agents = vec![AgentVector { quadrant: None, distance_bin: 0, direction: Direction::Same, speed_bin: bins.speed_bin(ego_speed), actions: ego_actions }];
-    let mut explanation = vec![format!("V1 (ego): {:.1} m/s, {}", ego_speed, ego_actions.iter().flatten().map(|a| a.name()).collect::<Vec<_>>().join(", "))];
+    let mut agents = vec![AgentVector {
+        quadrant: None,
+        distance_bin: 0,
+        direction: Direction::Same,
+        speed_bin: bins.speed_bin(ego_speed),
+        actions: ego_actions,
+    }];
+    let mut explanation = vec![format!(
+        "V1 (ego): {:.1} m/s, {}",
+        ego_speed,
+        ego_actions.iter().flatten().map(|a| a.name()).collect::<Vec<_>>().join(", ")
+    )];
 
     for (k, a) in others.iter().enumerate() {
         let speed = a.speed_mps.unwrap_or(DEFAULT_SPEED_MPS);
@@ -467,7 +622,13 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
         };
         let default_action = if speed == 0.0 { Action::Stop } else { Action::KeepSpeed };
         let actions = four(&a.actions, default_action);
-        agents.push(AgentVector { quadrant: Some(quadrant), distance_bin: bins.distance_bin(distance), direction, speed_bin: bins.speed_bin(speed), actions });
+        agents.push(AgentVector {
+            quadrant: Some(quadrant),
+            distance_bin: bins.distance_bin(distance),
+            direction,
+            speed_bin: bins.speed_bin(speed),
+            actions,
+        });
         explanation.push(format!(
             "V{} ({}): {:?} of the ego, {:.0} m away, heading {:?}, {:.1} m/s, {}",
             k + 2,
@@ -507,7 +668,11 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
     };
     explanation.push(format!(
         "Map: {same} lane(s) the ego's way, {opposite} the other way, {}",
-        if intersection { format!("an intersection about {:.0} m ahead", ego_speed * time) } else { "open road".to_string() }
+        if intersection {
+            format!("an intersection about {:.0} m ahead", ego_speed * time)
+        } else {
+            "open road".to_string()
+        }
     ));
     let z = Z { agents, map, bins };
     z.validate().map_err(|e| InterpretError::Invalid(e.to_string()))?;
@@ -515,11 +680,24 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
     used.sort();
     used.dedup();
     let summary = match (striker_row, impact_side) {
-        (Some(_), Some(side)) => format!("V2 strikes the ego's {} after about {time:.0} s{}", side.name(), if intersection { " at an intersection" } else { " on open road" }),
+        (Some(_), Some(side)) => format!(
+            "V2 strikes the ego's {} after about {time:.0} s{}",
+            side.name(),
+            if intersection { " at an intersection" } else { " on open road" }
+        ),
         (Some(_), None) => format!("V2 strikes the ego after about {time:.0} s"),
         _ => "A scene with the ego and other vehicles".to_string(),
     };
-    Ok(Interpretation { z, summary, explanation, striker: striker_row, impact_side, impact_time_s: Some(time), used, unused })
+    Ok(Interpretation {
+        z,
+        summary,
+        explanation,
+        striker: striker_row,
+        impact_side,
+        impact_time_s: Some(time),
+        used,
+        unused,
+    })
 }
 
 #[cfg(test)]
@@ -532,7 +710,9 @@ mod tests {
 
     #[test]
     fn a_striker_from_the_right_starts_front_right_heading_left() {
-        let i = z("The ego drives straight at 10 m/s towards an intersection. A car coming from the right at 36 km/h strikes the ego's right side after about 3 seconds.");
+        let i = z(
+            "The ego drives straight at 10 m/s towards an intersection. A car coming from the right at 36 km/h strikes the ego's right side after about 3 seconds.",
+        );
         let v2 = i.z.agents[1];
         assert_eq!(v2.quadrant, Some(Quadrant::FrontRight));
         assert_eq!(v2.direction, Direction::PerpendicularUp);
@@ -547,22 +727,58 @@ mod tests {
     #[test]
     fn every_direction_and_side() {
         let cases = [
-            ("A truck crossing from the left at 12 m/s hits the ego's left side at the intersection.", Quadrant::FrontLeft, Direction::PerpendicularDown, ImpactSide::Left),
-            ("An oncoming car in the opposite direction at 15 m/s crashes head-on into the ego's front.", Quadrant::FrontLeft, Direction::Opposite, ImpactSide::Front),
+            (
+                "A truck crossing from the left at 12 m/s hits the ego's left side at the intersection.",
+                Quadrant::FrontLeft,
+                Direction::PerpendicularDown,
+                ImpactSide::Left,
+            ),
+            (
+                "An oncoming car in the opposite direction at 15 m/s crashes head-on into the ego's front.",
+                Quadrant::FrontLeft,
+                Direction::Opposite,
+                ImpactSide::Front,
+            ),
             ("A car from behind at 20 m/s rear-ends the ego.", Quadrant::BackRight, Direction::Same, ImpactSide::Rear),
-            ("A van ahead on the right in the same direction changes lanes to the left and strikes the ego's front.", Quadrant::FrontRight, Direction::Same, ImpactSide::Front),
-            ("A car on the left at 12 m/s swerves right and sideswipes the ego's left side.", Quadrant::BackLeft, Direction::Same, ImpactSide::Left),
-            ("A motorcycle in the rear-right lane accelerates and hits the ego's right side.", Quadrant::BackRight, Direction::Same, ImpactSide::Right),
+            (
+                "A van ahead on the right in the same direction changes lanes to the left and strikes the ego's front.",
+                Quadrant::FrontRight,
+                Direction::Same,
+                ImpactSide::Front,
+            ),
+            (
+                "A car on the left at 12 m/s swerves right and sideswipes the ego's left side.",
+                Quadrant::BackLeft,
+                Direction::Same,
+                ImpactSide::Left,
+            ),
+            (
+                "A motorcycle in the rear-right lane accelerates and hits the ego's right side.",
+                Quadrant::BackRight,
+                Direction::Same,
+                ImpactSide::Right,
+            ),
         ];
         for (text, quadrant, direction, side) in cases {
             let i = z(&format!("The ego is driving normally at 8 m/s. {text}"));
-            assert_eq!((i.z.agents[1].quadrant, i.z.agents[1].direction, i.impact_side), (Some(quadrant), direction, Some(side)), "{text}");
+            assert_eq!(
+                (i.z.agents[1].quadrant, i.z.agents[1].direction, i.impact_side),
+                (Some(quadrant), direction, Some(side)),
+                "{text}"
+            );
         }
     }
 
     #[test]
     fn units_and_words_for_speeds() {
-        for (phrase, bin) in [("at 10 m/s", 4), ("at 36 km/h", 4), ("at 22.4 mph", 4), ("slowly", 1), ("fast", 5), ("at a very fast pace", 7)] {
+        for (phrase, bin) in [
+            ("at 10 m/s", 4),
+            ("at 36 km/h", 4),
+            ("at 22.4 mph", 4),
+            ("slowly", 1),
+            ("fast", 5),
+            ("at a very fast pace", 7),
+        ] {
             let i = z(&format!("The ego drives straight {phrase}. A car behind hits the ego's rear."));
             assert_eq!(i.z.agents[0].speed_bin, bin, "{phrase}");
         }
@@ -574,15 +790,23 @@ mod tests {
 
     #[test]
     fn manoeuvres_lanes_and_numbered_vehicles() {
-        let i = z("Vehicle 1 was turning left on a four-lane road, in the left lane. Vehicle 2 was heading in the opposite direction at 30 mph. V2 struck the left side of V1 after 2 seconds.");
+        let i = z(
+            "Vehicle 1 was turning left on a four-lane road, in the left lane. Vehicle 2 was heading in the opposite direction at 30 mph. V2 struck the left side of V1 after 2 seconds.",
+        );
         assert_eq!(i.z.agents[0].actions, [Some(Action::TurnLeft); 4]);
         assert_eq!(i.z.agents.len(), 2);
         assert_eq!(i.z.agents[1].direction, Direction::Opposite);
         assert_eq!((i.z.map.same_direction_lanes, i.z.map.opposite_direction_lanes, i.z.map.ego_lane), (2, 2, 2));
         assert_eq!(i.impact_time_s, Some(2.0));
         // Compass headings of crash reports give the relative direction.
-        let report = z("V1 was traveling northbound at 35 mph approaching the intersection. V2 was traveling westbound at 40 mph. The front of V2 struck the right side of V1.");
-        assert_eq!(report.z.agents[1].direction, Direction::PerpendicularUp, "westbound across a northbound ego: from its right, heading to its left");
+        let report = z(
+            "V1 was traveling northbound at 35 mph approaching the intersection. V2 was traveling westbound at 40 mph. The front of V2 struck the right side of V1.",
+        );
+        assert_eq!(
+            report.z.agents[1].direction,
+            Direction::PerpendicularUp,
+            "westbound across a northbound ego: from its right, heading to its left"
+        );
         assert_eq!(report.impact_side, Some(ImpactSide::Right));
     }
 
@@ -592,6 +816,9 @@ mod tests {
         let i = z("The ego drives at 10 m/s. The weather is lovely today. A car ahead brakes and the ego hits it.");
         assert!(i.unused.iter().any(|u| u.contains("weather")), "{:?}", i.unused);
         assert_eq!(i.z.agents.len(), 2, "no agent is invented");
-        assert_eq!(interpret("A car behind rear-ends the ego at 5 m/s.").unwrap(), interpret("A car behind rear-ends the ego at 5 m/s.").unwrap());
+        assert_eq!(
+            interpret("A car behind rear-ends the ego at 5 m/s.").unwrap(),
+            interpret("A car behind rear-ends the ego at 5 m/s.").unwrap()
+        );
     }
 }

@@ -66,7 +66,16 @@ impl Action {
     }
 
     pub fn name(self) -> &'static str {
-        ["stop", "turn left", "left lane change", "decelerate", "keep speed", "accelerate", "right lane change", "turn right"][self as usize]
+        [
+            "stop",
+            "turn left",
+            "left lane change",
+            "decelerate",
+            "keep speed",
+            "accelerate",
+            "right lane change",
+            "turn right",
+        ][self as usize]
     }
 }
 
@@ -78,7 +87,9 @@ impl Quadrant {
 
 impl Direction {
     pub fn from_id(id: i32) -> Option<Self> {
-        [Self::Same, Self::Opposite, Self::PerpendicularUp, Self::PerpendicularDown].get(usize::try_from(id).ok()?).copied()
+        [Self::Same, Self::Opposite, Self::PerpendicularUp, Self::PerpendicularDown]
+            .get(usize::try_from(id).ok()?)
+            .copied()
     }
 }
 
@@ -139,7 +150,16 @@ impl AgentVector {
     /// The 8 integers of the vector, padding included.
     pub fn to_ints(&self) -> [i32; 8] {
         let a = |i: usize| self.actions[i].map_or(PADDING, |x| x as i32);
-        [self.quadrant.map_or(PADDING, |q| q as i32), self.distance_bin, self.direction as i32, self.speed_bin, a(0), a(1), a(2), a(3)]
+        [
+            self.quadrant.map_or(PADDING, |q| q as i32),
+            self.distance_bin,
+            self.direction as i32,
+            self.speed_bin,
+            a(0),
+            a(1),
+            a(2),
+            a(3),
+        ]
     }
 }
 
@@ -225,7 +245,11 @@ impl Z {
         if m.same_direction_lanes < 1 {
             return Err(ZError::Map("at least one same-direction lane".into()));
         }
-        for (name, v) in [("opposite", m.opposite_direction_lanes), ("perpendicular up", m.perpendicular_up_lanes), ("perpendicular down", m.perpendicular_down_lanes)] {
+        for (name, v) in [
+            ("opposite", m.opposite_direction_lanes),
+            ("perpendicular up", m.perpendicular_up_lanes),
+            ("perpendicular down", m.perpendicular_down_lanes),
+        ] {
             if !(0..=8).contains(&v) {
                 return Err(ZError::Map(format!("{name} lane count {v} outside 0..=8")));
             }
@@ -242,10 +266,15 @@ impl Z {
     /// The same scene with distance and speed columns in other bins (LCTGen's
     /// `transform_dist_base`: floor(bin · from / to)).
     pub fn rebin(&self, to: Bins) -> Z {
-        let distance = |b: i32| ((b as f64 * self.bins.distance_m / to.distance_m).floor() as i32).min(to.max_distance_bin());
+        let distance =
+            |b: i32| ((b as f64 * self.bins.distance_m / to.distance_m).floor() as i32).min(to.max_distance_bin());
         let speed = |b: i32| ((b as f64 * self.bins.speed_mps / to.speed_mps).floor() as i32).min(to.max_speed_bin());
         Z {
-            agents: self.agents.iter().map(|a| AgentVector { distance_bin: distance(a.distance_bin), speed_bin: speed(a.speed_bin), ..*a }).collect(),
+            agents: self
+                .agents
+                .iter()
+                .map(|a| AgentVector { distance_bin: distance(a.distance_bin), speed_bin: speed(a.speed_bin), ..*a })
+                .collect(),
             map: self.map,
             bins: to,
         }
@@ -266,13 +295,32 @@ mod tests {
     use super::*;
 
     fn ego() -> AgentVector {
-        AgentVector { quadrant: None, distance_bin: 0, direction: Direction::Same, speed_bin: 4, actions: [Some(Action::KeepSpeed); 4] }
+        AgentVector {
+            quadrant: None,
+            distance_bin: 0,
+            direction: Direction::Same,
+            speed_bin: 4,
+            actions: [Some(Action::KeepSpeed); 4],
+        }
     }
 
     #[test]
     fn validation_and_rebinning() {
-        let map = MapVector { same_direction_lanes: 2, opposite_direction_lanes: 2, perpendicular_up_lanes: 0, perpendicular_down_lanes: 0, intersection_distance_bin: -1, ego_lane: 1 };
-        let striker = AgentVector { quadrant: Some(Quadrant::FrontRight), distance_bin: 6, direction: Direction::PerpendicularUp, speed_bin: 5, actions: [Some(Action::Accelerate); 4] };
+        let map = MapVector {
+            same_direction_lanes: 2,
+            opposite_direction_lanes: 2,
+            perpendicular_up_lanes: 0,
+            perpendicular_down_lanes: 0,
+            intersection_distance_bin: -1,
+            ego_lane: 1,
+        };
+        let striker = AgentVector {
+            quadrant: Some(Quadrant::FrontRight),
+            distance_bin: 6,
+            direction: Direction::PerpendicularUp,
+            speed_bin: 5,
+            actions: [Some(Action::Accelerate); 4],
+        };
         let z = Z { agents: vec![ego(), striker], map, bins: Bins::TEXT };
         z.validate().unwrap();
         let model = z.rebin(Bins::MODEL);

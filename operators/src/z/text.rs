@@ -40,7 +40,11 @@ fn entry(line: &str) -> Option<(&str, Vec<i32>)> {
 /// Parses the interpreter text; the z is in `bins` (the text format's are [`Bins::TEXT`]).
 pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), ParseError> {
     let lines: Vec<&str> = text.lines().collect();
-    let err = |i: usize, message: &str| ParseError { line: i + 1, text: lines.get(i).unwrap_or(&"").trim().to_string(), message: message.to_string() };
+    let err = |i: usize, message: &str| ParseError {
+        line: i + 1,
+        text: lines.get(i).unwrap_or(&"").trim().to_string(),
+        message: message.to_string(),
+    };
     let mut i = 0;
     let skip_blank = |i: &mut usize| {
         while *i < lines.len() && lines[*i].trim().is_empty() {
@@ -48,10 +52,18 @@ pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), Parse
         }
     };
     skip_blank(&mut i);
-    let summary = lines.get(i).and_then(|l| l.trim().strip_prefix("Summary:")).ok_or_else(|| err(i, "expected `Summary: …`"))?.trim().to_string();
+    let summary = lines
+        .get(i)
+        .and_then(|l| l.trim().strip_prefix("Summary:"))
+        .ok_or_else(|| err(i, "expected `Summary: …`"))?
+        .trim()
+        .to_string();
     i += 1;
     skip_blank(&mut i);
-    let first = lines.get(i).and_then(|l| l.trim().strip_prefix("Explanation:")).ok_or_else(|| err(i, "expected `Explanation: …`"))?;
+    let first = lines
+        .get(i)
+        .and_then(|l| l.trim().strip_prefix("Explanation:"))
+        .ok_or_else(|| err(i, "expected `Explanation: …`"))?;
     let mut explanation = vec![first.trim().to_string()];
     i += 1;
     while i < lines.len() && lines[i].trim() != "Actor Vector:" {
@@ -76,11 +88,19 @@ pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), Parse
         if v.len() != 8 {
             return Err(err(i, &format!("an agent vector has 8 integers, found {}", v.len())));
         }
-        let quadrant = if v[0] == -1 { None } else { Some(Quadrant::from_id(v[0]).ok_or_else(|| err(i, "quadrant must be -1 (ego) or 0..3"))?) };
+        let quadrant = if v[0] == -1 {
+            None
+        } else {
+            Some(Quadrant::from_id(v[0]).ok_or_else(|| err(i, "quadrant must be -1 (ego) or 0..3"))?)
+        };
         let direction = Direction::from_id(v[2]).ok_or_else(|| err(i, "direction must be 0..3"))?;
         let mut actions = [None; 4];
         for (slot, id) in actions.iter_mut().zip(&v[4..8]) {
-            *slot = if *id == -1 { None } else { Some(Action::from_id(*id).ok_or_else(|| err(i, "actions must be -1 or 0..7"))?) };
+            *slot = if *id == -1 {
+                None
+            } else {
+                Some(Action::from_id(*id).ok_or_else(|| err(i, "actions must be -1 or 0..7"))?)
+            };
         }
         agents.push(AgentVector { quadrant, distance_bin: v[1], direction, speed_bin: v[3], actions });
         i += 1;
