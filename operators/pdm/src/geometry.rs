@@ -70,6 +70,11 @@ pub fn point_strictly_inside(p: Point, ring: &[Point]) -> bool {
     let mut j = n - 1;
     for i in 0..n {
         let (a, b) = (ring[j], ring[i]);
+        j = i;
+        // An edge whose y-range misses p.y can neither hold p nor cross its ray.
+        if (p[1] < a[1] && p[1] < b[1]) || (p[1] > a[1] && p[1] > b[1]) {
+            continue;
+        }
         if on_segment(p, a, b) {
             return false;
         }
@@ -79,7 +84,6 @@ pub fn point_strictly_inside(p: Point, ring: &[Point]) -> bool {
                 inside = !inside;
             }
         }
-        j = i;
     }
     inside
 }
