@@ -9,6 +9,7 @@
 //! * [`render`]: PNG and SVG pictures of regions and scenes.
 //! * [`geom`]: the plane geometry they share.
 
+pub mod decode;
 pub mod geom;
 pub mod ingest;
 pub mod interpret;

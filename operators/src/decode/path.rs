@@ -1,0 +1,203 @@
+//! Paths along the lane graph in a region's frame, and motion along them.
+
+use std::collections::HashMap;
+
+use schemas::{LaneRow, Point2};
+
+use crate::geom::{Pose2, cumulative_length, point_at, wrap_angle};
+use crate::z::Action;
+
+/// A polyline with arc lengths, in the region frame.
+#[derive(Debug, Clone)]
+pub struct Path {
+    pub points: Vec<Point2>,
+    pub cumulative: Vec<f64>,
+    /// Lanes the path follows, in order.
+    pub lanes: Vec<i64>,
+}
+
+impl Path {
+    pub fn new(points: Vec<Point2>, lanes: Vec<i64>) -> Self {
+        let cumulative = cumulative_length(&points);
+        Self { points, cumulative, lanes }
+    }
+
+    pub fn length(&self) -> f64 {
+        *self.cumulative.last().unwrap_or(&0.0)
+    }
+
+    /// Position and heading at arc length `s`, extrapolated straight beyond both ends.
+    pub fn pose_at(&self, s: f64) -> (Point2, f64) {
+        let total = self.length();
+        if self.points.len() < 2 {
+            return (self.points.first().copied().unwrap_or([0.0, 0.0]), 0.0);
+        }
+        let clamped = s.clamp(0.0, total);
+        let (p, h) = point_at(&self.points, &self.cumulative, clamped);
+        let extra = s - clamped;
+        ([p[0] + extra * h.cos(), p[1] + extra * h.sin()], h)
+    }
+
+    /// Arc length of the point of the path nearest `p`.
+    pub fn project(&self, p: Point2) -> (f64, f64) {
+        let mut best = (f64::INFINITY, 0.0);
+        for (i, w) in self.points.windows(2).enumerate() {
+            let (d, t) = crate::geom::point_segment_distance(p, w[0], w[1]);
+            if d < best.0 {
+                best = (d, self.cumulative[i] + t * (self.cumulative[i + 1] - self.cumulative[i]));
+            }
+        }
+        (best.1, best.0)
+    }
+
+    /// The same path driven the other way.
+    pub fn reversed(&self) -> Path {
+        let mut points = self.points.clone();
+        points.reverse();
+        let mut lanes = self.lanes.clone();
+        lanes.reverse();
+        Path::new(points, lanes)
+    }
+}
+
+/// The lanes of a map by id, seen from a region's centre pose.
+pub struct LaneGraph<'a> {
+    pub lanes: HashMap<i64, &'a LaneRow>,
+    pub frame: Pose2,
+}
+
+impl<'a> LaneGraph<'a> {
+    pub fn new(lanes: &'a [LaneRow], frame: Pose2) -> Self {
+        Self { lanes: lanes.iter().map(|l| (l.lane_id, l)).collect(), frame }
+    }
+
+    fn local(&self, lane: &LaneRow) -> Vec<Point2> {
+        lane.centerline.iter().map(|p| self.frame.to_local(*p)).collect()
+    }
+
+    fn heading_change(&self, from: &LaneRow, to: &LaneRow) -> f64 {
+        let end =
+            crate::geom::overall_heading(&from.centerline[from.centerline.len().saturating_sub(2)..]).unwrap_or(0.0);
+        let next = crate::geom::overall_heading(&to.centerline).unwrap_or(end);
+        wrap_angle(next - end)
+    }
+
+    /// A path starting on `lane`, `back` metres before its start and `ahead` metres beyond it,
+    /// taking at each fork the successor the turn asks for (left-most, right-most or
+    /// straightest).
+    pub fn path_from(&self, lane: i64, turn: Option<Action>, ahead: f64, back: f64) -> Option<Path> {
+        let first = self.lanes.get(&lane)?;
+        let mut chain: Vec<&LaneRow> = vec![first];
+        let mut length = first.length_m;
+        while length < ahead && chain.len() < 32 {
+            let current = chain[chain.len() - 1];
+            let next = current
+                .successors
+                .iter()
+                .filter_map(|id| self.lanes.get(id).copied())
+                .filter(|l| !chain.iter().any(|c| c.lane_id == l.lane_id))
+                .min_by(|a, b| {
+                    let key = |l: &LaneRow| {
+                        let change = self.heading_change(current, l);
+                        match turn {
+                            Some(Action::TurnLeft) => -change,
+                            Some(Action::TurnRight) => change,
+                            _ => change.abs(),
+                        }
+                    };
+                    key(a).total_cmp(&key(b)).then(a.lane_id.cmp(&b.lane_id))
+                });
+            let Some(next) = next else { break };
+            length += next.length_m;
+            chain.push(next);
+        }
+        let mut before: Vec<&LaneRow> = Vec::new();
+        let mut back_length = 0.0;
+        let mut current: &LaneRow = first;
+        while back_length < back && before.len() < 16 {
+            let previous = current
+                .predecessors
+                .iter()
+                .filter_map(|id| self.lanes.get(id).copied())
+                .filter(|l| l.lane_id != first.lane_id && !before.iter().any(|b| b.lane_id == l.lane_id))
+                .min_by(|a, b| {
+                    self.heading_change(a, current)
+                        .abs()
+                        .total_cmp(&self.heading_change(b, current).abs())
+                        .then(a.lane_id.cmp(&b.lane_id))
+                });
+            let Some(previous) = previous else { break };
+            back_length += previous.length_m;
+            before.push(previous);
+            current = previous;
+        }
+        before.reverse();
+        let mut points: Vec<Point2> = Vec::new();
+        let mut ids = Vec::new();
+        for lane in before.iter().chain(chain.iter()) {
+            ids.push(lane.lane_id);
+            for p in self.local(lane) {
+                if points.last().is_none_or(|q: &Point2| (q[0] - p[0]).hypot(q[1] - p[1]) > 1e-6) {
+                    points.push(p);
+                }
+            }
+        }
+        (points.len() >= 2).then(|| Path::new(points, ids))
+    }
+
+    /// Arc length on the path where `lane` (the path's lane) starts.
+    pub fn lane_start_on(&self, path: &Path, lane: i64) -> f64 {
+        let Some(l) = self.lanes.get(&lane) else { return 0.0 };
+        path.project(self.frame.to_local(l.centerline[0])).0
+    }
+
+    /// Signed lateral distance (left positive) from `lane` to its neighbour on one side, or the
+    /// usual lane width where there is none.
+    pub fn neighbour_offset(&self, lane: i64, left: bool) -> f64 {
+        let fallback = if left { 3.5 } else { -3.5 };
+        let Some(l) = self.lanes.get(&lane) else { return fallback };
+        let neighbour = if left { l.left_neighbor_id } else { l.right_neighbor_id };
+        let Some(n) = neighbour.and_then(|id| self.lanes.get(&id)) else { return fallback };
+        let mid = l.centerline[l.centerline.len() / 2];
+        let heading = crate::geom::overall_heading(&l.centerline).unwrap_or(0.0);
+        let pose = Pose2::new(mid[0], mid[1], heading);
+        let nearest = n.centerline.iter().map(|p| pose.to_local(*p)).min_by(|a, b| a[0].abs().total_cmp(&b[0].abs()));
+        nearest.map(|p| p[1]).filter(|d| d.abs() > 1.0 && d.abs() < 8.0).unwrap_or(fallback)
+    }
+}
+
+/// Accelerations of the one-second actions, m/s² (bounded by the comfort limits).
+pub fn acceleration_of(action: Action, speed: f64) -> f64 {
+    match action {
+        Action::Accelerate => 1.0,
+        Action::Decelerate => -1.5,
+        Action::Stop => {
+            if speed > 0.0 {
+                -3.0
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    }
+}
+
+/// Arc lengths and speeds at 10 Hz for `steps` steps, from the actions of each second (the
+/// last action holds after the fourth second).
+pub fn speed_profile(s0: f64, v0: f64, actions: &[Option<Action>; 4], steps: usize) -> (Vec<f64>, Vec<f64>) {
+    let dt = 0.1;
+    let mut s = Vec::with_capacity(steps);
+    let mut v = Vec::with_capacity(steps);
+    let (mut si, mut vi) = (s0, v0.max(0.0));
+    for k in 0..steps {
+        s.push(si);
+        v.push(vi);
+        let second = (k / 10).min(3);
+        let action = actions[second].unwrap_or(Action::KeepSpeed);
+        let a = acceleration_of(action, vi);
+        let next = (vi + a * dt).max(0.0);
+        si += 0.5 * (vi + next) * dt;
+        vi = next;
+    }
+    (s, v)
+}

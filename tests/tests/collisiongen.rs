@@ -1,0 +1,91 @@
+//! CollisionGen on the real regions: decoded strikers collide with the ego from the side the
+//! prompt describes, agents lie on lanes, and the same seed gives the same scenario.
+
+use std::collections::BTreeMap;
+
+use collisiongen_tests::shipped;
+use operators::decode::{LaneDecoder, Role, SceneDecoder, impact_side};
+use operators::interpret::rules::interpret;
+use operators::lane_index::LaneIndex;
+use operators::prompts::{PromptSet, StrikeDirection, library};
+use operators::regions::{RegionParams, enumerate_map_regions};
+use schemas::{LaneRow, RegionRow};
+
+fn regions() -> &'static Vec<(RegionRow, Vec<LaneRow>)> {
+    static R: std::sync::OnceLock<Vec<(RegionRow, Vec<LaneRow>)>> = std::sync::OnceLock::new();
+    R.get_or_init(|| {
+        let ingested = shipped();
+        let params = RegionParams { spacing_m: 40.0, ..Default::default() };
+        let mut out = Vec::new();
+        for map in ingested.maps.iter().filter(|m| m.source == "av2") {
+            let lanes: Vec<LaneRow> = ingested.lanes_of(&map.map_id).cloned().collect();
+            for region in enumerate_map_regions(&map.map_id, &lanes, &params) {
+                out.push((region, lanes.clone()));
+            }
+        }
+        out
+    })
+}
+
+fn sizes() -> Vec<(f64, f64)> {
+    shipped()
+        .scenes
+        .iter()
+        .flat_map(|s| &s.tracks)
+        .filter(|t| t.object_type == "VEHICLE" && t.length_m > 3.0 && t.length_m < 6.0)
+        .map(|t| (t.length_m, t.width_m))
+        .collect()
+}
+
+#[test]
+fn strikers_hit_from_the_intended_side() {
+    let decoder = LaneDecoder { sizes: sizes() };
+    let prompts = library(PromptSet::Ours, 120, 11);
+    let mut outcomes: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    for (i, prompt) in prompts.iter().enumerate() {
+        let interpretation = interpret(&prompt.text).unwrap();
+        let pool: Vec<&(RegionRow, Vec<LaneRow>)> =
+            regions().iter().filter(|(r, _)| r.has_intersection == prompt.intersection).collect();
+        for j in 0..4 {
+            let (region, lanes) = pool[(i * 7 + j * 13) % pool.len()];
+            let scenario = decoder.decode(&interpretation, region, lanes, (i * 10 + j) as u64).unwrap();
+            let striker = &scenario.agents[scenario.striker.unwrap()];
+            assert_eq!(striker.role, Role::Striker);
+            let hit = impact_side(&scenario.agents[0], striker).is_some_and(|(_, side)| prompt.direction.accepts(side));
+            let e = outcomes.entry(prompt.direction.name()).or_default();
+            e.0 += hit as usize;
+            e.1 += 1;
+        }
+    }
+    for (direction, (hits, total)) in &outcomes {
+        let rate = *hits as f64 / *total as f64;
+        println!("{direction}: {hits} / {total} = {rate:.2} collide from the intended side");
+        assert!(rate >= 0.7, "{direction}: only {rate:.2} of decoded scenarios collide from the intended side");
+    }
+    assert_eq!(outcomes.len(), StrikeDirection::ALL.len());
+}
+
+#[test]
+fn decoded_agents_start_on_lanes_and_respect_z() {
+    let decoder = LaneDecoder { sizes: sizes() };
+    let prompt = "The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds. Another car drives ahead in the same direction at 10 m/s.";
+    let interpretation = interpret(prompt).unwrap();
+    assert_eq!(interpretation.z.agents.len(), 3);
+    for (region, lanes) in regions().iter().take(30) {
+        let scenario = decoder.decode(&interpretation, region, lanes, 5).unwrap();
+        let frame = operators::geom::Pose2::new(region.center_x, region.center_y, region.center_heading);
+        let index = LaneIndex::build(lanes, |_| true);
+        for agent in &scenario.agents {
+            let p = frame.to_global([agent.x[0], agent.y[0]]);
+            let nearest = index.nearest(p).unwrap();
+            assert!(nearest.distance_m < 1.5, "an agent starts {:.2} m off its lane", nearest.distance_m);
+        }
+        if let Some(other) = scenario.agents.iter().find(|a| a.role == Role::Other) {
+            // V3 is ahead, same direction, distance bin 3 (15–20 m) of the 5 m text bins.
+            assert!(other.x[0] > 0.0, "V3 must start ahead");
+            let d = other.x[0].hypot(other.y[0]);
+            assert!((5.0..=30.0).contains(&d), "V3 starts {d:.1} m away");
+        }
+        assert_eq!(decoder.decode(&interpretation, region, lanes, 5).unwrap(), scenario, "same seed, same scenario");
+    }
+}
