@@ -34,6 +34,8 @@ enum Command {
     Pdm(commands::pdm::PdmArgs),
     Prompt(commands::prompt::PromptArgs),
     Prompts(commands::prompt::PromptsArgs),
+    Generate(commands::generate::GenerateArgs),
+    Pool(commands::generate::PoolArgs),
 }
 
 fn main() {
@@ -51,6 +53,8 @@ fn main() {
         Command::Pdm(args) => commands::pdm::run(args),
         Command::Prompt(args) => commands::prompt::run(args),
         Command::Prompts(args) => commands::prompt::list(args),
+        Command::Generate(args) => commands::generate::run(args),
+        Command::Pool(args) => commands::generate::pool(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

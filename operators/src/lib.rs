@@ -18,4 +18,5 @@ pub mod pdm_scene;
 pub mod prompts;
 pub mod regions;
 pub mod render;
+pub mod step1;
 pub mod z;

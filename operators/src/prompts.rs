@@ -262,7 +262,7 @@ pub fn library(set: PromptSet, count: usize, seed: u64) -> Vec<Prompt> {
     let mut index = 0u64;
     while out.len() < count && index < count as u64 * 20 {
         let direction = StrikeDirection::ALL[(index % 6) as usize];
-        let intersection = (index / 6) % 2 == 0;
+        let intersection = (index / 6).is_multiple_of(2);
         let mut d = Draw { seed, key: index * 4 + set as u64, n: 0 };
         index += 1;
         let text = match set {
@@ -312,12 +312,7 @@ mod tests {
                 assert_eq!(i.striker, Some(1), "{}", p.text);
                 let side = i.impact_side.unwrap_or_else(|| panic!("no impact side: {}", p.text));
                 assert!(p.direction.accepts(side), "{:?} read as {side:?}: {}", p.direction, p.text);
-                assert_eq!(
-                    i.z.map.has_intersection(),
-                    p.intersection || set == PromptSet::CrashReport && p.intersection,
-                    "{}",
-                    p.text
-                );
+                assert_eq!(i.z.map.has_intersection(), p.intersection, "{}", p.text);
             }
         }
     }

@@ -89,3 +89,31 @@ fn decoded_agents_start_on_lanes_and_respect_z() {
         assert_eq!(decoder.decode(&interpretation, region, lanes, 5).unwrap(), scenario, "same seed, same scenario");
     }
 }
+
+#[test]
+fn step1_verdicts_join_measures_with_thresholds() {
+    use operators::decode::STEPS;
+    use operators::step1::{Involvement, Thresholds, measure, verdict};
+    let decoder = LaneDecoder { sizes: sizes() };
+    let interpretation = interpret("The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds.").unwrap();
+    let (region, lanes) = regions().iter().find(|(r, _)| !r.has_intersection).unwrap();
+    let scenario = decoder.decode(&interpretation, region, lanes, 2).unwrap();
+    let frame = operators::geom::Pose2::new(region.center_x, region.center_y, region.center_heading);
+    let index = LaneIndex::build(lanes, operators::regions::is_vehicle_lane);
+    let measures = measure(&scenario, &frame, &index);
+    assert_eq!(measures.len(), scenario.agents.len());
+    let striker = &measures[1];
+    assert!(striker.first_collision_step.is_some_and(|k| k < STEPS));
+    // A threshold is applied at verdict time only: tightening it to just below the measured
+    // worst deviation rejects, just above passes.
+    let worst = measures.iter().map(|m| m.max_lane_deviation_m).fold(0.0, f64::max);
+    let worst_heading = measures.iter().map(|m| m.max_heading_deviation_deg).fold(0.0, f64::max);
+    let at = |d: f64| Thresholds {
+        lane_deviation_m: d,
+        heading_deviation_deg: worst_heading + 1.0,
+        involvement: Involvement::Striker,
+    };
+    assert!(verdict(&measures, &at(worst + 1e-9)).passed);
+    let rejected = verdict(&measures, &at(worst - 1e-9));
+    assert!(!rejected.passed && rejected.reasons[0].contains("strays"));
+}

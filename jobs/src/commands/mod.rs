@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod generate;
 pub mod ingest;
 pub mod pdm;
 pub mod pdm_bench;

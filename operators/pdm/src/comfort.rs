@@ -14,6 +14,7 @@ pub const MAX_ABS_LON_JERK: f64 = 4.13;
 pub const MAX_ABS_YAW_RATE: f64 = 0.95;
 
 /// Solves a small dense system by Gaussian elimination with partial pivoting.
+#[allow(clippy::needless_range_loop)] // index arithmetic reads as the textbook algorithm
 fn solve_small(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     let n = b.len();
     for col in 0..n {
@@ -83,6 +84,9 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
     .collect()
 }
 
+/// (basis n × (p+1), projection (p+1) × n) of a full-window filter.
+type LowRank = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// scipy's `savgol_filter` for one signal length and one set of parameters, precomputed: the
 /// filter is linear, so the interior weights and the edge fits become fixed matrices.
 #[derive(Debug, Clone)]
@@ -96,7 +100,7 @@ pub struct SavgolPlan {
     /// The last `half` outputs from the last `window` samples.
     tail: Vec<Vec<f64>>,
     /// For window = n: outputs = basis · (projection · x), basis n × (p+1), projection (p+1) × n.
-    low_rank: Option<(Vec<Vec<f64>>, Vec<Vec<f64>>)>,
+    low_rank: Option<LowRank>,
 }
 
 impl SavgolPlan {

@@ -177,6 +177,9 @@ impl Default for PdmClosedConfig {
     }
 }
 
+/// (object id, corners at t = 0, velocity along the heading, distance to the ego centre).
+type Forecast = (u32, [Point; 4], [f64; 2], f64);
+
 const MAX_VEHICLES: usize = 50;
 const MAX_PEDESTRIANS: usize = 25;
 const MAX_BICYCLES: usize = 10;
@@ -192,7 +195,7 @@ pub fn forecast_observation(scene: &Scene, config: &PdmClosedConfig) -> Observat
         ego_coords(scene.ego[idx::X], scene.ego[idx::Y], scene.ego[idx::HEADING], &scene.vehicle)[crate::state::CENTER];
     let mut objects = Vec::new();
     // (object id, corners at t=0, dxy, distance) per category.
-    let mut groups: [Vec<(u32, [Point; 4], [f64; 2], f64)>; 4] = Default::default();
+    let mut groups: [Vec<Forecast>; 4] = Default::default();
     for agent in &scene.agents {
         let Some(first) = agent.states.iter().find(|s| s[0] == 0.0) else { continue };
         if agent.object_type == ObjectType::Ego {

@@ -56,7 +56,10 @@ impl Scene {
             if a.states.is_empty() {
                 return Err(invalid(format!("agent `{}` has no states", a.token)));
             }
-            if !a.states.iter().all(|s| finite(s)) || !(a.length > 0.0 && a.width > 0.0) {
+            // `!(x > 0)` also refuses NaN sizes.
+            #[allow(clippy::nonminimal_bool)]
+            let bad_size = !(a.length > 0.0 && a.width > 0.0);
+            if !a.states.iter().all(|s| finite(s)) || bad_size {
                 return Err(invalid(format!("agent `{}` has a non-finite state or a non-positive size", a.token)));
             }
             if a.states.windows(2).any(|w| w[1][0] <= w[0][0]) {

@@ -312,6 +312,7 @@ fn track(
         let affine = -v_j * kappa * dt;
         // S = [[1, s01, 0], [0, 1, s12], [0, 0, 1]].
         let apply = |m: [f64; 3]| [m[0] + s01 * m[1], m[1] + s12 * m[2], m[2]];
+        #[allow(clippy::needless_range_loop)]
         for col in 0..3 {
             let column = apply([a[0][col], a[1][col], a[2][col]]);
             a[0][col] = column[0];

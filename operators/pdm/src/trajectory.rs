@@ -38,6 +38,7 @@ fn interpolate(a: &TimedState, b: &TimedState, time_us: i64) -> State {
     }
     let f = (time_us - a.time_us) as f64 / (b.time_us - a.time_us) as f64;
     let mut out = [0.0; STATE_SIZE];
+    #[allow(clippy::needless_range_loop)]
     for i in 0..STATE_SIZE {
         out[i] = a.state[i] + f * (b.state[i] - a.state[i]);
     }

@@ -40,6 +40,7 @@ fn proposal(speed: f64, lateral: impl Fn(f64) -> f64) -> Proposal {
 }
 
 /// An agent moving at constant velocity from (x, y) for 5 s.
+#[allow(clippy::too_many_arguments)]
 fn agent(token: &str, kind: ObjectType, x: f64, y: f64, vx: f64, vy: f64, length: f64, width: f64) -> AgentTrack {
     let heading = if vx == 0.0 && vy == 0.0 { 0.0 } else { vy.atan2(vx) };
     AgentTrack {

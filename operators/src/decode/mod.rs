@@ -16,6 +16,7 @@
 //! sizes are drawn from the real vehicle sizes the caller passes.
 
 pub mod path;
+pub mod scene;
 
 use schemas::{LaneRow, Point2, RegionRow};
 
@@ -154,6 +155,7 @@ fn drive(
         heading.push(h);
     }
     // Heading follows the motion where the agent moves, so lane changes turn the box.
+    #[allow(clippy::needless_range_loop)]
     for k in 0..STEPS {
         let (a, b) = if k + 1 < STEPS { (k, k + 1) } else { (k - 1, k) };
         let (dx, dy) = (x[b] - x[a], y[b] - y[a]);

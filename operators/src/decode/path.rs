@@ -171,13 +171,7 @@ pub fn acceleration_of(action: Action, speed: f64) -> f64 {
     match action {
         Action::Accelerate => 1.0,
         Action::Decelerate => -1.5,
-        Action::Stop => {
-            if speed > 0.0 {
-                -3.0
-            } else {
-                0.0
-            }
-        }
+        Action::Stop if speed > 0.0 => -3.0,
         _ => 0.0,
     }
 }

@@ -92,7 +92,7 @@ impl Interpreter for Structured {
 /// The interpreter of a job spec's name.
 pub fn by_name(name: &str) -> Result<Box<dyn Interpreter>, InterpretError> {
     match name {
-        "rules" => Ok(Box::new(rules::Rules::default())),
+        "rules" => Ok(Box::new(rules::Rules)),
         "structured" => Ok(Box::new(Structured)),
         other => Err(InterpretError::Unknown(other.to_string())),
     }

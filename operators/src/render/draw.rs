@@ -113,9 +113,14 @@ fn add_arrowed_line(picture: &mut Picture, points: &[Point2], color: Rgba, width
     picture.push(Item::Polyline { points: vec![wing(1.0), b, wing(-1.0)], color, width });
 }
 
+/// Colour of the intended striker of a generated scenario.
+pub const STRIKER_ORANGE: Rgba = Rgba::rgb(255, 127, 14);
+
 fn track_color(track: &TrackRow, is_ego: bool) -> Rgba {
     if is_ego {
         EGO_RED
+    } else if track.track_id == "striker" {
+        STRIKER_ORANGE
     } else if object_types::is_agent(&track.object_type) {
         AGENT_BLUE
     } else {

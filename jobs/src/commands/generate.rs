@@ -1,0 +1,271 @@
+//! `collisiongen generate`: decode one scenario from a prompt on a region and judge it.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use operators::decode::scene::to_scene;
+use operators::decode::{LaneDecoder, Role, STEPS, SceneDecoder};
+use operators::geom::Pose2;
+use operators::interpret::by_name;
+use operators::lane_index::LaneIndex;
+use operators::regions::is_vehicle_lane;
+use operators::render::Rgba;
+use operators::render::draw::{Frame, MapLayers, Overlay, draw_scene};
+use operators::step1::{Thresholds, measure, verdict};
+use operators::z::print_lctgen;
+use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, RegionRow, SceneRow};
+
+use super::open_output;
+use crate::summary::TextTable;
+
+/// Decode one collision scenario from a prompt on a region, measure and judge it (step 1).
+///
+/// Reads the tables of OUT (an ingest output with `regions`). Interprets PROMPT into z, decodes
+/// it on --region (default: the first region whose intersection flag matches the prompt)
+/// with --seed, prints z, the per-agent step-1 measures (largest lane deviation, largest
+/// heading deviation, first collision step and side) and the verdict at D_thres / Θ_thres.
+/// With --render, writes the scenario as PATH.png and PATH.svg (ego red, striker orange, the
+/// collision point marked).
+///
+/// Example: collisiongen generate out/demo --prompt "The ego drives straight at 10 m/s towards an intersection. A car coming from the right at 10 m/s strikes the ego's right side after about 3 seconds." --seed 1 --render out/demo/generated
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct GenerateArgs {
+    pub out: String,
+    #[arg(long)]
+    pub prompt: String,
+    #[arg(long)]
+    pub region: Option<String>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value = "rules")]
+    pub interpreter: String,
+    /// Lane deviation threshold D_thres, metres.
+    #[arg(long, default_value_t = 3.0)]
+    pub lane_deviation: f64,
+    /// Heading deviation threshold Θ_thres, degrees.
+    #[arg(long, default_value_t = 10.0)]
+    pub heading_deviation: f64,
+    #[arg(long)]
+    pub render: Option<PathBuf>,
+}
+
+pub fn run(args: GenerateArgs) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let interpretation = by_name(&args.interpreter)?.interpret(&args.prompt)?;
+    let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
+    let wants_intersection = interpretation.z.map.has_intersection();
+    let region = match &args.region {
+        Some(id) => regions.iter().find(|r| &r.region_id == id).with_context(|| format!("no region `{id}`"))?,
+        None => regions
+            .iter()
+            .filter(|r| r.has_intersection == wants_intersection)
+            .max_by_key(|r| (r.lane_vectors.len(), std::cmp::Reverse(r.region_id.clone())))
+            .context("no region matches the prompt's road")?,
+    };
+    let lanes: Vec<LaneRow> =
+        output.read_table::<LaneRow>()?.into_iter().filter(|l| l.map_id == region.map_id).collect();
+    let scenes = output.read_table::<SceneRow>()?;
+    let sizes: Vec<(f64, f64)> = scenes
+        .iter()
+        .flat_map(|s| &s.tracks)
+        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
+        .map(|t| (t.length_m, t.width_m))
+        .collect();
+    let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes } };
+    let scenario = decoder.decode(&interpretation, region, &lanes, args.seed)?;
+    let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+    let index = LaneIndex::build(&lanes, is_vehicle_lane);
+    let measures = measure(&scenario, &frame, &index);
+    let thresholds = Thresholds {
+        lane_deviation_m: args.lane_deviation,
+        heading_deviation_deg: args.heading_deviation,
+        ..Default::default()
+    };
+    let judged = verdict(&measures, &thresholds);
+
+    let explanation = interpretation.explanation.iter().map(|l| format!("- {l}")).collect::<Vec<_>>().join("\n");
+    print!("{}", print_lctgen(&interpretation.summary, &explanation, &interpretation.z));
+    println!(
+        "\nregion {} on {} ({}), seed {}",
+        region.region_id,
+        region.map_id,
+        if region.has_intersection { "intersection" } else { "open road" },
+        args.seed
+    );
+    let mut table = TextTable::new(&[
+        "agent",
+        "role",
+        "max lane deviation m",
+        "max heading deviation °",
+        "first collision s",
+        "side",
+    ]);
+    for m in &measures {
+        table.row(vec![
+            m.agent.to_string(),
+            format!("{:?}", m.role),
+            format!("{:.2}", m.max_lane_deviation_m),
+            format!("{:.1}", m.max_heading_deviation_deg),
+            m.first_collision_step.map_or("–".into(), |k| format!("{:.1}", k as f64 * 0.1)),
+            m.impact_side.map_or("–".into(), |s| s.name().to_string()),
+        ]);
+    }
+    print!("{}", table.render());
+    if judged.passed {
+        println!("step 1: passed");
+    } else {
+        println!("step 1: rejected — {}", judged.reasons.join("; "));
+    }
+    if let Some(path) = args.render {
+        let scene = to_scene(&scenario, &frame, &format!("generated:{}", region.region_id), &region.map_id);
+        let areas: Vec<DrivableAreaRow> =
+            output.read_table::<DrivableAreaRow>()?.into_iter().filter(|a| a.map_id == region.map_id).collect();
+        let crosswalks: Vec<CrosswalkRow> =
+            output.read_table::<CrosswalkRow>()?.into_iter().filter(|c| c.map_id == region.map_id).collect();
+        let striker = measures.iter().find(|m| m.role == Role::Striker);
+        let step = striker.and_then(|m| m.first_collision_step).unwrap_or(STEPS / 2);
+        let mut overlays = Vec::new();
+        if let Some(k) = striker.and_then(|m| m.first_collision_step) {
+            // Mark the collision point: the middle between the two box centres at first contact.
+            let s = scenario.striker.unwrap_or(1);
+            let (a, b) = (&scenario.agents[0], &scenario.agents[s]);
+            let p = frame.to_global([(a.x[k] + b.x[k]) / 2.0, (a.y[k] + b.y[k]) / 2.0]);
+            let cross = |dx: f64, dy: f64| vec![[p[0] - dx, p[1] - dy], [p[0] + dx, p[1] + dy]];
+            overlays.push(Overlay {
+                points: cross(1.5, 1.5),
+                color: Rgba::rgb(0, 0, 0),
+                label: Some(format!("collision at t = {:.1} s", k as f64 * 0.1)),
+            });
+            overlays.push(Overlay { points: cross(1.5, -1.5), color: Rgba::rgb(0, 0, 0), label: None });
+        }
+        let picture = draw_scene(
+            &scene,
+            &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks },
+            step,
+            30,
+            Frame::default(),
+            &overlays,
+        );
+        super::render::save(&picture, &path)?;
+    }
+    Ok(())
+}
+
+/// Decode a pool of candidates from the prompt library and report how many pass step 1.
+///
+/// Reads the tables of OUT (an ingest output with `regions`). For each prompt set (crash
+/// reports, concise, ours) takes --prompts prompts, decodes each on --regions-per-prompt
+/// regions whose intersection flag matches the prompt (seeded by the prompt and region), and
+/// applies step 1. Prints, per set, the candidates, how many pass step 1, and per strike
+/// direction how often the striker hits the ego from the intended side. Writes nothing (the
+/// pipeline job writes the candidate tables).
+///
+/// Example: collisiongen pool out/demo --prompts 120 --regions-per-prompt 5
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct PoolArgs {
+    pub out: String,
+    #[arg(long, default_value_t = 120)]
+    pub prompts: usize,
+    #[arg(long, default_value_t = 5)]
+    pub regions_per_prompt: usize,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 3.0)]
+    pub lane_deviation: f64,
+    #[arg(long, default_value_t = 10.0)]
+    pub heading_deviation: f64,
+}
+
+pub fn pool(args: PoolArgs) -> Result<()> {
+    use operators::interpret::rules::interpret;
+    use operators::prompts::{PromptSet, library, splitmix};
+    use rayon::prelude::*;
+    let output = open_output(&args.out)?;
+    let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
+    let lanes = output.read_table::<LaneRow>()?;
+    let scenes = output.read_table::<SceneRow>()?;
+    let sizes: Vec<(f64, f64)> = scenes
+        .iter()
+        .flat_map(|s| &s.tracks)
+        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
+        .map(|t| (t.length_m, t.width_m))
+        .collect();
+    let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes } };
+    let mut by_map: std::collections::BTreeMap<&str, Vec<LaneRow>> = std::collections::BTreeMap::new();
+    for lane in &lanes {
+        by_map.entry(lane.map_id.as_str()).or_default().push(lane.clone());
+    }
+    let indexes: std::collections::BTreeMap<&str, LaneIndex> =
+        by_map.iter().map(|(m, l)| (*m, LaneIndex::build(l, is_vehicle_lane))).collect();
+    let thresholds = Thresholds {
+        lane_deviation_m: args.lane_deviation,
+        heading_deviation_deg: args.heading_deviation,
+        ..Default::default()
+    };
+    let (by_map, indexes, decoder, regions) = (&by_map, &indexes, &decoder, &regions);
+    let started = std::time::Instant::now();
+    let mut table =
+        TextTable::new(&["prompt set", "candidates", "pass step 1", "share", "striker hits ego", "from intended side"]);
+    let mut directions = TextTable::new(&["prompt set", "direction", "candidates", "hit from intended side", "rate"]);
+    let mut total = 0usize;
+    for set in PromptSet::ALL {
+        let prompts = library(set, args.prompts, args.seed);
+        let results: Vec<(String, bool, bool, bool)> = prompts
+            .par_iter()
+            .flat_map_iter(|prompt| {
+                let interpretation = interpret(&prompt.text).ok();
+                let pool: Vec<&RegionRow> =
+                    regions.iter().filter(|r| r.has_intersection == prompt.intersection).collect();
+                let key = splitmix(
+                    args.seed,
+                    prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
+                );
+                (0..args.regions_per_prompt).filter_map(move |j| {
+                    let interpretation = interpretation.as_ref()?;
+                    let region = pool.get((splitmix(key, j as u64) % pool.len().max(1) as u64) as usize)?;
+                    let lanes = by_map.get(region.map_id.as_str())?;
+                    let scenario =
+                        decoder.decode(interpretation, region, lanes, splitmix(key, 1000 + j as u64)).ok()?;
+                    let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+                    let measures = measure(&scenario, &frame, indexes.get(region.map_id.as_str())?);
+                    let striker = measures.iter().find(|m| m.role == Role::Striker);
+                    let hits = striker.is_some_and(|m| m.first_collision_step.is_some());
+                    let intended = striker.and_then(|m| m.impact_side).is_some_and(|s| prompt.direction.accepts(s));
+                    Some((prompt.direction.name().to_string(), verdict(&measures, &thresholds).passed, hits, intended))
+                })
+            })
+            .collect();
+        let n = results.len();
+        total += n;
+        let passed = results.iter().filter(|r| r.1).count();
+        let hits = results.iter().filter(|r| r.2).count();
+        let intended = results.iter().filter(|r| r.3).count();
+        table.row(vec![
+            set.name().into(),
+            n.to_string(),
+            passed.to_string(),
+            format!("{:.1} %", 100.0 * passed as f64 / n.max(1) as f64),
+            hits.to_string(),
+            intended.to_string(),
+        ]);
+        for d in operators::prompts::StrikeDirection::ALL {
+            let of: Vec<_> = results.iter().filter(|r| r.0 == d.name()).collect();
+            let ok = of.iter().filter(|r| r.3).count();
+            directions.row(vec![
+                set.name().into(),
+                d.name().into(),
+                of.len().to_string(),
+                ok.to_string(),
+                format!("{:.2}", ok as f64 / of.len().max(1) as f64),
+            ]);
+        }
+    }
+    print!("{}", table.render());
+    println!();
+    print!("{}", directions.render());
+    println!("{total} candidates in {:.2} s", started.elapsed().as_secs_f64());
+    Ok(())
+}
