@@ -35,7 +35,8 @@ enum Command {
     Prompt(commands::prompt::PromptArgs),
     Prompts(commands::prompt::PromptsArgs),
     Generate(commands::generate::GenerateArgs),
-    Pool(commands::generate::PoolArgs),
+    Pool(commands::pool::PoolArgs),
+    Step1(commands::pool::Step1Args),
 }
 
 fn main() {
@@ -54,7 +55,8 @@ fn main() {
         Command::Prompt(args) => commands::prompt::run(args),
         Command::Prompts(args) => commands::prompt::list(args),
         Command::Generate(args) => commands::generate::run(args),
-        Command::Pool(args) => commands::generate::pool(args),
+        Command::Pool(args) => commands::pool::pool(args),
+        Command::Step1(args) => commands::pool::step1(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

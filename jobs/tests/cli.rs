@@ -71,7 +71,7 @@ fn ingest_regions_render_and_duckdb_read_back() {
 
 #[test]
 fn every_subcommand_help_teaches() {
-    for command in ["ingest", "regions", "render", "pdm check", "pdm bench"] {
+    for command in ["ingest", "regions", "render", "pdm check", "pdm bench", "pool", "step1"] {
         let command: Vec<&str> = command.split(' ').collect();
         let mut args = command.clone();
         args.push("--help");
@@ -143,4 +143,58 @@ fn planners_plan_on_a_real_scene_and_render() {
     ]);
     assert!(stdout.contains("PDM-Closed: PDM score") && stdout.contains("IDM: PDM score"), "{stdout}");
     assert!(picture.with_extension("png").exists() && picture.with_extension("svg").exists());
+}
+
+#[test]
+fn pool_writes_deterministic_tables_and_step1_rejudges_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    ok(&["ingest", data_dir().to_str().unwrap(), "--out", out, "--quiet"]);
+    ok(&["regions", out, "--quiet"]);
+    let pool = ["pool", out, "--prompts", "12", "--regions-per-prompt", "2", "--seed", "3"];
+    let single = Command::new(collisiongen()).args(pool).env("RAYON_NUM_THREADS", "1").output().unwrap();
+    assert!(single.status.success(), "{}", String::from_utf8_lossy(&single.stderr));
+    let part = |table: &str| std::fs::read(dir.path().join(format!("out/{table}/part-00000.parquet"))).unwrap();
+    let (candidates_one_worker, measures_one_worker) = (part("candidates"), part("step1_measures"));
+    let stdout = ok(&pool);
+    assert!(stdout.contains("wrote 72 candidates"), "{stdout}");
+    assert_eq!(part("candidates"), candidates_one_worker, "candidates differ between 1 and many workers");
+    assert_eq!(part("step1_measures"), measures_one_worker);
+
+    let output = cluster::Output::open(&cluster::Location::parse(out).unwrap()).unwrap();
+    let candidates = output.read_table::<schemas::CandidateRow>().unwrap();
+    let measures = output.read_table::<schemas::Step1MeasureRow>().unwrap();
+    let verdicts = output.read_table::<schemas::Step1VerdictRow>().unwrap();
+    assert_eq!(candidates.len(), 72);
+    assert_eq!(verdicts.len(), 72);
+    let ids: std::collections::BTreeSet<&str> = candidates.iter().map(|c| c.scenario_id.as_str()).collect();
+    assert_eq!(ids.len(), 72, "scenario ids are unique");
+    for c in &candidates {
+        assert_eq!(c.tracks[0].track_id, "ego");
+        assert!(c.tracks.iter().all(|t| t.x.len() == 50 && c.num_steps == 50));
+        assert!(c.z_text.contains("Actor Vector"));
+        let agents = measures.iter().filter(|m| m.scenario_id == c.scenario_id).count();
+        assert_eq!(agents, c.tracks.len(), "one measure row per agent");
+    }
+    let strict_passes = verdicts.iter().filter(|v| v.passed).count();
+    assert!(verdicts.iter().all(|v| v.passed == v.reasons.is_empty()));
+
+    // Loosened thresholds: only step1_verdicts changes, and nothing that passed fails.
+    let stdout =
+        ok(&["step1", out, "--lane-deviation", "1000", "--heading-deviation", "180", "--involvement", "any-agent"]);
+    assert!(stdout.contains("72 verdicts at D_thres = 1000 m"), "{stdout}");
+    assert_eq!(part("candidates"), candidates_one_worker);
+    let loose = output.read_table::<schemas::Step1VerdictRow>().unwrap();
+    assert_eq!(loose.len(), 72);
+    assert!(loose.iter().all(|v| v.involvement == "any_agent" && v.lane_deviation_threshold_m == 1000.0));
+    let loose_passes = loose.iter().filter(|v| v.passed).count();
+    assert!(loose_passes > strict_passes, "{loose_passes} > {strict_passes}");
+    let touching: std::collections::BTreeSet<&str> =
+        measures.iter().filter(|m| m.first_collision_step.is_some()).map(|m| m.scenario_id.as_str()).collect();
+    assert_eq!(loose_passes, touching.len(), "with no lane limits, exactly the touching candidates pass");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["tables"]["candidates"]["rows"], 72);
+    assert_eq!(manifest["config"]["step1"]["involvement"], "any_agent");
 }

@@ -12,6 +12,7 @@
 //! This crate knows nothing of object stores or dataflow; `cluster` moves the bytes.
 
 pub mod arrays;
+pub mod candidates;
 pub mod errors;
 pub mod manifest;
 pub mod map;
@@ -20,6 +21,7 @@ pub mod regions;
 pub mod scenes;
 
 pub use arrow::record_batch::RecordBatch;
+pub use candidates::{CandidateRow, Step1MeasureRow, Step1VerdictRow};
 pub use errors::ErrorRow;
 pub use manifest::Manifest;
 pub use map::{CrosswalkRow, DrivableAreaRow, LaneRow, MapRow};

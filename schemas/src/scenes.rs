@@ -80,6 +80,77 @@ fn track_fields() -> Fields {
     ])
 }
 
+/// The `List<Struct<track>>` type of a `tracks` column (shared by `scenes` and `candidates`).
+pub fn tracks_type() -> DataType {
+    list_type(DataType::Struct(track_fields()))
+}
+
+/// Encodes one list of tracks per row as a `tracks` column.
+pub fn tracks_list_array(rows: &[&[TrackRow]]) -> Result<ListArray, SchemaError> {
+    let tracks: Vec<&TrackRow> = rows.iter().flat_map(|r| r.iter()).collect();
+    let series =
+        |f: fn(&TrackRow) -> &Vec<f64>| f64_list_array(&tracks.iter().map(|t| f(t).as_slice()).collect::<Vec<_>>());
+    let track_columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.track_id))),
+        Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.object_type))),
+        Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.source_category))),
+        Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.length_m))),
+        Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.width_m))),
+        Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.height_m))),
+        series(|t| &t.x),
+        series(|t| &t.y),
+        series(|t| &t.heading),
+        series(|t| &t.vx),
+        series(|t| &t.vy),
+        bool_list_array(&tracks.iter().map(|t| t.valid.as_slice()).collect::<Vec<_>>()),
+    ];
+    let track_struct = StructArray::try_new(track_fields(), track_columns, None)?;
+    Ok(ListArray::try_new(
+        item_field(DataType::Struct(track_fields()), false),
+        OffsetBuffer::from_lengths(rows.iter().map(|r| r.len())),
+        Arc::new(track_struct),
+        None,
+    )?)
+}
+
+/// Decodes a `tracks` column into one list of tracks per row.
+pub fn read_tracks_list(table: &'static str, list: &ListArray) -> Result<Vec<Vec<TrackRow>>, SchemaError> {
+    let bad = |column: &str| SchemaError::Column { table, column: column.into() };
+    let st = list.values().as_any().downcast_ref::<StructArray>().ok_or_else(|| bad("tracks"))?;
+    let sub = RecordBatch::from(st.clone());
+    let t = Columns::new(table, &sub);
+    let (tid, ty, cat) = (t.str("track_id")?, t.str("object_type")?, t.str("source_category")?);
+    let (len, wid, hei) = (t.f64("length_m")?, t.f64("width_m")?, t.f64("height_m")?);
+    let (x, y, h, vx, vy) =
+        (t.f64_lists("x")?, t.f64_lists("y")?, t.f64_lists("heading")?, t.f64_lists("vx")?, t.f64_lists("vy")?);
+    let valid =
+        read_lists::<BooleanArray, bool>(t.list("valid")?, |a, i| a.value(i)).ok_or_else(|| bad("tracks.valid"))?;
+    let mut all_tracks: Vec<TrackRow> = Vec::with_capacity(st.len());
+    let mut series = x.into_iter().zip(y).zip(h).zip(vx).zip(vy).zip(valid);
+    for i in 0..st.len() {
+        let (((((x, y), heading), vx), vy), valid) = series.next().ok_or_else(|| bad("tracks"))?;
+        all_tracks.push(TrackRow {
+            track_id: tid.value(i).to_string(),
+            object_type: ty.value(i).to_string(),
+            source_category: cat.value(i).to_string(),
+            length_m: len.value(i),
+            width_m: wid.value(i),
+            height_m: hei.value(i),
+            x,
+            y,
+            heading,
+            vx,
+            vy,
+            valid,
+        });
+    }
+    let offsets = list.value_offsets();
+    let base = offsets[0] as usize;
+    Ok((0..list.len())
+        .map(|i| all_tracks[offsets[i] as usize - base..offsets[i + 1] as usize - base].to_vec())
+        .collect())
+}
+
 impl Table for SceneRow {
     const NAME: &'static str = "scenes";
     const ROW_GROUP_ROWS: usize = 64;
@@ -94,34 +165,11 @@ impl Table for SceneRow {
             Field::new("start_time_s", DataType::Float64, false),
             Field::new("step_time_s", list_type(DataType::Float64), false),
             Field::new("ego_index", DataType::Int32, false),
-            Field::new("tracks", list_type(DataType::Struct(track_fields())), false),
+            Field::new("tracks", tracks_type(), false),
         ]))
     }
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError> {
-        let tracks: Vec<&TrackRow> = rows.iter().flat_map(|r| &r.tracks).collect();
-        let series =
-            |f: fn(&TrackRow) -> &Vec<f64>| f64_list_array(&tracks.iter().map(|t| f(t).as_slice()).collect::<Vec<_>>());
-        let track_columns: Vec<ArrayRef> = vec![
-            Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.track_id))),
-            Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.object_type))),
-            Arc::new(StringArray::from_iter_values(tracks.iter().map(|t| &t.source_category))),
-            Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.length_m))),
-            Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.width_m))),
-            Arc::new(Float64Array::from_iter_values(tracks.iter().map(|t| t.height_m))),
-            series(|t| &t.x),
-            series(|t| &t.y),
-            series(|t| &t.heading),
-            series(|t| &t.vx),
-            series(|t| &t.vy),
-            bool_list_array(&tracks.iter().map(|t| t.valid.as_slice()).collect::<Vec<_>>()),
-        ];
-        let track_struct = StructArray::try_new(track_fields(), track_columns, None)?;
-        let tracks_list = ListArray::try_new(
-            item_field(DataType::Struct(track_fields()), false),
-            OffsetBuffer::from_lengths(rows.iter().map(|r| r.tracks.len())),
-            Arc::new(track_struct),
-            None,
-        )?;
+        let tracks_list = tracks_list_array(&rows.iter().map(|r| r.tracks.as_slice()).collect::<Vec<_>>())?;
         let columns: Vec<ArrayRef> = vec![
             Arc::new(StringArray::from_iter_values(rows.iter().map(|r| &r.scene_id))),
             Arc::new(StringArray::from_iter_values(rows.iter().map(|r| &r.map_id))),
@@ -147,40 +195,9 @@ impl Table for SceneRow {
             .column_by_name("ego_index")
             .and_then(|a| a.as_any().downcast_ref::<Int32Array>())
             .ok_or_else(|| bad("ego_index"))?;
-        let list = c.list("tracks")?;
-        let st = list.values().as_any().downcast_ref::<StructArray>().ok_or_else(|| bad("tracks"))?;
-        let sub = RecordBatch::from(st.clone());
-        let t = Columns::new(Self::NAME, &sub);
-        let (tid, ty, cat) = (t.str("track_id")?, t.str("object_type")?, t.str("source_category")?);
-        let (len, wid, hei) = (t.f64("length_m")?, t.f64("width_m")?, t.f64("height_m")?);
-        let (x, y, h, vx, vy) =
-            (t.f64_lists("x")?, t.f64_lists("y")?, t.f64_lists("heading")?, t.f64_lists("vx")?, t.f64_lists("vy")?);
-        let valid =
-            read_lists::<BooleanArray, bool>(t.list("valid")?, |a, i| a.value(i)).ok_or_else(|| bad("tracks.valid"))?;
-        let mut all_tracks: Vec<TrackRow> = Vec::with_capacity(st.len());
-        let mut series = x.into_iter().zip(y).zip(h).zip(vx).zip(vy).zip(valid);
-        for i in 0..st.len() {
-            let (((((x, y), heading), vx), vy), valid) = series.next().ok_or_else(|| bad("tracks"))?;
-            all_tracks.push(TrackRow {
-                track_id: tid.value(i).to_string(),
-                object_type: ty.value(i).to_string(),
-                source_category: cat.value(i).to_string(),
-                length_m: len.value(i),
-                width_m: wid.value(i),
-                height_m: hei.value(i),
-                x,
-                y,
-                heading,
-                vx,
-                vy,
-                valid,
-            });
-        }
-        let offsets = list.value_offsets();
-        let base = offsets[0] as usize;
+        let mut tracks = read_tracks_list(Self::NAME, c.list("tracks")?)?.into_iter();
         let mut rows = Vec::with_capacity(batch.num_rows());
         for (i, step_time_s) in step_time.into_iter().enumerate() {
-            let range = offsets[i] as usize - base..offsets[i + 1] as usize - base;
             rows.push(SceneRow {
                 scene_id: scene_id.value(i).to_string(),
                 map_id: map_id.value(i).to_string(),
@@ -191,7 +208,7 @@ impl Table for SceneRow {
                 start_time_s: start.value(i),
                 step_time_s,
                 ego_index: ego.value(i),
-                tracks: all_tracks[range].to_vec(),
+                tracks: tracks.next().ok_or_else(|| bad("tracks"))?,
             });
         }
         Ok(rows)

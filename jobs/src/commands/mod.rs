@@ -4,6 +4,7 @@ pub mod generate;
 pub mod ingest;
 pub mod pdm;
 pub mod pdm_bench;
+pub mod pool;
 pub mod prompt;
 pub mod regions;
 pub mod render;

@@ -1,0 +1,418 @@
+//! `collisiongen pool` and `collisiongen step1`: the candidate pool and its first filter.
+//!
+//! `pool` decodes every prompt of the library on a few regions, measures each candidate and
+//! writes `candidates`, `step1_measures` and `step1_verdicts`. `step1` re-joins the stored
+//! measures with new thresholds and rewrites only `step1_verdicts`: nothing is decoded or
+//! measured again.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use operators::decode::scene::to_scene;
+use operators::decode::{LaneDecoder, Role, SceneDecoder};
+use operators::geom::Pose2;
+use operators::interpret::rules::interpret;
+use operators::lane_index::LaneIndex;
+use operators::prompts::{Prompt, PromptSet, StrikeDirection, library, splitmix};
+use operators::regions::is_vehicle_lane;
+use operators::step1::{AgentMeasures, Involvement, Thresholds, measure, verdict};
+use operators::z::print_lctgen;
+use rayon::prelude::*;
+use schemas::manifest::TableSummary;
+use schemas::{CandidateRow, LaneRow, RegionRow, SceneRow, Step1MeasureRow, Step1VerdictRow};
+use serde_json::json;
+
+use super::open_output;
+use crate::provenance::Run;
+use crate::summary::TextTable;
+
+/// Which collisions count as "involving" the ego in step 1.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum InvolvementArg {
+    /// The intended striker must touch the ego (the paper's rule).
+    Striker,
+    /// Any agent touching the ego is enough.
+    AnyAgent,
+}
+
+impl From<InvolvementArg> for Involvement {
+    fn from(arg: InvolvementArg) -> Self {
+        match arg {
+            InvolvementArg::Striker => Involvement::Striker,
+            InvolvementArg::AnyAgent => Involvement::AnyAgent,
+        }
+    }
+}
+
+/// Step-1 thresholds on the command line.
+#[derive(Args, Debug, Clone)]
+pub struct ThresholdArgs {
+    /// Lane deviation threshold D_thres, metres.
+    #[arg(long, default_value_t = 3.0)]
+    pub lane_deviation: f64,
+    /// Heading deviation threshold Θ_thres, degrees.
+    #[arg(long, default_value_t = 10.0)]
+    pub heading_deviation: f64,
+    #[arg(long, value_enum, default_value = "striker")]
+    pub involvement: InvolvementArg,
+}
+
+impl ThresholdArgs {
+    fn thresholds(&self) -> Thresholds {
+        Thresholds {
+            lane_deviation_m: self.lane_deviation,
+            heading_deviation_deg: self.heading_deviation,
+            involvement: self.involvement.into(),
+        }
+    }
+}
+
+/// Decode a pool of candidates from the prompt library, measure them and apply step 1.
+///
+/// Reads the tables of OUT (an ingest output with `regions`). For each prompt set (crash
+/// reports, concise, ours) takes --prompts prompts, decodes each on --regions-per-prompt
+/// regions whose intersection flag matches the prompt (seeded by the job seed, prompt and
+/// sample), measures every agent and judges the candidate at the thresholds. Writes
+/// `candidates`, `step1_measures` and `step1_verdicts` to OUT (unless --no-write) and prints,
+/// per set, how many pass step 1 and, per strike direction, how often the striker hits the
+/// ego from the intended side.
+///
+/// Example: collisiongen pool out/demo --prompts 120 --regions-per-prompt 5
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct PoolArgs {
+    pub out: String,
+    /// Prompts per prompt set.
+    #[arg(long, default_value_t = 120)]
+    pub prompts: usize,
+    /// Regions (samples) per prompt.
+    #[arg(long, default_value_t = 5)]
+    pub regions_per_prompt: usize,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    #[command(flatten)]
+    pub thresholds: ThresholdArgs,
+    /// Print the tables only; write nothing.
+    #[arg(long)]
+    pub no_write: bool,
+}
+
+/// Re-judge the stored step-1 measures with new thresholds; rewrites `step1_verdicts` only.
+///
+/// Reads `step1_measures` and `candidates` of OUT (written by `collisiongen pool`), joins the
+/// measures with the thresholds, writes `step1_verdicts` and prints the pass share per prompt
+/// set and the most common rejection reasons. Nothing is decoded or measured again.
+///
+/// Example: collisiongen step1 out/demo --lane-deviation 2 --heading-deviation 15
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct Step1Args {
+    pub out: String,
+    #[command(flatten)]
+    pub thresholds: ThresholdArgs,
+}
+
+/// One decoded candidate with its measures, before it becomes rows.
+struct Generated {
+    candidate: CandidateRow,
+    measures: Vec<AgentMeasures>,
+    direction: StrikeDirection,
+}
+
+fn role_name(role: Role) -> &'static str {
+    match role {
+        Role::Ego => "ego",
+        Role::Striker => "striker",
+        Role::Other => "other",
+    }
+}
+
+fn involvement_name(involvement: Involvement) -> &'static str {
+    match involvement {
+        Involvement::Striker => "striker",
+        Involvement::AnyAgent => "any_agent",
+    }
+}
+
+/// 16 hex digits of BLAKE3 over everything that makes the scenario what it is.
+fn scenario_id(candidate: &CandidateRow) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for text in [&candidate.region_id, &candidate.prompt_id, &candidate.z_text] {
+        hasher.update(text.as_bytes());
+        hasher.update(&[0]);
+    }
+    hasher.update(&candidate.seed.to_le_bytes());
+    for track in &candidate.tracks {
+        hasher.update(&track.length_m.to_le_bytes());
+        hasher.update(&track.width_m.to_le_bytes());
+        for series in [&track.x, &track.y, &track.heading, &track.vx, &track.vy] {
+            for value in series {
+                hasher.update(&value.to_le_bytes());
+            }
+        }
+    }
+    hasher.finalize().to_hex()[..16].to_string()
+}
+
+/// Everything `pool` decodes on: lanes and their index per map, the regions, the decoder.
+struct World {
+    regions: Vec<RegionRow>,
+    lanes_by_map: BTreeMap<String, Vec<LaneRow>>,
+    index_by_map: BTreeMap<String, LaneIndex>,
+    decoder: LaneDecoder,
+}
+
+impl World {
+    fn load(output: &cluster::Output) -> Result<Self> {
+        let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
+        let scenes = output.read_table::<SceneRow>()?;
+        // Vehicle sizes come from the real logs; the default list only where there are none.
+        let sizes: Vec<(f64, f64)> = scenes
+            .iter()
+            .flat_map(|s| &s.tracks)
+            .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
+            .map(|t| (t.length_m, t.width_m))
+            .collect();
+        let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes } };
+        let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
+        for lane in output.read_table::<LaneRow>()? {
+            lanes_by_map.entry(lane.map_id.clone()).or_default().push(lane);
+        }
+        let index_by_map =
+            lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
+        Ok(Self { regions, lanes_by_map, index_by_map, decoder })
+    }
+
+    /// Decodes and measures sample `j` of a prompt; none when the prompt cannot be interpreted
+    /// or no region fits it.
+    fn sample(&self, prompt: &Prompt, job_seed: u64, j: usize) -> Option<Generated> {
+        let interpretation = interpret(&prompt.text).ok()?;
+        let pool: Vec<&RegionRow> = self.regions.iter().filter(|r| r.has_intersection == prompt.intersection).collect();
+        let key =
+            splitmix(job_seed, prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+        let region = pool.get((splitmix(key, j as u64) % pool.len().max(1) as u64) as usize)?;
+        let lanes = self.lanes_by_map.get(&region.map_id)?;
+        let seed = splitmix(key, 1000 + j as u64);
+        let scenario = self.decoder.decode(&interpretation, region, lanes, seed).ok()?;
+        let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+        let measures = measure(&scenario, &frame, self.index_by_map.get(&region.map_id)?);
+        let explanation = interpretation.explanation.join("\n");
+        let scene = to_scene(&scenario, &frame, "", &region.map_id);
+        let mut candidate = CandidateRow {
+            scenario_id: String::new(),
+            region_id: region.region_id.clone(),
+            map_id: region.map_id.clone(),
+            prompt_set: prompt.set.name().to_string(),
+            prompt_id: prompt.prompt_id.clone(),
+            prompt_text: prompt.text.clone(),
+            sample_index: j as u32,
+            seed,
+            z_text: print_lctgen(&interpretation.summary, &explanation, &interpretation.z),
+            striker_index: scenario.striker.map(|s| s as i32),
+            intended_side: scenario.intended_side.map(|s| s.name().to_string()),
+            impact_time_s: scenario.impact_time_s,
+            dt_s: scene.dt_s,
+            num_steps: scene.num_steps,
+            tracks: scene.tracks,
+        };
+        candidate.scenario_id = scenario_id(&candidate);
+        Some(Generated { candidate, measures, direction: prompt.direction })
+    }
+}
+
+fn measure_rows(scenario_id: &str, measures: &[AgentMeasures]) -> Vec<Step1MeasureRow> {
+    measures
+        .iter()
+        .map(|m| Step1MeasureRow {
+            scenario_id: scenario_id.to_string(),
+            agent_index: m.agent as u32,
+            role: role_name(m.role).to_string(),
+            max_lane_deviation_m: m.max_lane_deviation_m,
+            max_heading_deviation_deg: m.max_heading_deviation_deg,
+            first_collision_step: m.first_collision_step.map(|k| k as u32),
+            impact_side: m.impact_side.map(|s| s.name().to_string()),
+        })
+        .collect()
+}
+
+fn verdict_row(scenario_id: &str, measures: &[AgentMeasures], thresholds: &Thresholds) -> Step1VerdictRow {
+    let v = verdict(measures, thresholds);
+    Step1VerdictRow {
+        scenario_id: scenario_id.to_string(),
+        lane_deviation_threshold_m: thresholds.lane_deviation_m,
+        heading_deviation_threshold_deg: thresholds.heading_deviation_deg,
+        involvement: involvement_name(thresholds.involvement).to_string(),
+        passed: v.passed,
+        reasons: v.reasons,
+    }
+}
+
+/// The stored measures back as the operator's type (the role and side names are ours).
+fn agent_measures(rows: &[Step1MeasureRow]) -> Vec<AgentMeasures> {
+    use operators::interpret::ImpactSide;
+    rows.iter()
+        .map(|r| AgentMeasures {
+            agent: r.agent_index as usize,
+            role: match r.role.as_str() {
+                "ego" => Role::Ego,
+                "striker" => Role::Striker,
+                _ => Role::Other,
+            },
+            max_lane_deviation_m: r.max_lane_deviation_m,
+            max_heading_deviation_deg: r.max_heading_deviation_deg,
+            first_collision_step: r.first_collision_step.map(|k| k as usize),
+            impact_side: r.impact_side.as_deref().and_then(|s| {
+                [ImpactSide::Front, ImpactSide::Rear, ImpactSide::Left, ImpactSide::Right]
+                    .into_iter()
+                    .find(|side| side.name() == s)
+            }),
+        })
+        .collect()
+}
+
+pub fn pool(args: PoolArgs) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let world = World::load(&output)?;
+    let thresholds = args.thresholds.thresholds();
+    let started = std::time::Instant::now();
+    let mut summary =
+        TextTable::new(&["prompt set", "candidates", "pass step 1", "share", "striker hits ego", "from intended side"]);
+    let mut directions = TextTable::new(&["prompt set", "direction", "candidates", "hit from intended side", "rate"]);
+    let (mut candidates, mut measures, mut verdicts) = (Vec::new(), Vec::new(), Vec::new());
+    for set in PromptSet::ALL {
+        let prompts = library(set, args.prompts, args.seed);
+        let generated: Vec<Generated> = prompts
+            .par_iter()
+            .flat_map_iter(|prompt| (0..args.regions_per_prompt).filter_map(|j| world.sample(prompt, args.seed, j)))
+            .collect();
+        let striker_of = |g: &Generated| g.measures.iter().find(|m| m.role == Role::Striker).cloned();
+        let hits_intended =
+            |g: &Generated| striker_of(g).and_then(|m| m.impact_side).is_some_and(|side| g.direction.accepts(side));
+        let n = generated.len();
+        let mut passed = 0;
+        for g in &generated {
+            let verdict = verdict_row(&g.candidate.scenario_id, &g.measures, &thresholds);
+            passed += usize::from(verdict.passed);
+            verdicts.push(verdict);
+            measures.extend(measure_rows(&g.candidate.scenario_id, &g.measures));
+        }
+        let hits = generated.iter().filter(|g| striker_of(g).is_some_and(|m| m.first_collision_step.is_some())).count();
+        let intended = generated.iter().filter(|g| hits_intended(g)).count();
+        summary.row(vec![
+            set.name().into(),
+            n.to_string(),
+            passed.to_string(),
+            format!("{:.1} %", 100.0 * passed as f64 / n.max(1) as f64),
+            hits.to_string(),
+            intended.to_string(),
+        ]);
+        for d in StrikeDirection::ALL {
+            let of: Vec<&Generated> = generated.iter().filter(|g| g.direction == d).collect();
+            let ok = of.iter().filter(|g| hits_intended(g)).count();
+            directions.row(vec![
+                set.name().into(),
+                d.name().into(),
+                of.len().to_string(),
+                ok.to_string(),
+                format!("{:.2}", ok as f64 / of.len().max(1) as f64),
+            ]);
+        }
+        candidates.extend(generated.into_iter().map(|g| g.candidate));
+    }
+    let decoded_s = started.elapsed().as_secs_f64();
+    print!("{}", summary.render());
+    println!();
+    print!("{}", directions.render());
+    println!("{} candidates decoded and measured in {decoded_s:.2} s", candidates.len());
+    if args.no_write {
+        return Ok(());
+    }
+    let mut run = Run::extend(
+        &output,
+        json!({ "pool": { "prompts": args.prompts, "regions_per_prompt": args.regions_per_prompt, "seed": args.seed,
+            "lane_deviation_m": thresholds.lane_deviation_m, "heading_deviation_deg": thresholds.heading_deviation_deg,
+            "involvement": involvement_name(thresholds.involvement) } }),
+    )?;
+    run.record("candidates", output.write_part("part-00000", &candidates)?);
+    run.record("step1_measures", output.write_part("part-00000", &measures)?);
+    run.record("step1_verdicts", output.write_part("part-00000", &verdicts)?);
+    run.finish(&output)?;
+    println!(
+        "wrote {} candidates, {} measures and {} verdicts to {}",
+        candidates.len(),
+        measures.len(),
+        verdicts.len(),
+        output.location()
+    );
+    Ok(())
+}
+
+pub fn step1(args: Step1Args) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let thresholds = args.thresholds.thresholds();
+    let measures =
+        output.read_table::<Step1MeasureRow>().context("reading step1_measures (run `collisiongen pool` first)")?;
+    let candidates = output.read_table::<CandidateRow>().context("reading candidates")?;
+    let mut run = Run::extend(
+        &output,
+        json!({ "step1": { "lane_deviation_m": thresholds.lane_deviation_m,
+            "heading_deviation_deg": thresholds.heading_deviation_deg,
+            "involvement": involvement_name(thresholds.involvement) } }),
+    )?;
+    let mut by_scenario: BTreeMap<&str, Vec<Step1MeasureRow>> = BTreeMap::new();
+    for row in &measures {
+        by_scenario.entry(row.scenario_id.as_str()).or_default().push(row.clone());
+    }
+    let mut per_set: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
+    let mut reasons: BTreeMap<String, usize> = BTreeMap::new();
+    let mut verdicts = Vec::with_capacity(candidates.len());
+    for candidate in &candidates {
+        let rows = by_scenario.get(candidate.scenario_id.as_str()).with_context(|| {
+            format!("candidate {} has no step1_measures; re-run `collisiongen pool`", candidate.scenario_id)
+        })?;
+        let verdict = verdict_row(&candidate.scenario_id, &agent_measures(rows), &thresholds);
+        let entry = per_set.entry(candidate.prompt_set.as_str()).or_default();
+        entry.0 += 1;
+        entry.1 += usize::from(verdict.passed);
+        for reason in &verdict.reasons {
+            // Group by kind of reason, not by the agent and value each one names.
+            let kind = if reason.contains(" strays ") {
+                "an agent strays from its lane"
+            } else if reason.contains(" heads ") {
+                "an agent heads off its lane"
+            } else {
+                "no collision with the ego"
+            };
+            *reasons.entry(kind.to_string()).or_default() += 1;
+        }
+        verdicts.push(verdict);
+    }
+    let summary: TableSummary = output.write_part("part-00000", &verdicts)?;
+    run.record("step1_verdicts", summary);
+    run.finish(&output)?;
+    let mut table = TextTable::new(&["prompt set", "candidates", "pass step 1", "share"]);
+    for (set, (n, passed)) in &per_set {
+        table.row(vec![
+            set.to_string(),
+            n.to_string(),
+            passed.to_string(),
+            format!("{:.1} %", 100.0 * *passed as f64 / (*n).max(1) as f64),
+        ]);
+    }
+    print!("{}", table.render());
+    let mut kinds = TextTable::new(&["rejection", "candidates"]);
+    for (kind, count) in &reasons {
+        kinds.row(vec![kind.clone(), count.to_string()]);
+    }
+    print!("{}", kinds.render());
+    println!(
+        "{} verdicts at D_thres = {} m, Θ_thres = {}°, involvement {} written to {}",
+        verdicts.len(),
+        thresholds.lane_deviation_m,
+        thresholds.heading_deviation_deg,
+        involvement_name(thresholds.involvement),
+        output.location()
+    );
+    Ok(())
+}
