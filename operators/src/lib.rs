@@ -18,5 +18,6 @@ pub mod pdm_scene;
 pub mod prompts;
 pub mod regions;
 pub mod render;
+pub mod retrieval;
 pub mod step1;
 pub mod z;

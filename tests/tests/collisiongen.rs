@@ -117,3 +117,35 @@ fn step1_verdicts_join_measures_with_thresholds() {
     let rejected = verdict(&measures, &at(worst - 1e-9));
     assert!(!rejected.passed && rejected.reasons[0].contains("strays"));
 }
+
+#[test]
+fn map_vector_retrieval_finds_roads_like_the_prompts() {
+    use operators::retrieval::{rank_regions, region_map_vector};
+    let library: Vec<(&RegionRow, operators::z::MapVector)> =
+        regions().iter().map(|(r, _)| (r, region_map_vector(r))).collect();
+    let crossing = interpret("The ego drives straight at 10 m/s towards an intersection. A car coming from the right at 10 m/s strikes the ego's right side after about 3 seconds.").unwrap();
+    let open = interpret("The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds.").unwrap();
+    assert!(crossing.z.map.has_intersection() && !open.z.map.has_intersection());
+    let top = |query: &operators::z::MapVector| -> Vec<operators::z::MapVector> {
+        rank_regions(query, &library).into_iter().take(20).map(|(r, _)| region_map_vector(r)).collect()
+    };
+    // The weighted L1 distance can rank a road without crossing lanes but with the right
+    // intersection distance near one with them, so the promise is about shares, not each region.
+    let crossing_share = |vs: &[operators::z::MapVector]| {
+        vs.iter().filter(|v| v.perpendicular_up_lanes + v.perpendicular_down_lanes > 0).count() as f64 / vs.len() as f64
+    };
+    let (for_crossing, for_open) = (top(&crossing.z.map), top(&open.z.map));
+    println!(
+        "share with crossing lanes: {:.2} for the crossing prompt, {:.2} for the open road",
+        crossing_share(&for_crossing),
+        crossing_share(&for_open)
+    );
+    assert!(crossing_share(&for_crossing) >= 0.5);
+    assert_eq!(crossing_share(&for_open), 0.0);
+    for v in &for_open {
+        assert!((v.same_direction_lanes - open.z.map.same_direction_lanes).abs() <= 1, "{v:?}");
+    }
+    // Real regions differ: the library holds more than a handful of distinct vectors.
+    let distinct: std::collections::BTreeSet<[i32; 6]> = library.iter().map(|(_, v)| v.to_ints()).collect();
+    assert!(distinct.len() > 20, "only {} distinct map vectors", distinct.len());
+}

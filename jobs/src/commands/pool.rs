@@ -12,12 +12,14 @@ use clap::{Args, ValueEnum};
 use operators::decode::scene::to_scene;
 use operators::decode::{LaneDecoder, Role, SceneDecoder};
 use operators::geom::Pose2;
+use operators::interpret::Interpretation;
 use operators::interpret::rules::interpret;
 use operators::lane_index::LaneIndex;
 use operators::prompts::{Prompt, PromptSet, StrikeDirection, library, splitmix};
 use operators::regions::is_vehicle_lane;
+use operators::retrieval::{rank_regions, region_map_vector};
 use operators::step1::{AgentMeasures, Involvement, Thresholds, measure, verdict};
-use operators::z::print_lctgen;
+use operators::z::{MapVector, print_lctgen};
 use rayon::prelude::*;
 use schemas::manifest::TableSummary;
 use schemas::{CandidateRow, LaneRow, RegionRow, SceneRow, Step1MeasureRow, Step1VerdictRow};
@@ -41,6 +43,25 @@ impl From<InvolvementArg> for Involvement {
         match arg {
             InvolvementArg::Striker => Involvement::Striker,
             InvolvementArg::AnyAgent => Involvement::AnyAgent,
+        }
+    }
+}
+
+/// How `pool` picks the regions a prompt is decoded on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RetrievalArg {
+    /// LCTGen's map retrieval: the regions whose map vector is nearest the prompt's (weighted
+    /// L1), widened to the next nearest until there are --regions-per-prompt of them.
+    MapVector,
+    /// Any region whose intersection flag matches the prompt's.
+    IntersectionFlag,
+}
+
+impl RetrievalArg {
+    fn name(self) -> &'static str {
+        match self {
+            RetrievalArg::MapVector => "map_vector",
+            RetrievalArg::IntersectionFlag => "intersection_flag",
         }
     }
 }
@@ -72,8 +93,8 @@ impl ThresholdArgs {
 ///
 /// Reads the tables of OUT (an ingest output with `regions`). For each prompt set (crash
 /// reports, concise, ours) takes --prompts prompts, decodes each on --regions-per-prompt
-/// regions whose intersection flag matches the prompt (seeded by the job seed, prompt and
-/// sample), measures every agent and judges the candidate at the thresholds. Writes
+/// regions retrieved for it (by default LCTGen's map-vector retrieval; seeded by the job
+/// seed, prompt and sample), measures every agent and judges the candidate at the thresholds. Writes
 /// `candidates`, `step1_measures` and `step1_verdicts` to OUT (unless --no-write) and prints,
 /// per set, how many pass step 1 and, per strike direction, how often the striker hits the
 /// ego from the intended side.
@@ -91,6 +112,8 @@ pub struct PoolArgs {
     pub regions_per_prompt: usize,
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    #[arg(long, value_enum, default_value = "map-vector")]
+    pub retrieval: RetrievalArg,
     #[command(flatten)]
     pub thresholds: ThresholdArgs,
     /// Print the tables only; write nothing.
@@ -158,6 +181,7 @@ fn scenario_id(candidate: &CandidateRow) -> String {
 /// Everything `pool` decodes on: lanes and their index per map, the regions, the decoder.
 struct World {
     regions: Vec<RegionRow>,
+    map_vectors: Vec<MapVector>,
     lanes_by_map: BTreeMap<String, Vec<LaneRow>>,
     index_by_map: BTreeMap<String, LaneIndex>,
     decoder: LaneDecoder,
@@ -181,20 +205,64 @@ impl World {
         }
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
-        Ok(Self { regions, lanes_by_map, index_by_map, decoder })
+        let map_vectors = regions.iter().map(region_map_vector).collect();
+        Ok(Self { regions, map_vectors, lanes_by_map, index_by_map, decoder })
     }
 
-    /// Decodes and measures sample `j` of a prompt; none when the prompt cannot be interpreted
-    /// or no region fits it.
-    fn sample(&self, prompt: &Prompt, job_seed: u64, j: usize) -> Option<Generated> {
-        let interpretation = interpret(&prompt.text).ok()?;
-        let pool: Vec<&RegionRow> = self.regions.iter().filter(|r| r.has_intersection == prompt.intersection).collect();
+    /// The regions a prompt may be decoded on, in a seeded order; empty when none fits.
+    fn retrieve(
+        &self,
+        prompt: &Prompt,
+        interpretation: &Interpretation,
+        retrieval: RetrievalArg,
+        wanted: usize,
+        key: u64,
+    ) -> Vec<&RegionRow> {
+        let mut order: Vec<usize> = (0..self.regions.len()).collect();
+        // Shuffle first (seeded) so that ties in the ranking are broken fairly and reproducibly.
+        order.sort_by_key(|&i| splitmix(key, i as u64));
+        match retrieval {
+            RetrievalArg::IntersectionFlag => order
+                .into_iter()
+                .map(|i| &self.regions[i])
+                .filter(|r| r.has_intersection == prompt.intersection)
+                .collect(),
+            RetrievalArg::MapVector => {
+                let library: Vec<(&RegionRow, MapVector)> =
+                    order.iter().map(|&i| (&self.regions[i], self.map_vectors[i])).collect();
+                let ranked = rank_regions(&interpretation.z.map, &library);
+                let cutoff = ranked.get(wanted.saturating_sub(1)).map(|(_, d)| *d).unwrap_or(i32::MAX);
+                ranked.into_iter().take_while(|(_, d)| *d <= cutoff).map(|(r, _)| r).collect()
+            }
+        }
+    }
+
+    /// Decodes and measures every sample of a prompt (those that fail to decode are left out).
+    fn samples(&self, prompt: &Prompt, args: &PoolArgs) -> Vec<Generated> {
+        let Ok(interpretation) = interpret(&prompt.text) else { return Vec::new() };
         let key =
-            splitmix(job_seed, prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
-        let region = pool.get((splitmix(key, j as u64) % pool.len().max(1) as u64) as usize)?;
+            splitmix(args.seed, prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+        let pool = self.retrieve(prompt, &interpretation, args.retrieval, args.regions_per_prompt, key);
+        (0..args.regions_per_prompt)
+            .filter_map(|j| {
+                let region = pool.get((splitmix(key, j as u64) % pool.len().max(1) as u64) as usize)?;
+                self.sample(prompt, &interpretation, region, key, j)
+            })
+            .collect()
+    }
+
+    /// Decodes and measures sample `j` of a prompt on a region.
+    fn sample(
+        &self,
+        prompt: &Prompt,
+        interpretation: &Interpretation,
+        region: &RegionRow,
+        key: u64,
+        j: usize,
+    ) -> Option<Generated> {
         let lanes = self.lanes_by_map.get(&region.map_id)?;
         let seed = splitmix(key, 1000 + j as u64);
-        let scenario = self.decoder.decode(&interpretation, region, lanes, seed).ok()?;
+        let scenario = self.decoder.decode(interpretation, region, lanes, seed).ok()?;
         let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
         let measures = measure(&scenario, &frame, self.index_by_map.get(&region.map_id)?);
         let explanation = interpretation.explanation.join("\n");
@@ -282,10 +350,8 @@ pub fn pool(args: PoolArgs) -> Result<()> {
     let (mut candidates, mut measures, mut verdicts) = (Vec::new(), Vec::new(), Vec::new());
     for set in PromptSet::ALL {
         let prompts = library(set, args.prompts, args.seed);
-        let generated: Vec<Generated> = prompts
-            .par_iter()
-            .flat_map_iter(|prompt| (0..args.regions_per_prompt).filter_map(|j| world.sample(prompt, args.seed, j)))
-            .collect();
+        let generated: Vec<Generated> =
+            prompts.par_iter().flat_map_iter(|prompt| world.samples(prompt, &args)).collect();
         let striker_of = |g: &Generated| g.measures.iter().find(|m| m.role == Role::Striker).cloned();
         let hits_intended =
             |g: &Generated| striker_of(g).and_then(|m| m.impact_side).is_some_and(|side| g.direction.accepts(side));
@@ -331,6 +397,7 @@ pub fn pool(args: PoolArgs) -> Result<()> {
     let mut run = Run::extend(
         &output,
         json!({ "pool": { "prompts": args.prompts, "regions_per_prompt": args.regions_per_prompt, "seed": args.seed,
+            "retrieval": args.retrieval.name(),
             "lane_deviation_m": thresholds.lane_deviation_m, "heading_deviation_deg": thresholds.heading_deviation_deg,
             "involvement": involvement_name(thresholds.involvement) } }),
     )?;
