@@ -37,6 +37,7 @@ enum Command {
     Generate(commands::generate::GenerateArgs),
     Pool(commands::pool::PoolArgs),
     Step1(commands::pool::Step1Args),
+    Realism(commands::realism::RealismArgs),
 }
 
 fn main() {
@@ -57,6 +58,7 @@ fn main() {
         Command::Generate(args) => commands::generate::run(args),
         Command::Pool(args) => commands::pool::pool(args),
         Command::Step1(args) => commands::pool::step1(args),
+        Command::Realism(args) => commands::realism::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -71,7 +71,7 @@ fn ingest_regions_render_and_duckdb_read_back() {
 
 #[test]
 fn every_subcommand_help_teaches() {
-    for command in ["ingest", "regions", "render", "pdm check", "pdm bench", "pool", "step1"] {
+    for command in ["ingest", "regions", "render", "pdm check", "pdm bench", "pool", "step1", "realism"] {
         let command: Vec<&str> = command.split(' ').collect();
         let mut args = command.clone();
         args.push("--help");
@@ -197,4 +197,25 @@ fn pool_writes_deterministic_tables_and_step1_rejudges_them() {
         serde_json::from_slice(&std::fs::read(dir.path().join("out/manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["tables"]["candidates"]["rows"], 72);
     assert_eq!(manifest["config"]["step1"]["involvement"], "any_agent");
+}
+
+#[test]
+fn realism_of_the_decoder_beats_the_naive_baseline_on_real_logs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    ok(&["ingest", data_dir().to_str().unwrap(), "--out", out, "--quiet"]);
+    let stdout = ok(&["realism", out]);
+    assert_eq!(stdout, ok(&["realism", out]), "same seed, same table");
+    let row = |method: &str| -> Vec<f64> {
+        let line =
+            stdout.lines().find(|l| l.starts_with(method)).unwrap_or_else(|| panic!("no {method} row:\n{stdout}"));
+        line[method.len()..].split_whitespace().map(|v| v.parse().unwrap()).collect()
+    };
+    let (ours, naive) = (row("lane decoder"), row("naive baseline"));
+    // windows, MMD position, heading, velocity, size, mADE, mFDE, matched pairs
+    assert!(ours[0] >= 10.0, "{stdout}");
+    assert!(ours[1] < naive[1], "position MMD: {stdout}");
+    assert!(ours[5] < naive[5] && ours[6] < naive[6], "mADE / mFDE: {stdout}");
+    assert!(ours[1..5].iter().all(|v| (0.0..=2.0).contains(v)), "MMD² of a normalised kernel lies in [0, 2]");
 }

@@ -16,6 +16,7 @@ pub mod interpret;
 pub mod lane_index;
 pub mod pdm_scene;
 pub mod prompts;
+pub mod realism;
 pub mod regions;
 pub mod render;
 pub mod retrieval;

@@ -6,6 +6,7 @@ pub mod pdm;
 pub mod pdm_bench;
 pub mod pool;
 pub mod prompt;
+pub mod realism;
 pub mod regions;
 pub mod render;
 

@@ -1,0 +1,139 @@
+//! `collisiongen realism`: LCTGen's reconstruction test of the decoder on real logs.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use operators::decode::{LaneDecoder, SceneDecoder};
+use operators::interpret::Interpretation;
+use operators::lane_index::LaneIndex;
+use operators::realism::{WindowRealism, encode_window, naive_baseline, real_windows, window_realism};
+use operators::regions::{MapVectors, RegionParams, is_vehicle_lane};
+use operators::retrieval::region_map_vector;
+use operators::z::Bins;
+use schemas::{LaneRow, SceneRow};
+
+use super::open_output;
+use crate::summary::TextTable;
+
+/// Measure how real decoded scenes look: encode real log windows into z, decode them again on
+/// the region around the real ego, and compare with the real agents.
+///
+/// Reads `scenes` and `lanes` of OUT. Cuts every 10 Hz scene into 5 s windows (ego valid
+/// throughout, vehicles within 50 m), encodes each into z (LCTGen's action labels, 5 m text
+/// bins), decodes it with the lane decoder and with a naive baseline (uniform lane placement,
+/// constant velocity), and prints MMD (position, heading, velocity, size; LCTGen's kernel, mean
+/// over windows) and mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched
+/// pairs), lower is better. Writes nothing.
+///
+/// Example: collisiongen realism out/demo --seed 1
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct RealismArgs {
+    pub out: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Default)]
+struct Totals {
+    windows: usize,
+    mmd_sums: [f64; 4],
+    mmd_counts: [usize; 4],
+    displacements: Vec<(f64, f64)>,
+}
+
+impl Totals {
+    fn add(&mut self, realism: WindowRealism) {
+        self.windows += 1;
+        for (i, value) in realism.mmd.iter().enumerate() {
+            if value.is_finite() {
+                self.mmd_sums[i] += value;
+                self.mmd_counts[i] += 1;
+            }
+        }
+        self.displacements.extend(realism.displacement);
+    }
+
+    fn row(&self, method: &str) -> Vec<String> {
+        let mut row = vec![method.to_string(), self.windows.to_string()];
+        for i in 0..4 {
+            row.push(format!("{:.4}", self.mmd_sums[i] / self.mmd_counts[i].max(1) as f64));
+        }
+        let n = self.displacements.len().max(1) as f64;
+        row.push(format!("{:.2}", self.displacements.iter().map(|d| d.0).sum::<f64>() / n));
+        row.push(format!("{:.2}", self.displacements.iter().map(|d| d.1).sum::<f64>() / n));
+        row.push(self.displacements.len().to_string());
+        row
+    }
+}
+
+pub fn run(args: RealismArgs) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
+    let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
+    for lane in output.read_table::<LaneRow>()? {
+        lanes_by_map.entry(lane.map_id.clone()).or_default().push(lane);
+    }
+    let sizes: Vec<(f64, f64)> = scenes
+        .iter()
+        .flat_map(|s| &s.tracks)
+        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
+        .map(|t| (t.length_m, t.width_m))
+        .collect();
+    let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes.clone() } };
+    let params = RegionParams::default();
+    let (mut ours, mut baseline) = (Totals::default(), Totals::default());
+    let mut skipped = 0usize;
+    for scene in &scenes {
+        let Some(lanes) = lanes_by_map.get(&scene.map_id) else { continue };
+        let index = LaneIndex::build(lanes, is_vehicle_lane);
+        let vectors = MapVectors::build(&scene.map_id, lanes, &params);
+        for (w, window) in real_windows(scene, params.half_size_m).into_iter().enumerate() {
+            let pose = window.ego_pose;
+            let Some(nearest) = index.nearest([pose.x, pose.y]) else { continue };
+            let Some(region) = vectors.crop(pose, lanes[nearest.segment.lane].lane_id, &params) else {
+                skipped += 1;
+                continue;
+            };
+            let z = encode_window(&window, region_map_vector(&region), Bins::TEXT);
+            let interpretation = Interpretation {
+                z: z.clone(),
+                summary: format!("{} from step {}", window.scene_id, window.start_step),
+                explanation: Vec::new(),
+                striker: None,
+                impact_side: None,
+                impact_time_s: None,
+                used: Vec::new(),
+                unused: Vec::new(),
+            };
+            let seed = operators::prompts::splitmix(args.seed, (w as u64) << 32 | window.start_step as u64);
+            match decoder.decode(&interpretation, &region, lanes, seed) {
+                Ok(scenario) => ours.add(window_realism(&window, &scenario.agents)),
+                Err(_) => {
+                    skipped += 1;
+                    continue;
+                }
+            }
+            baseline.add(window_realism(&window, &naive_baseline(&z, &region, &sizes, seed)));
+        }
+    }
+    let mut table = TextTable::new(&[
+        "method",
+        "windows",
+        "MMD position",
+        "MMD heading",
+        "MMD velocity",
+        "MMD size",
+        "mADE m",
+        "mFDE m",
+        "matched pairs",
+    ]);
+    table.row(ours.row("lane decoder"));
+    table.row(baseline.row("naive baseline"));
+    print!("{}", table.render());
+    if skipped > 0 {
+        eprintln!("warning: {skipped} windows had no region or could not be decoded and were skipped");
+    }
+    Ok(())
+}
