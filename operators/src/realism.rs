@@ -344,4 +344,42 @@ mod tests {
         gone.valid[25..].iter_mut().for_each(|v| *v = false);
         assert_eq!(label_actions(&gone), [Some(Action::KeepSpeed), Some(Action::KeepSpeed), None, None]);
     }
+
+    #[test]
+    fn windows_encode_into_z_in_the_ego_frame() {
+        let ego = straight(10.0, 0.0);
+        let mut oncoming = straight(7.6, 0.0);
+        // 12 m ahead, 3.5 m to the left, heading back towards the ego.
+        for k in 0..STEPS {
+            oncoming.x[k] = 12.0 - 0.76 * k as f64;
+            oncoming.y[k] = 3.5;
+            oncoming.heading[k] = std::f64::consts::PI;
+        }
+        oncoming.vx0 = -7.6;
+        let window = RealWindow {
+            scene_id: "s".into(),
+            map_id: "m".into(),
+            start_step: 0,
+            ego_pose: Pose2::new(0.0, 0.0, 0.0),
+            agents: vec![ego, oncoming],
+        };
+        let map = MapVector {
+            same_direction_lanes: 1,
+            opposite_direction_lanes: 1,
+            perpendicular_up_lanes: 0,
+            perpendicular_down_lanes: 0,
+            intersection_distance_bin: -1,
+            ego_lane: 1,
+        };
+        let z = encode_window(&window, map, Bins::TEXT);
+        assert!(z.validate().is_ok());
+        assert_eq!(z.agents[0].quadrant, None);
+        assert_eq!(z.agents[0].speed_bin, 4); // 10 m/s in 2.5 m/s bins
+        let v2 = z.agents[1];
+        assert_eq!(v2.quadrant, Some(Quadrant::FrontLeft));
+        assert_eq!(v2.direction, Direction::Opposite);
+        assert_eq!(v2.distance_bin, 2); // 12.5 m in 5 m bins
+        assert_eq!(v2.speed_bin, 3);
+        assert_eq!(v2.actions, [Some(Action::KeepSpeed); 4]);
+    }
 }
