@@ -28,13 +28,7 @@ fn regions() -> &'static Vec<(RegionRow, Vec<LaneRow>)> {
 }
 
 fn sizes() -> Vec<(f64, f64)> {
-    shipped()
-        .scenes
-        .iter()
-        .flat_map(|s| &s.tracks)
-        .filter(|t| t.object_type == "VEHICLE" && t.length_m > 3.0 && t.length_m < 6.0)
-        .map(|t| (t.length_m, t.width_m))
-        .collect()
+    operators::decode::real_vehicle_sizes(&shipped().scenes)
 }
 
 #[test]

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use operators::decode::scene::to_scene;
-use operators::decode::{LaneDecoder, Role, STEPS, SceneDecoder};
+use operators::decode::{LaneDecoder, Role, STEPS, SceneDecoder, real_vehicle_sizes};
 use operators::geom::Pose2;
 use operators::interpret::by_name;
 use operators::lane_index::LaneIndex;
@@ -67,13 +67,7 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     let lanes: Vec<LaneRow> =
         output.read_table::<LaneRow>()?.into_iter().filter(|l| l.map_id == region.map_id).collect();
     let scenes = output.read_table::<SceneRow>()?;
-    let sizes: Vec<(f64, f64)> = scenes
-        .iter()
-        .flat_map(|s| &s.tracks)
-        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
-        .map(|t| (t.length_m, t.width_m))
-        .collect();
-    let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes } };
+    let decoder = LaneDecoder::with_sizes(real_vehicle_sizes(&scenes));
     let scenario = decoder.decode(&interpretation, region, &lanes, args.seed)?;
     let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
     let index = LaneIndex::build(&lanes, is_vehicle_lane);

@@ -10,10 +10,10 @@ use std::collections::BTreeMap;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use operators::decode::scene::to_scene;
-use operators::decode::{LaneDecoder, Role, SceneDecoder};
+use operators::decode::{LaneDecoder, Role, SceneDecoder, real_vehicle_sizes};
 use operators::geom::Pose2;
-use operators::interpret::Interpretation;
 use operators::interpret::rules::interpret;
+use operators::interpret::{ImpactSide, Interpretation};
 use operators::lane_index::LaneIndex;
 use operators::prompts::{Prompt, PromptSet, StrikeDirection, library, splitmix};
 use operators::regions::is_vehicle_lane;
@@ -25,7 +25,7 @@ use schemas::manifest::TableSummary;
 use schemas::{CandidateRow, LaneRow, RegionRow, SceneRow, Step1MeasureRow, Step1VerdictRow};
 use serde_json::json;
 
-use super::open_output;
+use super::{lanes_by_map, open_output};
 use crate::provenance::Run;
 use crate::summary::TextTable;
 
@@ -143,14 +143,6 @@ struct Generated {
     direction: StrikeDirection,
 }
 
-fn role_name(role: Role) -> &'static str {
-    match role {
-        Role::Ego => "ego",
-        Role::Striker => "striker",
-        Role::Other => "other",
-    }
-}
-
 fn involvement_name(involvement: Involvement) -> &'static str {
     match involvement {
         Involvement::Striker => "striker",
@@ -190,19 +182,9 @@ struct World {
 impl World {
     fn load(output: &cluster::Output) -> Result<Self> {
         let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
-        let scenes = output.read_table::<SceneRow>()?;
-        // Vehicle sizes come from the real logs; the default list only where there are none.
-        let sizes: Vec<(f64, f64)> = scenes
-            .iter()
-            .flat_map(|s| &s.tracks)
-            .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
-            .map(|t| (t.length_m, t.width_m))
-            .collect();
-        let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes } };
-        let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
-        for lane in output.read_table::<LaneRow>()? {
-            lanes_by_map.entry(lane.map_id.clone()).or_default().push(lane);
-        }
+        // Vehicle sizes come from the real logs; the default size only where there are none.
+        let decoder = LaneDecoder::with_sizes(real_vehicle_sizes(&output.read_table::<SceneRow>()?));
+        let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
         let map_vectors = regions.iter().map(region_map_vector).collect();
@@ -295,7 +277,7 @@ fn measure_rows(scenario_id: &str, measures: &[AgentMeasures]) -> Vec<Step1Measu
         .map(|m| Step1MeasureRow {
             scenario_id: scenario_id.to_string(),
             agent_index: m.agent as u32,
-            role: role_name(m.role).to_string(),
+            role: m.role.name().to_string(),
             max_lane_deviation_m: m.max_lane_deviation_m,
             max_heading_deviation_deg: m.max_heading_deviation_deg,
             first_collision_step: m.first_collision_step.map(|k| k as u32),
@@ -318,23 +300,14 @@ fn verdict_row(scenario_id: &str, measures: &[AgentMeasures], thresholds: &Thres
 
 /// The stored measures back as the operator's type (the role and side names are ours).
 fn agent_measures(rows: &[Step1MeasureRow]) -> Vec<AgentMeasures> {
-    use operators::interpret::ImpactSide;
     rows.iter()
         .map(|r| AgentMeasures {
             agent: r.agent_index as usize,
-            role: match r.role.as_str() {
-                "ego" => Role::Ego,
-                "striker" => Role::Striker,
-                _ => Role::Other,
-            },
+            role: Role::from_name(&r.role),
             max_lane_deviation_m: r.max_lane_deviation_m,
             max_heading_deviation_deg: r.max_heading_deviation_deg,
             first_collision_step: r.first_collision_step.map(|k| k as usize),
-            impact_side: r.impact_side.as_deref().and_then(|s| {
-                [ImpactSide::Front, ImpactSide::Rear, ImpactSide::Left, ImpactSide::Right]
-                    .into_iter()
-                    .find(|side| side.name() == s)
-            }),
+            impact_side: r.impact_side.as_deref().and_then(ImpactSide::from_name),
         })
         .collect()
 }

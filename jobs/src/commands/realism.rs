@@ -1,10 +1,8 @@
 //! `collisiongen realism`: LCTGen's reconstruction test of the decoder on real logs.
 
-use std::collections::BTreeMap;
-
 use anyhow::{Context, Result};
 use clap::Args;
-use operators::decode::{LaneDecoder, SceneDecoder};
+use operators::decode::{LaneDecoder, SceneDecoder, real_vehicle_sizes};
 use operators::interpret::Interpretation;
 use operators::lane_index::LaneIndex;
 use operators::realism::{WindowRealism, encode_window, naive_baseline, real_windows, window_realism};
@@ -13,7 +11,7 @@ use operators::retrieval::region_map_vector;
 use operators::z::Bins;
 use schemas::{LaneRow, SceneRow};
 
-use super::open_output;
+use super::{lanes_by_map, open_output};
 use crate::summary::TextTable;
 
 /// Measure how real decoded scenes look: encode real log windows into z, decode them again on
@@ -71,17 +69,9 @@ impl Totals {
 pub fn run(args: RealismArgs) -> Result<()> {
     let output = open_output(&args.out)?;
     let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
-    let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
-    for lane in output.read_table::<LaneRow>()? {
-        lanes_by_map.entry(lane.map_id.clone()).or_default().push(lane);
-    }
-    let sizes: Vec<(f64, f64)> = scenes
-        .iter()
-        .flat_map(|s| &s.tracks)
-        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
-        .map(|t| (t.length_m, t.width_m))
-        .collect();
-    let decoder = LaneDecoder { sizes: if sizes.is_empty() { LaneDecoder::default().sizes } else { sizes.clone() } };
+    let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
+    let sizes = real_vehicle_sizes(&scenes);
+    let decoder = LaneDecoder::with_sizes(sizes.clone());
     let params = RegionParams::default();
     let (mut ours, mut baseline) = (Totals::default(), Totals::default());
     let mut skipped = 0usize;

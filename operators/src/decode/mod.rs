@@ -38,6 +38,26 @@ pub enum Role {
     Other,
 }
 
+impl Role {
+    /// `ego`, `striker` or `other`, as the tables name roles.
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Ego => "ego",
+            Role::Striker => "striker",
+            Role::Other => "other",
+        }
+    }
+
+    /// The role named by [`Role::name`]; anything else is `Other`.
+    pub fn from_name(name: &str) -> Self {
+        match name {
+            "ego" => Role::Ego,
+            "striker" => Role::Striker,
+            _ => Role::Other,
+        }
+    }
+}
+
 /// One decoded agent, in the region frame (x along the region's centre heading, y left).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DecodedAgent {
@@ -97,6 +117,23 @@ impl Default for LaneDecoder {
     fn default() -> Self {
         Self { sizes: vec![(4.6, 1.9)] }
     }
+}
+
+impl LaneDecoder {
+    /// A decoder drawing sizes from `sizes`, or the default size where there are none.
+    pub fn with_sizes(sizes: Vec<(f64, f64)>) -> Self {
+        if sizes.is_empty() { Self::default() } else { Self { sizes } }
+    }
+}
+
+/// (length, width) of every car-sized vehicle of the logged scenes, the sizes a decoder draws.
+pub fn real_vehicle_sizes(scenes: &[schemas::SceneRow]) -> Vec<(f64, f64)> {
+    scenes
+        .iter()
+        .flat_map(|s| &s.tracks)
+        .filter(|t| t.object_type == "VEHICLE" && (3.0..6.0).contains(&t.length_m))
+        .map(|t| (t.length_m, t.width_m))
+        .collect()
 }
 
 struct Draws {

@@ -26,6 +26,13 @@ impl ImpactSide {
             ImpactSide::Right => "right",
         }
     }
+
+    /// The side named by [`ImpactSide::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        [ImpactSide::Front, ImpactSide::Rear, ImpactSide::Left, ImpactSide::Right]
+            .into_iter()
+            .find(|s| s.name() == name)
+    }
 }
 
 /// What an interpreter made of a prompt.
