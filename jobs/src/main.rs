@@ -41,6 +41,13 @@ enum Command {
 }
 
 fn main() {
+    // Piped into `head`, a command should end quietly as Unix tools do, not panic on the
+    // broken pipe: restore the default SIGPIPE action that Rust's runtime ignores.
+    #[cfg(unix)]
+    // SAFETY: called once at start-up, before any thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("COLLISIONGEN_LOG").unwrap_or_else(|_| "warn".into()),
