@@ -58,17 +58,33 @@ fn savgol_weights(window: usize, polyorder: usize, deriv: usize, delta: f64) -> 
     offsets.iter().map(|o| (0..m).map(|k| z[k] * o.powi(k as i32)).sum()).collect()
 }
 
+/// The abscissae 0, 1, …, n−1 centred and scaled to about [−1, 1], and the Gram matrix of
+/// the monomials up to `polyorder` on them.
+struct CentredBasis {
+    centre: f64,
+    scale: f64,
+    u: Vec<f64>,
+    gram: Vec<Vec<f64>>,
+}
+
+impl CentredBasis {
+    fn new(n: usize, polyorder: usize) -> Self {
+        let centre = (n as f64 - 1.0) / 2.0;
+        let scale = centre.max(1.0);
+        let u: Vec<f64> = (0..n).map(|i| (i as f64 - centre) / scale).collect();
+        let m = polyorder + 1;
+        let gram: Vec<Vec<f64>> =
+            (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
+        Self { centre, scale, u, gram }
+    }
+}
+
 /// Least-squares polynomial through `values` at abscissae 0, 1, …; evaluates its `deriv`-th
 /// derivative at the positions `at`, divided by δ^deriv (scipy's `_fit_edge`). Fitted on a
 /// centred and scaled abscissa, which gives the same polynomial with better conditioning.
 fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std::ops::Range<usize>) -> Vec<f64> {
-    let n = values.len();
-    let centre = (n as f64 - 1.0) / 2.0;
-    let scale = centre.max(1.0);
-    let u: Vec<f64> = (0..n).map(|i| (i as f64 - centre) / scale).collect();
+    let CentredBasis { centre, scale, u, gram } = CentredBasis::new(values.len(), polyorder);
     let m = polyorder + 1;
-    let gram: Vec<Vec<f64>> =
-        (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
     let rhs: Vec<f64> = (0..m).map(|k| u.iter().zip(values).map(|(x, v)| x.powi(k as i32) * v).sum()).collect();
     let c = solve_small(gram, rhs);
     at.map(|i| {
@@ -123,12 +139,8 @@ impl SavgolPlan {
         };
         let low_rank = (window == n).then(|| {
             // Fit on the centred, scaled abscissa u_i; derivative factors fold into the basis.
-            let centre = (n as f64 - 1.0) / 2.0;
-            let scale = centre.max(1.0);
-            let u: Vec<f64> = (0..n).map(|i| (i as f64 - centre) / scale).collect();
+            let CentredBasis { scale, u, gram, .. } = CentredBasis::new(n, polyorder);
             let m = polyorder + 1;
-            let gram: Vec<Vec<f64>> =
-                (0..m).map(|k| (0..m).map(|l| u.iter().map(|x| x.powi((k + l) as i32)).sum()).collect()).collect();
             // projection = (VᵀV)⁻¹ Vᵀ, column by column.
             let columns: Vec<Vec<f64>> =
                 (0..n).map(|i| solve_small(gram.clone(), (0..m).map(|k| u[i].powi(k as i32)).collect())).collect();

@@ -46,9 +46,28 @@ fn orient(a: Point, b: Point, c: Point) -> f64 {
 }
 
 /// Whether `p` lies on the closed segment a–b (exactly).
+/// How a ring edge (a, b) meets the rightward ray from `p` in the crossing-number test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RayEdge {
+    /// `p` lies on the edge.
+    Boundary,
+    /// The ray crosses the edge: the inside flag flips.
+    Crossing,
+    Miss,
+}
+
 #[inline]
-pub fn on_segment_pub(p: Point, a: Point, b: Point) -> bool {
-    on_segment(p, a, b)
+pub fn ray_edge(p: Point, a: Point, b: Point) -> RayEdge {
+    if on_segment(p, a, b) {
+        return RayEdge::Boundary;
+    }
+    if (b[1] > p[1]) != (a[1] > p[1]) {
+        let x = b[0] + (p[1] - b[1]) * (a[0] - b[0]) / (a[1] - b[1]);
+        if p[0] < x {
+            return RayEdge::Crossing;
+        }
+    }
+    RayEdge::Miss
 }
 
 #[inline]
@@ -75,14 +94,10 @@ pub fn point_strictly_inside(p: Point, ring: &[Point]) -> bool {
         if (p[1] < a[1] && p[1] < b[1]) || (p[1] > a[1] && p[1] > b[1]) {
             continue;
         }
-        if on_segment(p, a, b) {
-            return false;
-        }
-        if (b[1] > p[1]) != (a[1] > p[1]) {
-            let x = b[0] + (p[1] - b[1]) * (a[0] - b[0]) / (a[1] - b[1]);
-            if p[0] < x {
-                inside = !inside;
-            }
+        match ray_edge(p, a, b) {
+            RayEdge::Boundary => return false,
+            RayEdge::Crossing => inside = !inside,
+            RayEdge::Miss => {}
         }
     }
     inside

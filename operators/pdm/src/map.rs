@@ -96,14 +96,10 @@ impl MapPolygon {
         let mut inside = false;
         for &i in &bands.edges[band] {
             let (b, a) = (self.ring[i as usize], self.ring[(i as usize + n - 1) % n]);
-            if crate::geometry::on_segment_pub(p, a, b) {
-                return false;
-            }
-            if (b[1] > p[1]) != (a[1] > p[1]) {
-                let x = b[0] + (p[1] - b[1]) * (a[0] - b[0]) / (a[1] - b[1]);
-                if p[0] < x {
-                    inside = !inside;
-                }
+            match crate::geometry::ray_edge(p, a, b) {
+                crate::geometry::RayEdge::Boundary => return false,
+                crate::geometry::RayEdge::Crossing => inside = !inside,
+                crate::geometry::RayEdge::Miss => {}
             }
         }
         inside
