@@ -13,21 +13,25 @@
 
 pub mod arrays;
 pub mod candidates;
+pub mod datasets;
 pub mod errors;
 pub mod manifest;
 pub mod map;
 pub mod parquet_io;
 pub mod regions;
 pub mod scenes;
+pub mod scores;
 
 pub use arrow::record_batch::RecordBatch;
 pub use candidates::{CandidateRow, Step1MeasureRow, Step1VerdictRow};
+pub use datasets::{DatasetRow, RegularSampleRow, VocabularyRow};
 pub use errors::ErrorRow;
 pub use manifest::Manifest;
 pub use map::{CrosswalkRow, DrivableAreaRow, LaneRow, MapRow};
 pub use parquet_io::{decode_parquet, encode_parquet};
 pub use regions::RegionRow;
 pub use scenes::{SceneRow, TrackRow};
+pub use scores::{Metrics, PdmScoreRow, Step2VerdictRow};
 
 use arrow::datatypes::SchemaRef;
 
@@ -50,6 +54,8 @@ pub enum SchemaError {
     Parquet(#[from] parquet::errors::ParquetError),
     #[error("table {table}: column `{column}` is missing or has an unexpected type")]
     Column { table: &'static str, column: String },
+    #[error("table {table}: {message}")]
+    Shape { table: &'static str, message: String },
     #[error("table {table}: the file says it holds table `{found}`")]
     WrongTable { table: &'static str, found: String },
     #[error(

@@ -22,10 +22,12 @@ fn writer_properties<T: Table>() -> WriterProperties {
         .build()
 }
 
-/// Encodes batches (all of `T::schema()`) into one Parquet file held in memory.
+/// Encodes batches (all of one schema: `T::schema()` or, for a parameterised table, the first
+/// batch's) into one Parquet file held in memory.
 pub fn encode_parquet<T: Table>(batches: &[RecordBatch]) -> Result<Bytes, SchemaError> {
     let mut buffer = Vec::new();
-    let mut writer = ArrowWriter::try_new(&mut buffer, T::schema(), Some(writer_properties::<T>()))?;
+    let schema = batches.first().map_or_else(T::schema, |b| b.schema());
+    let mut writer = ArrowWriter::try_new(&mut buffer, schema, Some(writer_properties::<T>()))?;
     for batch in batches {
         writer.write(batch)?;
     }
