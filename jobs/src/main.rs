@@ -4,6 +4,7 @@
 //! through the output locations of `cluster`, and run the operators of `operators`.
 
 mod commands;
+mod generation;
 mod provenance;
 mod summary;
 

@@ -1,0 +1,217 @@
+//! The candidate pool: prompts decoded on retrieved regions, measured for step 1.
+//!
+//! Shared by `collisiongen pool` (one process, rayon) and `collisiongen run` (the timely
+//! dataflow). [`World`] holds what decoding needs; [`World::sample`] decodes and measures one
+//! (prompt, sample) pair on one region, so any worker can decode any pair and get the same row.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result};
+use operators::decode::scene::to_scene;
+use operators::decode::{LaneDecoder, Role, SceneDecoder, real_vehicle_sizes};
+use operators::geom::Pose2;
+use operators::interpret::{ImpactSide, Interpretation};
+use operators::lane_index::LaneIndex;
+use operators::prompts::{Prompt, StrikeDirection, splitmix};
+use operators::regions::is_vehicle_lane;
+use operators::retrieval::{rank_regions, region_map_vector};
+use operators::step1::{AgentMeasures, Involvement, Thresholds, measure, verdict};
+use operators::z::{MapVector, print_lctgen};
+use schemas::{CandidateRow, LaneRow, RegionRow, SceneRow, Step1MeasureRow, Step1VerdictRow};
+
+/// How a prompt's regions are retrieved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Retrieval {
+    /// LCTGen's map retrieval: the regions whose map vector is nearest the prompt's (weighted
+    /// L1), widened to the next nearest until there are enough of them.
+    MapVector,
+    /// Any region whose intersection flag matches the prompt's.
+    IntersectionFlag,
+}
+
+impl Retrieval {
+    pub fn name(self) -> &'static str {
+        match self {
+            Retrieval::MapVector => "map_vector",
+            Retrieval::IntersectionFlag => "intersection_flag",
+        }
+    }
+}
+
+/// One decoded candidate with its measures, before it becomes rows.
+pub struct Generated {
+    pub candidate: CandidateRow,
+    pub measures: Vec<AgentMeasures>,
+    pub direction: StrikeDirection,
+}
+
+pub fn involvement_name(involvement: Involvement) -> &'static str {
+    match involvement {
+        Involvement::Striker => "striker",
+        Involvement::AnyAgent => "any_agent",
+    }
+}
+
+/// 16 hex digits of BLAKE3 over everything that makes the scenario what it is.
+pub fn scenario_id(candidate: &CandidateRow) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for text in [&candidate.region_id, &candidate.prompt_id, &candidate.z_text] {
+        hasher.update(text.as_bytes());
+        hasher.update(&[0]);
+    }
+    hasher.update(&candidate.seed.to_le_bytes());
+    for track in &candidate.tracks {
+        hasher.update(&track.length_m.to_le_bytes());
+        hasher.update(&track.width_m.to_le_bytes());
+        for series in [&track.x, &track.y, &track.heading, &track.vx, &track.vy] {
+            for value in series {
+                hasher.update(&value.to_le_bytes());
+            }
+        }
+    }
+    hasher.finalize().to_hex()[..16].to_string()
+}
+
+/// Everything `pool` decodes on: lanes and their index per map, the regions, the decoder.
+pub struct World {
+    pub regions: Vec<RegionRow>,
+    map_vectors: Vec<MapVector>,
+    pub lanes_by_map: BTreeMap<String, Vec<LaneRow>>,
+    index_by_map: BTreeMap<String, LaneIndex>,
+    decoder: LaneDecoder,
+}
+
+impl World {
+    /// Reads regions, scenes and lanes from an output that holds them.
+    pub fn load(output: &cluster::Output) -> Result<Self> {
+        let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
+        Ok(Self::new(regions, &output.read_table::<SceneRow>()?, output.read_table::<LaneRow>()?))
+    }
+
+    /// Vehicle sizes come from the real logs; the default size only where there are none.
+    pub fn new(regions: Vec<RegionRow>, scenes: &[SceneRow], lanes: Vec<LaneRow>) -> Self {
+        let decoder = LaneDecoder::with_sizes(real_vehicle_sizes(scenes));
+        let lanes_by_map = crate::commands::lanes_by_map(lanes);
+        let index_by_map =
+            lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
+        let map_vectors = regions.iter().map(region_map_vector).collect();
+        Self { regions, map_vectors, lanes_by_map, index_by_map, decoder }
+    }
+
+    /// The key every draw for a prompt derives from.
+    pub fn prompt_key(seed: u64, prompt: &Prompt) -> u64 {
+        splitmix(seed, prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)))
+    }
+
+    /// The region sample `j` of a prompt is decoded on, from its retrieved pool.
+    pub fn pick<'a>(pool: &[&'a RegionRow], key: u64, j: usize) -> Option<&'a RegionRow> {
+        pool.get((splitmix(key, j as u64) % pool.len().max(1) as u64) as usize).copied()
+    }
+
+    /// The regions a prompt may be decoded on, in a seeded order; empty when none fits.
+    pub fn retrieve(
+        &self,
+        prompt: &Prompt,
+        interpretation: &Interpretation,
+        retrieval: Retrieval,
+        wanted: usize,
+        key: u64,
+    ) -> Vec<&RegionRow> {
+        let mut order: Vec<usize> = (0..self.regions.len()).collect();
+        // Shuffle first (seeded) so that ties in the ranking are broken fairly and reproducibly.
+        order.sort_by_key(|&i| splitmix(key, i as u64));
+        match retrieval {
+            Retrieval::IntersectionFlag => order
+                .into_iter()
+                .map(|i| &self.regions[i])
+                .filter(|r| r.has_intersection == prompt.intersection)
+                .collect(),
+            Retrieval::MapVector => {
+                let library: Vec<(&RegionRow, MapVector)> =
+                    order.iter().map(|&i| (&self.regions[i], self.map_vectors[i])).collect();
+                let ranked = rank_regions(&interpretation.z.map, &library);
+                let cutoff = ranked.get(wanted.saturating_sub(1)).map(|(_, d)| *d).unwrap_or(i32::MAX);
+                ranked.into_iter().take_while(|(_, d)| *d <= cutoff).map(|(r, _)| r).collect()
+            }
+        }
+    }
+
+    /// Decodes and measures sample `j` of a prompt on a region.
+    pub fn sample(
+        &self,
+        prompt: &Prompt,
+        interpretation: &Interpretation,
+        region: &RegionRow,
+        key: u64,
+        j: usize,
+    ) -> Option<Generated> {
+        let lanes = self.lanes_by_map.get(&region.map_id)?;
+        let seed = splitmix(key, 1000 + j as u64);
+        let scenario = self.decoder.decode(interpretation, region, lanes, seed).ok()?;
+        let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+        let measures = measure(&scenario, &frame, self.index_by_map.get(&region.map_id)?);
+        let explanation = interpretation.explanation.join("\n");
+        let scene = to_scene(&scenario, &frame, "", &region.map_id);
+        let mut candidate = CandidateRow {
+            scenario_id: String::new(),
+            region_id: region.region_id.clone(),
+            map_id: region.map_id.clone(),
+            prompt_set: prompt.set.name().to_string(),
+            prompt_id: prompt.prompt_id.clone(),
+            prompt_text: prompt.text.clone(),
+            sample_index: j as u32,
+            seed,
+            z_text: print_lctgen(&interpretation.summary, &explanation, &interpretation.z),
+            striker_index: scenario.striker.map(|s| s as i32),
+            intended_side: scenario.intended_side.map(|s| s.name().to_string()),
+            impact_time_s: scenario.impact_time_s,
+            dt_s: scene.dt_s,
+            num_steps: scene.num_steps,
+            tracks: scene.tracks,
+        };
+        candidate.scenario_id = scenario_id(&candidate);
+        Some(Generated { candidate, measures, direction: prompt.direction })
+    }
+}
+
+pub fn measure_rows(scenario_id: &str, measures: &[AgentMeasures]) -> Vec<Step1MeasureRow> {
+    measures
+        .iter()
+        .map(|m| Step1MeasureRow {
+            scenario_id: scenario_id.to_string(),
+            agent_index: m.agent as u32,
+            role: m.role.name().to_string(),
+            max_lane_deviation_m: m.max_lane_deviation_m,
+            max_heading_deviation_deg: m.max_heading_deviation_deg,
+            first_collision_step: m.first_collision_step.map(|k| k as u32),
+            impact_side: m.impact_side.map(|s| s.name().to_string()),
+        })
+        .collect()
+}
+
+pub fn verdict_row(scenario_id: &str, measures: &[AgentMeasures], thresholds: &Thresholds) -> Step1VerdictRow {
+    let v = verdict(measures, thresholds);
+    Step1VerdictRow {
+        scenario_id: scenario_id.to_string(),
+        lane_deviation_threshold_m: thresholds.lane_deviation_m,
+        heading_deviation_threshold_deg: thresholds.heading_deviation_deg,
+        involvement: involvement_name(thresholds.involvement).to_string(),
+        passed: v.passed,
+        reasons: v.reasons,
+    }
+}
+
+/// The stored measures back as the operator's type (the role and side names are ours).
+pub fn agent_measures(rows: &[Step1MeasureRow]) -> Vec<AgentMeasures> {
+    rows.iter()
+        .map(|r| AgentMeasures {
+            agent: r.agent_index as usize,
+            role: Role::from_name(&r.role),
+            max_lane_deviation_m: r.max_lane_deviation_m,
+            max_heading_deviation_deg: r.max_heading_deviation_deg,
+            first_collision_step: r.first_collision_step.map(|k| k as usize),
+            impact_side: r.impact_side.as_deref().and_then(ImpactSide::from_name),
+        })
+        .collect()
+}
