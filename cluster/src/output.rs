@@ -88,6 +88,15 @@ impl Output {
         }
     }
 
+    /// Removes one object; removing one that is not there is not an error.
+    pub fn delete(&self, relative: &str) -> Result<(), OutputError> {
+        let key = self.key(relative);
+        match self.runtime.block_on(self.store.delete(&key)) {
+            Ok(()) | Err(object_store::Error::NotFound { .. }) => Ok(()),
+            Err(e) => Err(self.store_error(e)),
+        }
+    }
+
     /// Keys (relative to the output root) of every Parquet part of a table, sorted, including
     /// those in Hive-style partition folders below it.
     pub fn list_parts(&self, table: &str) -> Result<Vec<String>, OutputError> {

@@ -5,6 +5,7 @@
 
 mod commands;
 mod generation;
+mod pipeline;
 mod provenance;
 mod summary;
 
@@ -39,6 +40,7 @@ enum Command {
     Pool(commands::pool::PoolArgs),
     Step1(commands::pool::Step1Args),
     Realism(commands::realism::RealismArgs),
+    Run(commands::run::RunArgs),
 }
 
 fn main() {
@@ -67,6 +69,7 @@ fn main() {
         Command::Pool(args) => commands::pool::pool(args),
         Command::Step1(args) => commands::pool::step1(args),
         Command::Realism(args) => commands::realism::run(args),
+        Command::Run(args) => commands::run::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

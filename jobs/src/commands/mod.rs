@@ -9,6 +9,7 @@ pub mod prompt;
 pub mod realism;
 pub mod regions;
 pub mod render;
+pub mod run;
 
 use anyhow::{Context, Result};
 use cluster::{Location, Output};

@@ -1,0 +1,352 @@
+//! The timely dataflow of `collisiongen run`, top to bottom as the data moves:
+//!
+//! 1. region shards `s` with `s % peers == worker` enter on their worker;
+//! 2. `step1_shard` decodes the shard's candidate slots, measures them, joins the thresholds,
+//!    commits the shard's `candidates` / `step1_measures` / `step1_verdicts` parts and emits
+//!    the survivors as [`Job`]s (regular samples enter beside them);
+//! 3. jobs are exchanged by step-2 bucket, so the expensive stage balances over workers
+//!    whatever the regions' sizes;
+//! 4. `score_buckets` waits for step 1 to finish everywhere, then scores one bucket at a time
+//!    (a committed bucket is read back, not scored again), commits `pdm_scores` and
+//!    `step2_verdicts`, and emits each scenario's membership;
+//! 5. memberships meet on worker 0, which splits D_C and D_R and commits `datasets`.
+//!
+//! Which worker handles a shard or bucket never changes a row: every part is a function of
+//! the spec and its shard or bucket alone.
+
+use std::collections::BTreeMap;
+use std::rc::Rc;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use anyhow::{Result, anyhow};
+use cluster::{Location, Output};
+use schemas::{
+    CandidateRow, DatasetRow, ErrorRow, PdmScoreRow, Step1MeasureRow, Step1VerdictRow, Step2VerdictRow, Table,
+};
+use serde::{Deserialize, Serialize};
+use timely::container::CapacityContainerBuilder;
+use timely::dataflow::channels::pact::Pipeline;
+use timely::dataflow::operators::vec::{Map, ToStream};
+use timely::dataflow::operators::{Concat, Exchange, Operator, Probe};
+
+use super::ledger::{Ledger, Progress, commit};
+use super::prepare::{Prepared, bucket_of, digest};
+use super::step2::{Job, JobKind, Scorer, decode_slot, verdict};
+use crate::generation::{measure_rows, verdict_row};
+
+/// A scored scenario's membership, on its way to the split.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Member {
+    pub scenario_id: String,
+    pub dataset: String,
+    pub origin: String,
+    pub kept: bool,
+}
+
+/// Everything a worker's operators share.
+struct WorkerContext {
+    prepared: Arc<Prepared>,
+    output: Output,
+    ledger: Arc<Mutex<Ledger>>,
+    progress: Arc<Progress>,
+}
+
+impl WorkerContext {
+    fn fail(&self, message: String) {
+        let mut ledger = self.ledger.lock().expect("ledger lock");
+        ledger.fatal.get_or_insert(message);
+    }
+
+    fn failed(&self) -> bool {
+        self.ledger.lock().expect("ledger lock").fatal.is_some()
+    }
+}
+
+fn shard_partition(shard: u32) -> String {
+    format!("shard={shard:04}")
+}
+
+fn bucket_partition(bucket: u32) -> String {
+    format!("bucket={bucket:04}")
+}
+
+/// Step 1 on one region shard; returns the survivors.
+fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
+    let started = Instant::now();
+    let prepared = &cx.prepared;
+    let spec = &prepared.spec;
+    let thresholds = spec.filter.thresholds().expect("validated spec");
+    let (mut candidates, mut measures, mut verdicts, mut errors, mut survivors) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut counts: BTreeMap<String, (u64, u64)> = BTreeMap::new();
+    for (index, slot) in prepared.slots.iter().enumerate().filter(|(_, s)| s.shard == shard) {
+        let entry = &prepared.prompts[slot.prompt as usize];
+        let record = format!("{} sample {}", entry.prompt.prompt_id, slot.sample);
+        Progress::add(&cx.progress.generated, 1);
+        let Some(generated) = decode_slot(prepared, index as u32) else {
+            let why = if slot.region.is_none() {
+                "no region fits the prompt's map vector"
+            } else {
+                "the decoder found no placement on the region"
+            };
+            errors.push(ErrorRow::new("generate", "prompts", record, why));
+            continue;
+        };
+        let id = generated.candidate.scenario_id.clone();
+        let verdict = verdict_row(&id, &generated.measures, &thresholds);
+        let count = counts.entry(generated.candidate.prompt_set.clone()).or_default();
+        count.0 += 1;
+        if verdict.passed {
+            count.1 += 1;
+            Progress::add(&cx.progress.passed_step1, 1);
+            survivors.push(Job {
+                bucket: bucket_of(&id, spec.output.parts),
+                kind: JobKind::Collision { slot: index as u32 },
+            });
+        }
+        measures.extend(measure_rows(&id, &generated.measures));
+        verdicts.push(verdict);
+        candidates.push(generated.candidate);
+    }
+    let partition = shard_partition(shard);
+    let key = digest(&[&prepared.generation_key, &partition]);
+    let filter = serde_json::to_string(&spec.filter).expect("serialisable");
+    let verdict_key = digest(&[&key, &filter]);
+    let result = commit::<CandidateRow>(&cx.output, &cx.ledger, Some(&partition), &key, &candidates)
+        .and_then(|_| commit::<Step1MeasureRow>(&cx.output, &cx.ledger, Some(&partition), &key, &measures))
+        .and_then(|_| commit::<Step1VerdictRow>(&cx.output, &cx.ledger, Some(&partition), &verdict_key, &verdicts));
+    if let Err(e) = result {
+        cx.fail(e);
+    }
+    let mut ledger = cx.ledger.lock().expect("ledger lock");
+    for (set, (n, passed)) in counts {
+        let c = ledger.counts("collision", &set);
+        c.candidates += n;
+        c.passed_step1 += passed;
+    }
+    ledger.errors.extend(errors);
+    ledger.time("step 1", started, candidates.len() as u64);
+    survivors
+}
+
+/// Score rows already committed in a bucket under the same score context (same inputs,
+/// vocabulary and formula), by scenario id: an interrupted run, or one whose thresholds let
+/// other scenarios through, scores only the scenarios that have none.
+fn stored_scores(output: &Output, partition: &str, context: &str) -> BTreeMap<String, PdmScoreRow> {
+    let prefix = format!("{}/{partition}", PdmScoreRow::NAME);
+    let mut rows = BTreeMap::new();
+    for part in output.list_parts(&prefix).unwrap_or_default() {
+        if !part.rsplit('/').next().is_some_and(|name| name.starts_with(&format!("part-{context}-"))) {
+            continue;
+        }
+        // An unreadable part is scored again, not trusted.
+        if let Ok(found) = output
+            .get(&part)
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| schemas::rows_from_parquet::<PdmScoreRow>(bytes).map_err(|e| e.to_string()))
+        {
+            rows.extend(found.into_iter().map(|r| (r.scenario_id.clone(), r)));
+        }
+    }
+    rows
+}
+
+/// Step 2 on one bucket: scores (or reads back) every job, commits the parts, returns members.
+fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<Job>) -> Vec<Member> {
+    let started = Instant::now();
+    let prepared = &cx.prepared;
+    let spec = &prepared.spec;
+    jobs.sort();
+    let mut errors = Vec::new();
+    let mut scenes = Vec::new();
+    for job in &jobs {
+        match scorer.scene(job) {
+            Ok(scene) => scenes.push(scene),
+            Err(error) => {
+                Progress::add(&cx.progress.failed, 1);
+                errors.push(error);
+            }
+        }
+    }
+    scenes.sort_by(|a, b| a.scenario_id.cmp(&b.scenario_id));
+    let origins: BTreeMap<String, (String, String)> =
+        scenes.iter().map(|s| (s.scenario_id.clone(), (s.dataset.to_string(), s.origin.clone()))).collect();
+    let ids: Vec<&str> = scenes.iter().map(|s| s.scenario_id.as_str()).collect();
+    let partition = bucket_partition(bucket);
+    let context = &prepared.score_context;
+    let key = format!("{context}-{}", digest(&[&partition, &ids.join(",")]));
+    let mut stored = stored_scores(&cx.output, &partition, context);
+    let rows: Vec<PdmScoreRow> = scenes
+        .iter()
+        .map(|scene| match stored.remove(&scene.scenario_id) {
+            Some(row) => {
+                Progress::add(&cx.progress.reused, 1);
+                row
+            }
+            None => {
+                let row = scorer.score(scene);
+                Progress::add(&cx.progress.scored, 1);
+                Progress::add(&cx.progress.trajectories, row.vocabulary_size() as u64 + 1);
+                row
+            }
+        })
+        .collect();
+    let feasibility = serde_json::to_string(&spec.feasibility).expect("serialisable");
+    let verdicts: Vec<Step2VerdictRow> =
+        rows.iter().map(|r| verdict(r, &spec.feasibility.rule, spec.feasibility.min_score)).collect();
+    let result = commit::<PdmScoreRow>(&cx.output, &cx.ledger, Some(&partition), &key, &rows).and_then(|_| {
+        commit::<Step2VerdictRow>(&cx.output, &cx.ledger, Some(&partition), &digest(&[&key, &feasibility]), &verdicts)
+    });
+    if let Err(e) = result {
+        cx.fail(e);
+    }
+    let members: Vec<Member> = verdicts
+        .iter()
+        .map(|v| {
+            let (dataset, origin) = origins[&v.scenario_id].clone();
+            // A real logged scene has no collision to avoid: every scored one joins D_R.
+            let kept = v.kept || dataset == "regular";
+            Member { scenario_id: v.scenario_id.clone(), dataset, origin, kept }
+        })
+        .collect();
+    let kept = members.iter().filter(|m| m.kept).count() as u64;
+    Progress::add(&cx.progress.kept, kept);
+    let mut ledger = cx.ledger.lock().expect("ledger lock");
+    for member in &members {
+        let c = ledger.counts(&member.dataset, &member.origin);
+        c.scored += 1;
+        c.kept += u64::from(member.kept);
+    }
+    ledger.errors.extend(errors);
+    ledger.time("step 2", started, rows.len() as u64);
+    members
+}
+
+/// D_C and D_R with their deterministic train / test split: members ordered by a seeded hash
+/// of their id, the first ⌈fraction · n⌉ of each dataset to test.
+pub fn split_datasets(members: &[Member], seed: u64, collision_test: f64, regular_test: f64) -> Vec<DatasetRow> {
+    let seed = seed.to_string();
+    let mut rows = Vec::new();
+    for (dataset, fraction) in [("collision", collision_test), ("regular", regular_test)] {
+        let mut kept: Vec<&Member> = members.iter().filter(|m| m.kept && m.dataset == dataset).collect();
+        kept.sort_by_cached_key(|m| digest(&[&seed, &m.scenario_id]));
+        let test = (fraction * kept.len() as f64).ceil() as usize;
+        rows.extend(kept.iter().enumerate().map(|(i, m)| DatasetRow {
+            scenario_id: m.scenario_id.clone(),
+            dataset: dataset.to_string(),
+            split: if i < test { "test" } else { "train" }.to_string(),
+            origin: m.origin.clone(),
+        }));
+    }
+    rows.sort_by(|a, b| (&a.dataset, &a.scenario_id).cmp(&(&b.dataset, &b.scenario_id)));
+    rows
+}
+
+/// Runs the dataflow on `workers` threads of this process.
+pub fn execute(
+    prepared: Arc<Prepared>,
+    location: Location,
+    workers: usize,
+    ledger: Arc<Mutex<Ledger>>,
+    progress: Arc<Progress>,
+) -> Result<()> {
+    let guards = timely::execute(timely::Config::process(workers), move |worker| {
+        let (index, peers) = (worker.index(), worker.peers());
+        let output = match Output::open(&location) {
+            Ok(output) => output,
+            Err(e) => {
+                ledger.lock().expect("ledger lock").fatal.get_or_insert(e.to_string());
+                return;
+            }
+        };
+        let cx = Rc::new(WorkerContext {
+            prepared: prepared.clone(),
+            output,
+            ledger: ledger.clone(),
+            progress: progress.clone(),
+        });
+        let parts = prepared.spec.output.parts;
+        let shards: Vec<u32> = (0..parts).filter(|s| *s as usize % peers == index).collect();
+        let regular: Vec<Job> = (0..prepared.regular.len())
+            .filter(|i| i % peers == index)
+            .map(|i| Job {
+                bucket: bucket_of(&prepared.regular[i].sample_id, parts),
+                kind: JobKind::Regular { sample: i as u32 },
+            })
+            .collect();
+        worker.dataflow::<u64, _, _>(|scope| {
+            let step1 = cx.clone();
+            let survivors = shards
+                .to_stream(scope)
+                .flat_map(move |shard| if step1.failed() { Vec::new() } else { step1_shard(&step1, shard) });
+            let step2 = cx.clone();
+            let split = cx.clone();
+            survivors
+                .concat(regular.to_stream(scope))
+                .exchange(|job: &Job| job.bucket as u64)
+                .unary_frontier::<CapacityContainerBuilder<Vec<Member>>, _, _, _>(Pipeline, "ScoreBuckets", |cap, _| {
+                    let mut capability = Some(cap);
+                    let mut buckets: BTreeMap<u32, Vec<Job>> = BTreeMap::new();
+                    move |(input, frontier), output| {
+                        input.for_each_stamp(|_, data| {
+                            for batch in data {
+                                for job in batch.drain(..) {
+                                    Progress::add(&step2.progress.queued, 1);
+                                    buckets.entry(job.bucket).or_default().push(job);
+                                }
+                            }
+                        });
+                        if frontier.is_empty()
+                            && let Some(cap) = capability.take()
+                        {
+                            // Every worker's step 1 is done: score bucket by bucket, so that
+                            // only one bucket's tensors are in memory at a time.
+                            let scorer =
+                                Scorer::new(&step2.prepared, step2.prepared.spec.scorer.config().expect("validated"));
+                            let mut session = output.session(&cap);
+                            for (bucket, jobs) in std::mem::take(&mut buckets) {
+                                if step2.failed() {
+                                    break;
+                                }
+                                for member in score_bucket(&step2, &scorer, bucket, jobs) {
+                                    session.give(member);
+                                }
+                            }
+                        }
+                    }
+                })
+                .exchange(|_: &Member| 0)
+                .unary_frontier::<CapacityContainerBuilder<Vec<()>>, _, _, _>(Pipeline, "SplitDatasets", |cap, _| {
+                    let mut capability = Some(cap);
+                    let mut members = Vec::new();
+                    move |(input, frontier), _output| {
+                        input.for_each_stamp(|_, data| {
+                            for batch in data {
+                                members.append(batch);
+                            }
+                        });
+                        if frontier.is_empty() && capability.take().is_some() && index == 0 && !split.failed() {
+                            let spec = &split.prepared.spec;
+                            let rows = split_datasets(
+                                &members,
+                                spec.seed,
+                                spec.split.collision_test_fraction,
+                                spec.split.regular_test_fraction,
+                            );
+                            let key = digest(&[&format!("{rows:?}")]);
+                            if let Err(e) = commit::<DatasetRow>(&split.output, &split.ledger, None, &key, &rows) {
+                                split.fail(e);
+                            }
+                        }
+                    }
+                })
+                .probe();
+        });
+    })
+    .map_err(|e| anyhow!("starting the timely workers: {e}"))?;
+    for result in guards.join() {
+        result.map_err(|e| anyhow!("a worker stopped: {e}"))?;
+    }
+    Ok(())
+}

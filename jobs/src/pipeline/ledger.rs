@@ -1,0 +1,152 @@
+//! What the workers of a run report: committed parts, errors, counts, and live progress.
+//!
+//! [`Progress`] is lock-free counters read by the display thread; [`Ledger`] is the rest,
+//! behind a mutex, touched once per part.
+
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use cluster::Output;
+use schemas::manifest::TableSummary;
+use schemas::{ErrorRow, Table};
+
+/// Live counters, aggregated over the workers of this process.
+#[derive(Default)]
+pub struct Progress {
+    pub slots: AtomicU64,
+    pub generated: AtomicU64,
+    pub passed_step1: AtomicU64,
+    /// Scenarios handed to step 2 (survivors and regular samples).
+    pub queued: AtomicU64,
+    /// Scenarios scored in this run, and those whose scores were found already committed.
+    pub scored: AtomicU64,
+    pub reused: AtomicU64,
+    /// Scenarios with no scoring scene (an `errors` row each).
+    pub failed: AtomicU64,
+    pub kept: AtomicU64,
+    pub trajectories: AtomicU64,
+}
+
+impl Progress {
+    pub fn add(counter: &AtomicU64, n: u64) {
+        counter.fetch_add(n, Ordering::Relaxed);
+    }
+
+    pub fn get(counter: &AtomicU64) -> u64 {
+        counter.load(Ordering::Relaxed)
+    }
+}
+
+/// Counts per dataset and origin (prompt set or log source).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Counts {
+    pub candidates: u64,
+    pub passed_step1: u64,
+    pub scored: u64,
+    pub kept: u64,
+}
+
+/// Busy seconds and items of one stage, summed over workers.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct StageTime {
+    pub seconds: f64,
+    pub items: u64,
+}
+
+#[derive(Default)]
+pub struct Ledger {
+    pub tables: BTreeMap<String, TableSummary>,
+    pub parts_written: u64,
+    pub parts_reused: u64,
+    pub errors: Vec<ErrorRow>,
+    pub counts: BTreeMap<(String, String), Counts>,
+    pub stages: BTreeMap<&'static str, StageTime>,
+    /// The first failure that stops the run (an output that cannot be written).
+    pub fatal: Option<String>,
+}
+
+impl Ledger {
+    pub fn counts(&mut self, dataset: &str, origin: &str) -> &mut Counts {
+        self.counts.entry((dataset.to_string(), origin.to_string())).or_default()
+    }
+
+    pub fn time(&mut self, stage: &'static str, started: Instant, items: u64) {
+        let entry = self.stages.entry(stage).or_default();
+        entry.seconds += started.elapsed().as_secs_f64();
+        entry.items += items;
+    }
+
+    fn record(&mut self, table: &str, key: String, rows: u64) {
+        let summary =
+            self.tables.entry(table.to_string()).or_insert_with(|| TableSummary { rows: 0, parts: Vec::new() });
+        summary.rows += rows;
+        summary.parts.push(key);
+        summary.parts.sort();
+    }
+}
+
+/// Commits rows as `<table>/<partition>/part-<key>.parquet` unless that part is already there
+/// (its key is a digest of everything its rows depend on, so an existing one holds the same
+/// rows). Returns whether it was written.
+pub fn commit<T: Table>(
+    output: &Output,
+    ledger: &Mutex<Ledger>,
+    partition: Option<&str>,
+    key: &str,
+    rows: &[T],
+) -> Result<bool, String> {
+    let relative = match partition {
+        Some(p) => format!("{}/{p}/part-{key}.parquet", T::NAME),
+        None => format!("{}/part-{key}.parquet", T::NAME),
+    };
+    let exists = output.exists(&relative).map_err(|e| e.to_string())?;
+    if !exists {
+        let bytes = schemas::rows_to_parquet(rows).map_err(|e| format!("{relative}: {e}"))?;
+        output.put(&relative, bytes).map_err(|e| e.to_string())?;
+    }
+    let mut ledger = ledger.lock().expect("ledger lock");
+    if exists {
+        ledger.parts_reused += 1;
+    } else {
+        ledger.parts_written += 1;
+    }
+    ledger.record(T::NAME, relative, rows.len() as u64);
+    Ok(!exists)
+}
+
+/// A live display on stderr (hidden when stderr is not a terminal), until `finished` is set.
+pub fn display(progress: &Progress, finished: &std::sync::atomic::AtomicBool) {
+    let started = Instant::now();
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} (eta {eta}) {msg}")
+            .expect("a valid template"),
+    );
+    while !finished.load(Ordering::Relaxed) {
+        let g = |c: &AtomicU64| Progress::get(c);
+        let (slots, generated) = (g(&progress.slots), g(&progress.generated));
+        let (queued, done) = (g(&progress.queued), g(&progress.scored) + g(&progress.reused) + g(&progress.failed));
+        let seconds = started.elapsed().as_secs_f64().max(1e-3);
+        if generated < slots {
+            bar.set_length(slots);
+            bar.set_position(generated);
+            bar.set_message(format!(
+                "step 1: {generated} generated ({:.0}/s), {} passed",
+                generated as f64 / seconds,
+                g(&progress.passed_step1)
+            ));
+        } else {
+            bar.set_length(queued);
+            bar.set_position(done);
+            bar.set_message(format!(
+                "step 2: {done} of {queued} scored ({:.0} trajectories/s), {} kept",
+                g(&progress.trajectories) as f64 / seconds,
+                g(&progress.kept)
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    bar.finish_and_clear();
+}

@@ -1,0 +1,155 @@
+//! `collisiongen run`: the whole job of a spec, on timely dataflow.
+//!
+//! * [`spec`]: the TOML job spec and its overrides;
+//! * [`prepare`]: inputs ingested, regions cut, prompts interpreted, slots assigned;
+//! * [`regular`]: the regular samples of D_R;
+//! * [`step2`]: scoring scenes and the feasibility verdict;
+//! * [`dataflow`]: the timely dataflow that wires them;
+//! * [`ledger`]: what workers report (parts, errors, counts, progress).
+
+pub mod dataflow;
+pub mod ledger;
+pub mod prepare;
+pub mod regular;
+pub mod spec;
+pub mod step2;
+
+use std::collections::BTreeSet;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use cluster::{Location, Output};
+use schemas::VocabularyRow;
+use schemas::{CrosswalkRow, DrivableAreaRow, ErrorRow, LaneRow, MapRow, RegionRow, RegularSampleRow, SceneRow};
+
+use ledger::{Ledger, Progress, commit};
+use prepare::{Prepared, digest};
+use spec::JobSpec;
+
+/// Tables a run owns: after it, each holds exactly the parts this run committed.
+pub const RUN_TABLES: [&str; 16] = [
+    "maps",
+    "lanes",
+    "drivable_areas",
+    "crosswalks",
+    "scenes",
+    "regions",
+    "vocabulary",
+    "regular_samples",
+    "candidates",
+    "step1_measures",
+    "step1_verdicts",
+    "pdm_scores",
+    "step2_verdicts",
+    "datasets",
+    "errors",
+    "changes",
+];
+
+/// What a finished run reports.
+pub struct RunReport {
+    pub ledger: Ledger,
+    /// Scenarios simulated and scored in this run, and those whose committed scores were reused.
+    pub scored: u64,
+    pub reused: u64,
+    pub trajectories: u64,
+    pub prepare_s: f64,
+    pub dataflow_s: f64,
+    pub workers: usize,
+}
+
+/// Commits the tables every worker reads: the ingested inputs, regions, vocabulary, samples.
+fn commit_inputs(output: &Output, ledger: &Mutex<Ledger>, prepared: &Prepared) -> Result<(), String> {
+    let key = &prepared.generation_key;
+    let i = &prepared.ingested;
+    commit::<MapRow>(output, ledger, None, key, &i.maps)?;
+    commit::<LaneRow>(output, ledger, None, key, &i.lanes)?;
+    commit::<DrivableAreaRow>(output, ledger, None, key, &i.drivable_areas)?;
+    commit::<CrosswalkRow>(output, ledger, None, key, &i.crosswalks)?;
+    commit::<SceneRow>(output, ledger, None, key, &i.scenes)?;
+    commit::<RegionRow>(output, ledger, None, key, &prepared.world.regions)?;
+    commit::<VocabularyRow>(output, ledger, None, &prepared.vocabulary_id, &prepared.vocabulary_rows)?;
+    let regular = digest(&[key, &serde_json::to_string(&prepared.spec.regular).expect("serialisable")]);
+    commit::<RegularSampleRow>(output, ledger, None, &regular, &prepared.regular)?;
+    Ok(())
+}
+
+/// Deletes the parts of the run's tables that this run did not commit (left by a run with
+/// other settings), so that every table holds this run's rows only.
+fn sweep(output: &Output, ledger: &Ledger) -> Result<usize> {
+    let mut removed = 0;
+    for table in RUN_TABLES {
+        let keep: BTreeSet<&String> = ledger.tables.get(table).map(|t| t.parts.iter().collect()).unwrap_or_default();
+        for part in output.list_parts(table)? {
+            if !keep.contains(&part) {
+                output.delete(&part)?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
+/// Runs a spec into its output location with `workers` timely workers.
+pub fn run(spec: JobSpec, workers: usize) -> Result<RunReport> {
+    if workers == 0 {
+        bail!("-w/--workers must be at least 1");
+    }
+    let started = Instant::now();
+    let mut run = crate::provenance::Run::start(serde_json::to_value(&spec).expect("serialisable"));
+    let location = Location::parse(&spec.output.location)?;
+    let output = Output::open(&location).with_context(|| format!("opening output location {location}"))?;
+    let prepared = Arc::new(Prepared::new(spec)?);
+    run.manifest.inputs = prepared.inputs.clone();
+    let ledger = Arc::new(Mutex::new(Ledger::default()));
+    commit_inputs(&output, &ledger, &prepared).map_err(anyhow::Error::msg)?;
+    let prepare_s = started.elapsed().as_secs_f64();
+
+    let progress = Arc::new(Progress::default());
+    Progress::add(&progress.slots, prepared.slots.len() as u64);
+    let finished = Arc::new(AtomicBool::new(false));
+    let display = {
+        let (progress, finished) = (progress.clone(), finished.clone());
+        std::thread::spawn(move || ledger::display(&progress, &finished))
+    };
+    let dataflow_started = Instant::now();
+    let result = dataflow::execute(prepared.clone(), location, workers, ledger.clone(), progress.clone());
+    finished.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = display.join();
+    result?;
+    let dataflow_s = dataflow_started.elapsed().as_secs_f64();
+
+    let mut ledger = std::mem::take(&mut *ledger.lock().expect("ledger lock"));
+    if let Some(fatal) = &ledger.fatal {
+        bail!("the run stopped: {fatal}; committed parts are kept, re-run the same spec to finish");
+    }
+    let mut errors: Vec<ErrorRow> = prepared.errors.iter().cloned().chain(ledger.errors.drain(..)).collect();
+    errors.sort();
+    let ledger = Mutex::new(ledger);
+    commit::<ErrorRow>(&output, &ledger, None, &digest(&[&format!("{errors:?}")]), &errors)
+        .map_err(anyhow::Error::msg)?;
+    let mut ledger = ledger.into_inner().expect("ledger lock");
+    ledger.errors = errors;
+    let removed = sweep(&output, &ledger)?;
+    for (table, summary) in &ledger.tables {
+        run.record(table, summary.clone());
+    }
+    if let serde_json::Value::Object(config) = &mut run.manifest.config {
+        config.insert(
+            "run".into(),
+            serde_json::json!({
+                "workers": workers, "parts_written": ledger.parts_written, "parts_reused": ledger.parts_reused,
+                "parts_removed": removed, "prepare_s": prepare_s, "dataflow_s": dataflow_s,
+                "scenarios_scored": Progress::get(&progress.scored),
+                "scenarios_reused": Progress::get(&progress.reused),
+                "trajectories_simulated": Progress::get(&progress.trajectories),
+            }),
+        );
+    }
+    let (scored, reused, trajectories) =
+        (Progress::get(&progress.scored), Progress::get(&progress.reused), Progress::get(&progress.trajectories));
+    run.finish(&output)?;
+    Ok(RunReport { ledger, scored, reused, trajectories, prepare_s, dataflow_s, workers })
+}

@@ -1,0 +1,244 @@
+//! Everything a run reads before its dataflow starts, shared read-only by every worker.
+//!
+//! The inputs are ingested and cut into regions in memory (well under a second for `data/`);
+//! each candidate slot is assigned its prompt, sample and region here, so that which worker
+//! decodes a slot never changes what it decodes.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context, Result, bail};
+use operators::interpret::Interpretation;
+use operators::interpret::rules::interpret;
+use operators::prompts::{Prompt, library};
+use operators::regions::{RegionParams, enumerate_map_regions};
+use pdm::scene::Proposal;
+use rayon::prelude::*;
+use schemas::manifest::InputDigest;
+use schemas::{DrivableAreaRow, ErrorRow, RegionRow, SceneRow, VocabularyRow};
+
+use super::regular::regular_samples;
+use super::spec::JobSpec;
+use crate::generation::World;
+use crate::provenance::{digest_files, files_under};
+
+/// One prompt of the run with its interpretation (none when the interpreter refused it).
+pub struct PromptEntry {
+    pub prompt: Prompt,
+    pub interpretation: Option<Interpretation>,
+    /// [`World::prompt_key`]: every draw for the prompt derives from it.
+    pub key: u64,
+}
+
+/// One candidate slot: sample `sample` of prompt `prompt` on region `region`.
+#[derive(Debug, Clone, Copy)]
+pub struct Slot {
+    pub prompt: u32,
+    pub sample: u32,
+    /// Index into the regions; none when no region fits the prompt.
+    pub region: Option<u32>,
+    /// The region shard (step-1 part) the slot belongs to.
+    pub shard: u32,
+}
+
+pub struct Prepared {
+    pub spec: JobSpec,
+    pub world: World,
+    pub ingested: operators::ingest::Ingested,
+    pub drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>>,
+    pub prompts: Vec<PromptEntry>,
+    pub slots: Vec<Slot>,
+    pub regular: Vec<schemas::RegularSampleRow>,
+    pub vocabulary: Vec<Proposal>,
+    pub vocabulary_rows: Vec<VocabularyRow>,
+    pub vocabulary_id: String,
+    pub inputs: Vec<InputDigest>,
+    /// Problems found while preparing (regions, interpretation, regular samples).
+    pub errors: Vec<ErrorRow>,
+    /// Digest of everything the candidate pool depends on: inputs, seed, prompts, generator.
+    pub generation_key: String,
+    /// Digest of what a scenario's scores depend on besides the scenario itself: the inputs
+    /// (maps), the vocabulary and the scorer formula. Score rows under the same context are
+    /// reused by scenario id.
+    pub score_context: String,
+}
+
+/// The first 16 hex digits of BLAKE3 over the given strings.
+pub fn digest(parts: &[&str]) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for part in parts {
+        hasher.update(part.as_bytes());
+        hasher.update(&[0]);
+    }
+    hasher.finalize().to_hex()[..16].to_string()
+}
+
+/// A well-spread shard or bucket number of a hex id (timely routes by `key % peers`).
+pub fn bucket_of(id: &str, buckets: u32) -> u32 {
+    let hash = blake3::hash(id.as_bytes());
+    (u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes")) % buckets as u64) as u32
+}
+
+fn load_vocabulary(spec: &JobSpec) -> Result<(Vec<Proposal>, Vec<VocabularyRow>, String)> {
+    let path = &spec.vocabulary.path;
+    let all = pdm::vocab::from_npy(path).with_context(|| format!("vocabulary.path = {}", path.display()))?;
+    let n = all.len();
+    let k = if spec.vocabulary.subset == 0 { n } else { spec.vocabulary.subset };
+    if k > n || n == 0 {
+        bail!("vocabulary.subset = {k}, but {} holds {n} trajectories", path.display());
+    }
+    let indices: Vec<usize> = (0..k).map(|i| i * n / k).collect();
+    let proposals: Vec<Proposal> = indices.iter().map(|&i| all[i]).collect();
+    let mut hasher = blake3::Hasher::new();
+    for proposal in &proposals {
+        for pose in proposal {
+            for value in pose {
+                hasher.update(&value.to_le_bytes());
+            }
+        }
+    }
+    let vocabulary_id = hasher.finalize().to_hex()[..16].to_string();
+    let rows = indices
+        .iter()
+        .enumerate()
+        .map(|(entry, &source)| VocabularyRow {
+            vocabulary_id: vocabulary_id.clone(),
+            entry: entry as u32,
+            source_index: source as u32,
+            poses_xyh: all[source].to_vec(),
+        })
+        .collect();
+    Ok((proposals, rows, vocabulary_id))
+}
+
+fn ingest(spec: &JobSpec) -> Result<(operators::ingest::Ingested, Vec<InputDigest>)> {
+    let data = &spec.inputs.data;
+    if !data.is_dir() {
+        bail!("inputs.data = {}: not a folder of maps and logs (the layout of data/)", data.display());
+    }
+    let files = files_under(data)?;
+    let inputs = digest_files(data, &files)?;
+    let ingested = operators::ingest::discover::ingest_files(data, &files, &Default::default())
+        .with_context(|| format!("ingesting {}", data.display()))?;
+    Ok((ingested, inputs))
+}
+
+fn cut_regions(spec: &JobSpec, ingested: &operators::ingest::Ingested) -> Vec<RegionRow> {
+    let params = RegionParams {
+        half_size_m: spec.generator.region_half_size_m,
+        max_vectors: spec.generator.max_vectors,
+        ..Default::default()
+    };
+    let by_map = crate::commands::lanes_by_map(ingested.lanes.clone());
+    let per_map: Vec<Vec<RegionRow>> =
+        by_map.par_iter().map(|(map_id, lanes)| enumerate_map_regions(map_id, lanes, &params)).collect();
+    per_map.into_iter().flatten().collect()
+}
+
+impl Prepared {
+    pub fn new(spec: JobSpec) -> Result<Self> {
+        let (ingested, inputs) = ingest(&spec)?;
+        let mut errors = ingested.errors.clone();
+        let regions = cut_regions(&spec, &ingested);
+        if regions.is_empty() {
+            bail!("{}: no map with a vehicle lane to cut regions from", spec.inputs.data.display());
+        }
+        let world = World::new(regions, &ingested.scenes, ingested.lanes.clone());
+        let mut drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>> = BTreeMap::new();
+        for area in &ingested.drivable_areas {
+            drivable_areas_by_map.entry(area.map_id.clone()).or_default().push(area.clone());
+        }
+
+        // Prompts of every set, interpreted once.
+        let sets = spec.prompt_sets()?;
+        let mut prompts = Vec::new();
+        for set in &sets {
+            for prompt in library(*set, spec.prompts.per_set, spec.seed) {
+                let interpretation = match interpret(&prompt.text) {
+                    Ok(i) => Some(i),
+                    Err(e) => {
+                        errors.push(ErrorRow::new("interpret", "prompts", &prompt.prompt_id, e.to_string()));
+                        None
+                    }
+                };
+                let key = World::prompt_key(spec.seed, &prompt);
+                prompts.push(PromptEntry { prompt, interpretation, key });
+            }
+        }
+
+        // Slots: the pool split evenly over the sets, the remainder to the first sets.
+        let region_index: BTreeMap<&str, u32> =
+            world.regions.iter().enumerate().map(|(i, r)| (r.region_id.as_str(), i as u32)).collect();
+        let retrieved: Vec<Vec<u32>> = prompts
+            .par_iter()
+            .map(|entry| match &entry.interpretation {
+                Some(interpretation) => world
+                    .retrieve(
+                        &entry.prompt,
+                        interpretation,
+                        spec.generator.retrieval,
+                        spec.generator.regions_per_prompt,
+                        entry.key,
+                    )
+                    .into_iter()
+                    .map(|r| region_index[r.region_id.as_str()])
+                    .collect(),
+                None => Vec::new(),
+            })
+            .collect();
+        let parts = spec.output.parts;
+        let mut slots = Vec::with_capacity(spec.generator.candidates);
+        let mut first_prompt = 0usize;
+        for (s, set) in sets.iter().enumerate() {
+            let in_set = prompts[first_prompt..].iter().take_while(|p| p.prompt.set == *set).count();
+            let share =
+                spec.generator.candidates / sets.len() + usize::from(s < spec.generator.candidates % sets.len());
+            for i in 0..share {
+                let prompt = first_prompt + i % in_set.max(1);
+                let sample = i / in_set.max(1);
+                let entry = &prompts[prompt];
+                let pool: Vec<&RegionRow> = retrieved[prompt].iter().map(|&r| &world.regions[r as usize]).collect();
+                let region = World::pick(&pool, entry.key, sample).map(|r| region_index[r.region_id.as_str()]);
+                let shard = region.map_or(0, |r| bucket_of(&world.regions[r as usize].region_id, parts));
+                slots.push(Slot { prompt: prompt as u32, sample: sample as u32, region, shard });
+            }
+            first_prompt += in_set;
+        }
+
+        let (vocabulary, vocabulary_rows, vocabulary_id) = load_vocabulary(&spec)?;
+        let mut regular = Vec::new();
+        if spec.regular.enabled {
+            let (samples, problems) = regular_samples(&ingested.scenes, &spec);
+            regular = samples;
+            errors.extend(problems);
+        }
+        let inputs_digest: String = inputs.iter().map(|d| d.blake3.as_str()).collect::<Vec<_>>().join(",");
+        let generation = serde_json::json!({
+            "seed": spec.seed, "prompts": spec.prompts, "generator": spec.generator,
+            "schema": schemas::SCHEMA_VERSION, "version": env!("CARGO_PKG_VERSION"),
+        })
+        .to_string();
+        let generation_key = digest(&[&inputs_digest, &generation]);
+        let score_context = digest(&[&inputs_digest, &vocabulary_id, &spec.scorer.formula, schemas::SCHEMA_VERSION]);
+        errors.sort();
+        Ok(Self {
+            spec,
+            world,
+            ingested,
+            drivable_areas_by_map,
+            prompts,
+            slots,
+            regular,
+            vocabulary,
+            vocabulary_rows,
+            vocabulary_id,
+            inputs,
+            errors,
+            generation_key,
+            score_context,
+        })
+    }
+
+    pub fn scenes(&self) -> &[SceneRow] {
+        &self.ingested.scenes
+    }
+}

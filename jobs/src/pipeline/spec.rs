@@ -1,0 +1,397 @@
+//! The job spec of `collisiongen run`: one TOML file that says everything a run does.
+//!
+//! Every key has a default (the paper's where it gives one), so a spec names only what it
+//! changes; unknown keys are an error naming the key, so a typo never runs silently with a
+//! default. `--set section.key=value` overrides any key after the file is read.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use operators::prompts::PromptSet;
+use operators::step1::{Involvement, Thresholds};
+use serde::{Deserialize, Serialize};
+
+use crate::generation::Retrieval;
+
+/// The whole job.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JobSpec {
+    /// A name for the run, shown in the summary and the manifest.
+    pub name: String,
+    /// The job seed every draw derives from (with the entity's key).
+    pub seed: u64,
+    pub inputs: Inputs,
+    pub output: OutputSpec,
+    pub prompts: Prompts,
+    pub generator: Generator,
+    pub filter: Filter,
+    pub vocabulary: Vocabulary,
+    pub scorer: Scorer,
+    pub feasibility: Feasibility,
+    pub regular: Regular,
+    pub split: Split,
+    pub run: RunSpec,
+}
+
+impl Default for JobSpec {
+    fn default() -> Self {
+        Self {
+            name: "collisiongen".into(),
+            seed: 7,
+            inputs: Inputs::default(),
+            output: OutputSpec::default(),
+            prompts: Prompts::default(),
+            generator: Generator::default(),
+            filter: Filter::default(),
+            vocabulary: Vocabulary::default(),
+            scorer: Scorer::default(),
+            feasibility: Feasibility::default(),
+            regular: Regular::default(),
+            split: Split::default(),
+            run: RunSpec::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Inputs {
+    /// Folder of real maps and logs (the layout of `data/`), ingested in memory; relative
+    /// paths are relative to the working directory.
+    pub data: PathBuf,
+}
+
+impl Default for Inputs {
+    fn default() -> Self {
+        Self { data: "data".into() }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// A folder, file:///abs/path or s3://bucket/prefix.
+    pub location: String,
+    /// Number of region shards (step 1) and of scenario buckets (step 2). Each shard and bucket
+    /// is one committed part per table, the unit of resumption; the rows do not depend on it
+    /// being larger or smaller than the worker count.
+    pub parts: u32,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self { location: "out/run".into(), parts: 16 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Prompts {
+    /// Prompt sets of the paper's Table II: `crash_report`, `concise`, `ours`.
+    pub sets: Vec<String>,
+    /// Distinct prompts drawn from each set's templates.
+    pub per_set: usize,
+    /// Text to z: `rules` (the offline interpreter).
+    pub interpreter: String,
+}
+
+impl Default for Prompts {
+    fn default() -> Self {
+        Self {
+            sets: PromptSet::ALL.iter().map(|s| s.name().to_string()).collect(),
+            per_set: 240,
+            interpreter: "rules".into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Generator {
+    /// Pool size: candidate slots, split evenly over the prompt sets; slot i of a set decodes
+    /// prompt i mod per_set as its sample i div per_set.
+    pub candidates: usize,
+    pub retrieval: Retrieval,
+    /// How many best-matching regions a prompt's samples are drawn from.
+    pub regions_per_prompt: usize,
+    /// S: lane vectors per region, nearest first.
+    pub max_vectors: usize,
+    /// Half the side of a region's square, metres.
+    pub region_half_size_m: f64,
+    /// T and fps: the decoder writes 50 steps at 10 Hz; other values are refused.
+    pub steps: usize,
+    pub fps: usize,
+}
+
+impl Default for Generator {
+    fn default() -> Self {
+        Self {
+            candidates: 53_510,
+            retrieval: Retrieval::MapVector,
+            regions_per_prompt: 10,
+            max_vectors: 384,
+            region_half_size_m: 50.0,
+            steps: operators::decode::STEPS,
+            fps: 10,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Filter {
+    /// D_thres, metres.
+    pub lane_deviation_m: f64,
+    /// Θ_thres, degrees.
+    pub heading_deviation_deg: f64,
+    /// `striker` (the intended striker must touch the ego) or `any_agent`.
+    pub involvement: String,
+}
+
+impl Default for Filter {
+    fn default() -> Self {
+        Self { lane_deviation_m: 3.0, heading_deviation_deg: 10.0, involvement: "striker".into() }
+    }
+}
+
+impl Filter {
+    pub fn thresholds(&self) -> Result<Thresholds> {
+        let involvement = match self.involvement.as_str() {
+            "striker" => Involvement::Striker,
+            "any_agent" => Involvement::AnyAgent,
+            other => bail!("filter.involvement = {other:?}: use \"striker\" or \"any_agent\""),
+        };
+        Ok(Thresholds {
+            lane_deviation_m: self.lane_deviation_m,
+            heading_deviation_deg: self.heading_deviation_deg,
+            involvement,
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Vocabulary {
+    /// A `.npy [n, 40, 3]` of ego-frame poses (the Hydra 8192 file, or one `collisiongen vocab` wrote).
+    pub path: PathBuf,
+    /// Keep this many evenly spaced entries (entry i is row ⌊i·n/subset⌋); 0 keeps all.
+    pub subset: usize,
+}
+
+impl Default for Vocabulary {
+    fn default() -> Self {
+        Self { path: "data/vocab/hydra_8192.npy".into(), subset: 0 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scorer {
+    /// `navsim_v1_1` (default), `navsim_v1_0` or `paper`.
+    pub formula: String,
+}
+
+impl Default for Scorer {
+    fn default() -> Self {
+        Self { formula: "navsim_v1_1".into() }
+    }
+}
+
+impl Scorer {
+    pub fn config(&self) -> Result<pdm::scorer::ScorerConfig> {
+        Ok(match self.formula.as_str() {
+            "navsim_v1_1" => pdm::scorer::ScorerConfig::navsim_v1_1(),
+            "navsim_v1_0" => pdm::scorer::ScorerConfig::navsim_v1_0(),
+            "paper" => pdm::scorer::ScorerConfig::paper(),
+            other => bail!("scorer.formula = {other:?}: use \"navsim_v1_1\", \"navsim_v1_0\" or \"paper\""),
+        })
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Feasibility {
+    /// Which trajectories avoid the collision: `nc_and_dac` (NC = 1 and DAC = 1, the default),
+    /// `nc` (NC = 1), or `nc_dac_ddc` (NC = DAC = DDC = 1).
+    pub rule: String,
+    /// Also require a total score of at least this much (0 = no requirement).
+    pub min_score: f64,
+}
+
+impl Default for Feasibility {
+    fn default() -> Self {
+        Self { rule: "nc_and_dac".into(), min_score: 0.0 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Regular {
+    /// Score real logged scenes as D_R.
+    pub enabled: bool,
+    /// Start a sample every this many steps along each log (10 Hz logs: 20 = every 2 s).
+    pub stride_steps: usize,
+    /// At most this many samples, drawn evenly by a seeded hash when more are eligible.
+    pub max_samples: usize,
+    /// Leave out vehicles that travel less than this over the 4 s future (parked cars), metres.
+    pub min_travel_m: f64,
+}
+
+impl Default for Regular {
+    fn default() -> Self {
+        Self { enabled: true, stride_steps: 20, max_samples: 2000, min_travel_m: 2.0 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Split {
+    /// Share of D_C held out for test (the paper: 200 of 1,902).
+    pub collision_test_fraction: f64,
+    /// Share of D_R held out for test.
+    pub regular_test_fraction: f64,
+}
+
+impl Default for Split {
+    fn default() -> Self {
+        Self { collision_test_fraction: 200.0 / 1902.0, regular_test_fraction: 0.2 }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSpec {
+    /// timely workers in this process (`-w` overrides).
+    pub workers: usize,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self { workers: 1 }
+    }
+}
+
+impl JobSpec {
+    /// Reads a spec file and applies `key=value` overrides (TOML values; bare words are strings).
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading job spec {}", path.display()))?;
+        let mut table: toml::Table = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        for assignment in overrides {
+            apply_override(&mut table, assignment)?;
+        }
+        let spec: JobSpec = toml::Value::Table(table)
+            .try_into()
+            .with_context(|| format!("{}: not a valid job spec", path.display()))?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The prompt sets named by the spec, in its order.
+    pub fn prompt_sets(&self) -> Result<Vec<PromptSet>> {
+        self.prompts
+            .sets
+            .iter()
+            .map(|name| {
+                PromptSet::ALL.into_iter().find(|s| s.name() == name).with_context(|| {
+                    format!("prompts.sets: unknown prompt set {name:?}; use crash_report, concise or ours")
+                })
+            })
+            .collect()
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.prompt_sets()?;
+        self.filter.thresholds()?;
+        self.scorer.config()?;
+        if self.prompts.interpreter != "rules" {
+            bail!("prompts.interpreter = {:?}: only \"rules\" is built into this version", self.prompts.interpreter);
+        }
+        if self.prompts.per_set == 0 || self.prompts.sets.is_empty() {
+            bail!("prompts: at least one set and prompts.per_set ≥ 1 are needed");
+        }
+        if self.generator.steps != operators::decode::STEPS || self.generator.fps != 10 {
+            bail!(
+                "generator.steps = {} and generator.fps = {}: the lane decoder writes {} steps at 10 Hz",
+                self.generator.steps,
+                self.generator.fps,
+                operators::decode::STEPS
+            );
+        }
+        if self.generator.regions_per_prompt == 0 || self.generator.max_vectors == 0 {
+            bail!("generator.regions_per_prompt and generator.max_vectors must be ≥ 1");
+        }
+        if self.output.parts == 0 {
+            bail!("output.parts must be ≥ 1");
+        }
+        if !["nc_and_dac", "nc", "nc_dac_ddc"].contains(&self.feasibility.rule.as_str()) {
+            bail!("feasibility.rule = {:?}: use \"nc_and_dac\", \"nc\" or \"nc_dac_ddc\"", self.feasibility.rule);
+        }
+        for (key, value) in [
+            ("split.collision_test_fraction", self.split.collision_test_fraction),
+            ("split.regular_test_fraction", self.split.regular_test_fraction),
+        ] {
+            if !(0.0..=1.0).contains(&value) {
+                bail!("{key} = {value}: a share between 0 and 1");
+            }
+        }
+        if self.regular.stride_steps == 0 {
+            bail!("regular.stride_steps must be ≥ 1");
+        }
+        Ok(())
+    }
+}
+
+/// `a.b.c=value`: sets key c of table a.b, creating tables on the way.
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<()> {
+    let (path, raw) = assignment
+        .split_once('=')
+        .with_context(|| format!("--set {assignment:?}: write KEY=VALUE, e.g. filter.lane_deviation_m=2"))?;
+    let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    let (last, parents) = keys.split_last().context("--set: empty key")?;
+    let mut current = table;
+    for key in parents {
+        current = current
+            .entry(key.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .with_context(|| format!("--set {path}: {key} is not a table"))?;
+    }
+    current.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load(text: &str, overrides: &[&str]) -> Result<JobSpec> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("spec.toml");
+        std::fs::write(&path, text).unwrap();
+        JobSpec::load(&path, &overrides.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let spec = load("", &[]).unwrap();
+        assert_eq!(spec.generator.candidates, 53_510);
+        assert_eq!((spec.filter.lane_deviation_m, spec.filter.heading_deviation_deg), (3.0, 10.0));
+        assert_eq!(spec.feasibility.rule, "nc_and_dac");
+    }
+
+    #[test]
+    fn overrides_apply_and_typos_are_refused() {
+        let spec = load("[filter]\nlane_deviation_m = 3.0\n", &["filter.lane_deviation_m=2", "name=trial"]).unwrap();
+        assert_eq!(spec.filter.lane_deviation_m, 2.0);
+        assert_eq!(spec.name, "trial");
+        let error = load("[filter]\nlane_deviaton_m = 2.0\n", &[]).unwrap_err();
+        assert!(format!("{error:#}").contains("lane_deviaton_m"), "{error:#}");
+        let error = load("[scorer]\nformula = \"v2\"\n", &[]).unwrap_err();
+        assert!(format!("{error:#}").contains("navsim_v1_1"), "{error:#}");
+    }
+}

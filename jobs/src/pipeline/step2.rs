@@ -1,0 +1,258 @@
+//! Step 2 (paper §III-A, Filtering, Step 2): simulate and PDM-score every vocabulary
+//! trajectory on a scenario, and keep the scenario when at least one avoids the collision.
+//!
+//! A collision candidate is scored from its first frame: the ego (track 0) at step 0 with its
+//! box, speed and heading, every other agent's 50 decoded steps as the 2 Hz object tracks, the
+//! region's map. The batch is `[PDM-Closed, vocabulary…]` as in Hydra's score targets, so EP is
+//! normalised over the vocabulary and the PDM-Closed reference together.
+
+use std::collections::HashMap;
+
+use operators::pdm_scene::{MapContext, scene_at};
+use pdm::scene::{Normalisation, evaluate};
+use pdm::scorer::{BatchScores, ScorerConfig};
+use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, SceneRow, Step2VerdictRow};
+use serde::{Deserialize, Serialize};
+
+use super::prepare::Prepared;
+use crate::generation::Generated;
+
+/// One scenario to score: a candidate slot or a regular sample, with its step-2 bucket.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Job {
+    pub bucket: u32,
+    pub kind: JobKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum JobKind {
+    /// Index into `Prepared::slots`; the candidate is decoded again where it is scored (a
+    /// tenth of a millisecond), so only this index crosses workers.
+    Collision { slot: u32 },
+    /// Index into `Prepared::regular`.
+    Regular { sample: u32 },
+}
+
+/// A scenario ready to score.
+pub struct ScoringScene {
+    pub scenario_id: String,
+    pub dataset: &'static str,
+    /// Prompt set or log source, for the summary and `datasets`.
+    pub origin: String,
+    pub scene: pdm::scene::Scene,
+}
+
+/// A candidate's tracks as a logged scene: step k at k·dt, the ego at track 0.
+pub fn candidate_scene(candidate: &CandidateRow) -> SceneRow {
+    SceneRow {
+        scene_id: candidate.scenario_id.clone(),
+        map_id: candidate.map_id.clone(),
+        source: "candidate".into(),
+        source_file: String::new(),
+        dt_s: candidate.dt_s,
+        num_steps: candidate.num_steps,
+        start_time_s: 0.0,
+        step_time_s: (0..candidate.num_steps).map(|k| k as f64 * candidate.dt_s).collect(),
+        ego_index: 0,
+        tracks: candidate.tracks.clone(),
+    }
+}
+
+/// Decodes the candidate of a slot again (the same row step 1 wrote).
+pub fn decode_slot(prepared: &Prepared, slot: u32) -> Option<Generated> {
+    let slot = prepared.slots.get(slot as usize)?;
+    let entry = &prepared.prompts[slot.prompt as usize];
+    let region = &prepared.world.regions[slot.region? as usize];
+    prepared.world.sample(&entry.prompt, entry.interpretation.as_ref()?, region, entry.key, slot.sample as usize)
+}
+
+/// Scores scenarios on one worker: map contexts built once per map, a one-thread rayon pool
+/// so that a timely worker uses one core.
+pub struct Scorer<'a> {
+    prepared: &'a Prepared,
+    contexts: HashMap<&'a str, MapContext<'a>>,
+    threads: rayon::ThreadPool,
+    config: ScorerConfig,
+}
+
+impl<'a> Scorer<'a> {
+    pub fn new(prepared: &'a Prepared, config: ScorerConfig) -> Self {
+        let contexts = prepared
+            .world
+            .lanes_by_map
+            .iter()
+            .map(|(map, lanes)| {
+                let areas = prepared.drivable_areas_by_map.get(map).map_or(&[][..], |a| a.as_slice());
+                (map.as_str(), MapContext::new(lanes, areas))
+            })
+            .collect();
+        let threads = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
+        Self { prepared, contexts, threads, config }
+    }
+
+    /// The scoring scene of a job, or the error row saying why there is none.
+    pub fn scene(&self, job: &Job) -> Result<ScoringScene, ErrorRow> {
+        match job.kind {
+            JobKind::Collision { slot } => {
+                let generated = decode_slot(self.prepared, slot).ok_or_else(|| {
+                    ErrorRow::new("step2", "candidates", slot.to_string(), "the slot no longer decodes")
+                })?;
+                let candidate = &generated.candidate;
+                let context = self.contexts.get(candidate.map_id.as_str()).ok_or_else(|| {
+                    ErrorRow::new("step2", "candidates", &candidate.scenario_id, "the candidate's map has no lanes")
+                })?;
+                let scene = scene_at(&candidate_scene(candidate), 0, 0, context)
+                    .map_err(|e| ErrorRow::new("step2", "candidates", &candidate.scenario_id, e))?;
+                Ok(ScoringScene {
+                    scenario_id: candidate.scenario_id.clone(),
+                    dataset: "collision",
+                    origin: candidate.prompt_set.clone(),
+                    scene,
+                })
+            }
+            JobKind::Regular { sample } => {
+                let sample = &self.prepared.regular[sample as usize];
+                let logged = self
+                    .prepared
+                    .scenes()
+                    .iter()
+                    .find(|s| s.scene_id == sample.scene_id)
+                    .expect("regular samples come from the ingested scenes");
+                let context = self.contexts.get(sample.map_id.as_str()).ok_or_else(|| {
+                    ErrorRow::new("step2", &logged.source_file, &sample.sample_id, "the scene's map has no lanes")
+                })?;
+                let scene = scene_at(logged, sample.ego_track_index as usize, sample.step as usize, context)
+                    .map_err(|e| ErrorRow::new("step2", &logged.source_file, &sample.sample_id, e))?;
+                Ok(ScoringScene {
+                    scenario_id: sample.sample_id.clone(),
+                    dataset: "regular",
+                    origin: sample.source.clone(),
+                    scene,
+                })
+            }
+        }
+    }
+
+    /// Simulates and scores `[PDM-Closed, vocabulary…]` on the scene.
+    pub fn score(&self, scoring: &ScoringScene) -> PdmScoreRow {
+        let scene = &scoring.scene;
+        let closed = pdm::pdm_closed::plan(scene, &Default::default());
+        let observation = scene.logged_observation();
+        let evaluation = self.threads.install(|| {
+            evaluate(
+                scene,
+                &observation,
+                &closed.states_41,
+                &self.prepared.vocabulary,
+                self.config,
+                Normalisation::Batch,
+            )
+        });
+        let (pdm_closed, trajectories) = split_reference(&evaluation.scores);
+        PdmScoreRow {
+            scenario_id: scoring.scenario_id.clone(),
+            dataset: scoring.dataset.to_string(),
+            vocabulary_id: self.prepared.vocabulary_id.clone(),
+            scorer: self.prepared.spec.scorer.formula.clone(),
+            pdm_closed,
+            trajectories,
+        }
+    }
+}
+
+/// Row 0 of a batch (PDM-Closed) and rows 1… (the vocabulary) as table metrics.
+fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
+    let column =
+        |value: &dyn Fn(usize) -> f64| -> (f64, Vec<f64>) { (value(0), (1..scores.score.len()).map(value).collect()) };
+    let p = &scores.proposals;
+    let (nc, nc_all) = column(&|i| p[i].no_at_fault_collisions);
+    let (dac, dac_all) = column(&|i| p[i].drivable_area_compliance);
+    let (ddc, ddc_all) = column(&|i| scores.driving_direction_compliance[i]);
+    let (ttc, ttc_all) = column(&|i| p[i].time_to_collision_within_bound);
+    let (comfort, comfort_all) = column(&|i| p[i].comfort);
+    let (product, product_all) = column(&|i| scores.multiplicative_product[i]);
+    let (progress, progress_all) = column(&|i| p[i].progress_raw_m);
+    let (ep, ep_all) = column(&|i| scores.ego_progress[i]);
+    let (score, score_all) = column(&|i| scores.score[i]);
+    (
+        Metrics {
+            no_at_fault_collisions: nc,
+            drivable_area_compliance: dac,
+            driving_direction_compliance: ddc,
+            time_to_collision_within_bound: ttc,
+            comfort,
+            multiplicative_product: product,
+            progress_raw_m: progress,
+            ego_progress: ep,
+            score,
+        },
+        Metrics {
+            no_at_fault_collisions: nc_all,
+            drivable_area_compliance: dac_all,
+            driving_direction_compliance: ddc_all,
+            time_to_collision_within_bound: ttc_all,
+            comfort: comfort_all,
+            multiplicative_product: product_all,
+            progress_raw_m: progress_all,
+            ego_progress: ep_all,
+            score: score_all,
+        },
+    )
+}
+
+/// Whether trajectory values satisfy a feasibility rule (see `feasibility.rule`).
+fn feasible(rule: &str, min_score: f64, nc: f64, dac: f64, ddc: f64, score: f64) -> bool {
+    let avoids = match rule {
+        "nc" => nc == 1.0,
+        "nc_dac_ddc" => nc == 1.0 && dac == 1.0 && ddc == 1.0,
+        _ => nc == 1.0 && dac == 1.0,
+    };
+    avoids && score >= min_score
+}
+
+/// The step-2 verdict of a score row under a rule.
+pub fn verdict(row: &PdmScoreRow, rule: &str, min_score: f64) -> Step2VerdictRow {
+    let t = &row.trajectories;
+    let feasible_trajectories = (0..row.vocabulary_size())
+        .filter(|&i| {
+            feasible(
+                rule,
+                min_score,
+                t.no_at_fault_collisions[i],
+                t.drivable_area_compliance[i],
+                t.driving_direction_compliance[i],
+                t.score[i],
+            )
+        })
+        .count() as u32;
+    let mut best = 0;
+    let mut worst = 0;
+    for (i, &s) in t.score.iter().enumerate() {
+        if s > t.score[best] {
+            best = i;
+        }
+        if s < t.score[worst] {
+            worst = i;
+        }
+    }
+    let c = &row.pdm_closed;
+    Step2VerdictRow {
+        scenario_id: row.scenario_id.clone(),
+        dataset: row.dataset.clone(),
+        rule: rule.to_string(),
+        feasible_trajectories,
+        best_index: best as u32,
+        best_score: t.score.get(best).copied().unwrap_or(0.0),
+        worst_index: worst as u32,
+        worst_score: t.score.get(worst).copied().unwrap_or(0.0),
+        pdm_closed_feasible: feasible(
+            rule,
+            min_score,
+            c.no_at_fault_collisions,
+            c.drivable_area_compliance,
+            c.driving_direction_compliance,
+            c.score,
+        ),
+        kept: feasible_trajectories > 0,
+    }
+}
