@@ -100,14 +100,19 @@ impl Output {
     /// Keys (relative to the output root) of every Parquet part of a table, sorted, including
     /// those in Hive-style partition folders below it.
     pub fn list_parts(&self, table: &str) -> Result<Vec<String>, OutputError> {
+        Ok(self.list_part_sizes(table)?.into_iter().map(|(key, _)| key).collect())
+    }
+
+    /// [`Output::list_parts`] with each part's size in bytes.
+    pub fn list_part_sizes(&self, table: &str) -> Result<Vec<(String, u64)>, OutputError> {
         let prefix = self.key(table);
-        let mut keys: Vec<String> = self
+        let mut keys: Vec<(String, u64)> = self
             .runtime
             .block_on(self.store.list(Some(&prefix)).try_collect::<Vec<_>>())
             .map_err(|e| self.store_error(e))?
             .into_iter()
-            .map(|meta| self.relative(&meta.location))
-            .filter(|k| k.ends_with(".parquet"))
+            .map(|meta| (self.relative(&meta.location), meta.size))
+            .filter(|(k, _)| k.ends_with(".parquet"))
             .collect();
         keys.sort();
         Ok(keys)

@@ -41,6 +41,7 @@ enum Command {
     Step1(commands::pool::Step1Args),
     Realism(commands::realism::RealismArgs),
     Run(commands::run::RunArgs),
+    Inspect(commands::inspect::InspectArgs),
 }
 
 fn main() {
@@ -70,6 +71,7 @@ fn main() {
         Command::Step1(args) => commands::pool::step1(args),
         Command::Realism(args) => commands::realism::run(args),
         Command::Run(args) => commands::run::run(args),
+        Command::Inspect(args) => commands::inspect::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

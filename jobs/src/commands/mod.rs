@@ -2,6 +2,7 @@
 
 pub mod generate;
 pub mod ingest;
+pub mod inspect;
 pub mod pdm;
 pub mod pdm_bench;
 pub mod pool;

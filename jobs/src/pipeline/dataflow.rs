@@ -127,7 +127,7 @@ fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
     }
     ledger.errors.extend(errors);
     ledger.time("step 1", started, candidates.len() as u64);
-    survivors
+    if spec.run.scores() { survivors } else { Vec::new() }
 }
 
 /// Score rows already committed in a bucket under the same score context (same inputs,
@@ -269,7 +269,7 @@ pub fn execute(
         let parts = prepared.spec.output.parts;
         let shards: Vec<u32> = (0..parts).filter(|s| *s as usize % peers == index).collect();
         let regular: Vec<Job> = (0..prepared.regular.len())
-            .filter(|i| i % peers == index)
+            .filter(|i| i % peers == index && prepared.spec.run.scores())
             .map(|i| Job {
                 bucket: bucket_of(&prepared.regular[i].sample_id, parts),
                 kind: JobKind::Regular { sample: i as u32 },
@@ -326,7 +326,12 @@ pub fn execute(
                                 members.append(batch);
                             }
                         });
-                        if frontier.is_empty() && capability.take().is_some() && index == 0 && !split.failed() {
+                        if frontier.is_empty()
+                            && capability.take().is_some()
+                            && index == 0
+                            && !split.failed()
+                            && split.prepared.spec.run.scores()
+                        {
                             let spec = &split.prepared.spec;
                             let rows = split_datasets(
                                 &members,

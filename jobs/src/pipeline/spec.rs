@@ -264,11 +264,20 @@ impl Default for Split {
 pub struct RunSpec {
     /// timely workers in this process (`-w` overrides).
     pub workers: usize,
+    /// The last stage to run: `step2` (everything, the default) or `step1` (the pool and its
+    /// first filter only: no scoring, no datasets).
+    pub until: String,
 }
 
 impl Default for RunSpec {
     fn default() -> Self {
-        Self { workers: 1 }
+        Self { workers: 1, until: "step2".into() }
+    }
+}
+
+impl RunSpec {
+    pub fn scores(&self) -> bool {
+        self.until == "step2"
     }
 }
 
@@ -334,6 +343,9 @@ impl JobSpec {
             if !(0.0..=1.0).contains(&value) {
                 bail!("{key} = {value}: a share between 0 and 1");
             }
+        }
+        if !["step1", "step2"].contains(&self.run.until.as_str()) {
+            bail!("run.until = {:?}: use \"step1\" or \"step2\"", self.run.until);
         }
         if self.regular.stride_steps == 0 {
             bail!("regular.stride_steps must be ≥ 1");

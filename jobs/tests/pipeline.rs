@@ -1,0 +1,158 @@
+//! `collisiongen run` end to end on the shipped data, on a small spec: identical tables for 1
+//! and 2 workers, resumption after an interruption, the README's DuckDB queries, `inspect`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("jobs/ sits in the workspace").to_path_buf()
+}
+
+fn ok(args: &[&str]) -> String {
+    let output = Command::new(env!("CARGO_BIN_EXE_collisiongen"))
+        .current_dir(root())
+        .args(args)
+        .output()
+        .expect("the collisiongen binary runs");
+    let stdout = String::from_utf8_lossy(&output.stdout).to_string();
+    assert!(
+        output.status.success(),
+        "collisiongen {args:?} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+/// A spec small enough for a test: 240 candidates, 16 trajectories, 24 regular samples.
+fn small_spec(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("jobs/specs/demo.toml")).unwrap();
+    let path = dir.join("small.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn small_run(spec: &Path, out: &Path, workers: &str, extra: &[&str]) -> String {
+    let mut args = vec![
+        "run",
+        spec.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-w",
+        workers,
+        "--set",
+        "generator.candidates=240",
+        "--set",
+        "prompts.per_set=40",
+        "--set",
+        "vocabulary.subset=16",
+        "--set",
+        "regular.max_samples=24",
+        "--set",
+        "output.parts=4",
+    ];
+    args.extend_from_slice(extra);
+    ok(&args)
+}
+
+/// Every Parquet part of an output: relative path → BLAKE3 of its bytes.
+fn part_digests(out: &Path) -> BTreeMap<String, String> {
+    let mut digests = BTreeMap::new();
+    let mut stack = vec![out.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "parquet") {
+                let relative = path.strip_prefix(out).unwrap().to_string_lossy().to_string();
+                digests.insert(relative, blake3::hash(&std::fs::read(&path).unwrap()).to_hex().to_string());
+            }
+        }
+    }
+    digests
+}
+
+fn manifest_run(out: &Path) -> serde_json::Value {
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    manifest["config"]["run"].clone()
+}
+
+#[test]
+fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let (one, two) = (dir.path().join("w1"), dir.path().join("w2"));
+    let stdout = small_run(&spec, &one, "1", &[]);
+    assert!(stdout.contains("run demo: 240 candidates"), "{stdout}");
+    small_run(&spec, &two, "2", &[]);
+    let digests = part_digests(&one);
+    for table in ["candidates", "step1_verdicts", "pdm_scores", "step2_verdicts", "datasets", "regular_samples"] {
+        assert!(digests.keys().any(|k| k.starts_with(&format!("{table}/"))), "no {table} part: {digests:?}");
+    }
+    assert_eq!(digests, part_digests(&two), "1 and 2 workers must write the same parts, byte for byte");
+    let scored = manifest_run(&one)["scenarios_scored"].as_u64().unwrap();
+    assert!(scored > 20, "{scored} scenarios scored");
+
+    // Interrupt: lose half of the committed score buckets, then run again.
+    let buckets: Vec<PathBuf> = std::fs::read_dir(one.join("pdm_scores")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(buckets.len(), 4);
+    for bucket in &buckets[..2] {
+        std::fs::remove_dir_all(bucket).unwrap();
+    }
+    small_run(&spec, &one, "2", &[]);
+    let run = manifest_run(&one);
+    let (rescored, reused) = (run["scenarios_scored"].as_u64().unwrap(), run["scenarios_reused"].as_u64().unwrap());
+    assert!(rescored > 0 && rescored < scored, "re-scored {rescored} of {scored}");
+    assert_eq!(rescored + reused, scored);
+    assert_eq!(digests, part_digests(&one), "the resumed run must end with the uninterrupted run's parts");
+
+    // A run with nothing missing writes nothing and simulates nothing.
+    small_run(&spec, &one, "1", &[]);
+    let run = manifest_run(&one);
+    assert_eq!(run["parts_written"], 0);
+    assert_eq!(run["trajectories_simulated"], 0);
+
+    // A looser D_thres admits a superset: every scenario scored before is reused, only the
+    // newly admitted ones are simulated.
+    small_run(&spec, &one, "2", &["--set", "filter.lane_deviation_m=4"]);
+    let run = manifest_run(&one);
+    assert_eq!(run["scenarios_reused"].as_u64().unwrap(), scored);
+    assert!(run["scenarios_scored"].as_u64().unwrap() >= 1, "{run}");
+}
+
+/// The SQL blocks of the README's "Querying the outputs" section, run by DuckDB on a real run.
+#[test]
+fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let out = dir.path().join("out");
+    small_run(&spec, &out, "2", &[]);
+    let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
+    let section = readme.split("## Querying the outputs").nth(1).expect("README has a query section");
+    let queries: Vec<&str> =
+        section.split("```sql").skip(1).map(|block| block.split("```").next().unwrap().trim()).collect();
+    assert_eq!(queries.len(), 3, "three queries in the README");
+    let script = dir.path().join("queries.py");
+    std::fs::write(
+        &script,
+        "import duckdb, json, sys\nout, queries = sys.argv[1], json.loads(sys.argv[2])\ncon = duckdb.connect()\n\
+         for q in queries:\n    rows = con.execute(q.replace('out/demo-run', out)).fetchall()\n    \
+         assert rows, q\n    print(len(rows), rows[0])\nprint('ok')\n",
+    )
+    .unwrap();
+    let output = Command::new("python3")
+        .arg(&script)
+        .arg(&out)
+        .arg(serde_json::to_string(&queries).unwrap())
+        .output()
+        .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success() && stdout.contains("ok"), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+
+    let inspected = ok(&["inspect", out.to_str().unwrap()]);
+    for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {
+        assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
+    }
+}
