@@ -139,7 +139,9 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
         &script,
         "import duckdb, json, sys\nout, queries = sys.argv[1], json.loads(sys.argv[2])\ncon = duckdb.connect()\n\
          for q in queries:\n    rows = con.execute(q.replace('out/demo-run', out)).fetchall()\n    \
-         assert rows, q\n    print(len(rows), rows[0])\nprint('ok')\n",
+         assert rows, q\n    print(len(rows), rows[0])\n\
+         (kept,) = con.execute(f\"select scenario_id from read_parquet('{out}/step2_verdicts/*/*.parquet') \\\n         where dataset = 'collision' and kept order by scenario_id limit 1\").fetchone()\n\
+         print('ok', kept)\n",
     )
     .unwrap();
     let output = Command::new("python3")
@@ -150,6 +152,12 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
         .expect("python3 runs");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success() && stdout.contains("ok"), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+
+    let kept = stdout.lines().last().unwrap().trim_start_matches("ok ").to_string();
+    let picture = dir.path().join("best_worst");
+    let drawn = ok(&["render", out.to_str().unwrap(), "--scenario", &kept, "--to", picture.to_str().unwrap()]);
+    assert!(drawn.contains("best #") && drawn.contains("worst #"), "{drawn}");
+    assert_eq!(&std::fs::read(picture.with_extension("png")).unwrap()[1..4], b"PNG");
 
     let inspected = ok(&["inspect", out.to_str().unwrap()]);
     for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {

@@ -22,6 +22,7 @@ use super::open_output;
 ///   collisiongen render out/demo --scene av2_sensor:3b3570b4-7b0b-3268-a571-b0889dbf40b6 --step 80
 ///   collisiongen render out/demo --map commonroad:USA_Lanker-1_11_T-1 --kind intersection
 ///   collisiongen render out/demo --all --to out/demo/pictures
+///   collisiongen render out/demo-run --scenario 0123456789abcdef
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct RenderArgs {
@@ -33,6 +34,11 @@ pub struct RenderArgs {
     /// Draw this scene (id from the `scenes` table).
     #[arg(long, conflicts_with_all = ["map", "all"])]
     pub scene: Option<String>,
+    /// Draw a scored scenario of a `collisiongen run` output (a candidate's `scenario_id` or a
+    /// regular sample's `sample_id`) at its start, with the best and the worst vocabulary
+    /// trajectory of its step-2 scores and the ego's nominal (logged or decoded) path.
+    #[arg(long, conflicts_with_all = ["scene", "region", "map", "all"])]
+    pub scenario: Option<String>,
     /// Step of the scene to draw (default: its middle).
     #[arg(long, requires = "scene")]
     pub step: Option<usize>,
@@ -145,6 +151,71 @@ fn plan_overlays(scene: &SceneRow, step: usize, planners: &[PlannerArg], tables:
     Ok(overlays)
 }
 
+/// A scored scenario's scene, its start step, and the best / worst vocabulary trajectories
+/// (ego frame → map frame through the scoring scene's ego pose) and the nominal ego path.
+fn scenario_overlays(output: &cluster::Output, id: &str) -> Result<(SceneRow, usize, Vec<Overlay>)> {
+    use schemas::{CandidateRow, RegularSampleRow, Step2VerdictRow, VocabularyRow};
+    let verdicts =
+        output.read_table::<Step2VerdictRow>().context("reading step2_verdicts (a `collisiongen run` output)")?;
+    let verdict = verdicts.iter().find(|v| v.scenario_id == id).with_context(|| {
+        format!("no scored scenario `{id}` in {}; `collisiongen inspect` lists what the run holds", output.location())
+    })?;
+    let (scene, ego, step) = if verdict.dataset == "collision" {
+        let candidate = output.read_table::<CandidateRow>()?.into_iter().find(|c| c.scenario_id == id);
+        let candidate = candidate.with_context(|| format!("scenario `{id}` has a verdict but no candidate row"))?;
+        (crate::pipeline::step2::candidate_scene(&candidate), 0, 0)
+    } else {
+        let sample = output.read_table::<RegularSampleRow>()?.into_iter().find(|s| s.sample_id == id);
+        let sample = sample.with_context(|| format!("sample `{id}` has a verdict but no regular_samples row"))?;
+        let scene = output.read_table::<SceneRow>()?.into_iter().find(|s| s.scene_id == sample.scene_id);
+        (scene.context("the sample's scene")?, sample.ego_track_index as usize, sample.step as usize)
+    };
+    let mut scene = scene;
+    scene.ego_index = ego as i32;
+    let vocabulary = output.read_table::<VocabularyRow>()?;
+    let track = &scene.tracks[ego];
+    let r = pdm::state::Vehicle::PACIFICA.rear_axle_to_center();
+    let (x0, y0, h0) = (track.x[step], track.y[step], track.heading[step]);
+    let (ax, ay) = (x0 - r * h0.cos(), y0 - r * h0.sin());
+    let to_map = |entry: u32| -> Vec<[f64; 2]> {
+        let poses = vocabulary.iter().find(|v| v.entry == entry).map_or(&[][..], |v| v.poses_xyh.as_slice());
+        std::iter::once([ax, ay])
+            .chain(
+                poses.iter().map(|p| [ax + p[0] * h0.cos() - p[1] * h0.sin(), ay + p[0] * h0.sin() + p[1] * h0.cos()]),
+            )
+            .collect()
+    };
+    let nominal: Vec<[f64; 2]> = (step..track.valid.len().min(step + 41))
+        .filter(|k| track.valid[*k])
+        .map(|k| [track.x[k], track.y[k]])
+        .collect();
+    println!(
+        "{id} ({}): {} of {} trajectories satisfy {}; best #{} PDM score {:.3}, worst #{} {:.3}",
+        verdict.dataset,
+        verdict.feasible_trajectories,
+        vocabulary.len(),
+        verdict.rule,
+        verdict.best_index,
+        verdict.best_score,
+        verdict.worst_index,
+        verdict.worst_score
+    );
+    let overlays = vec![
+        Overlay { points: nominal, color: Rgba::rgb(60, 60, 60), label: Some("nominal ego path".into()) },
+        Overlay {
+            points: to_map(verdict.best_index),
+            color: Rgba::rgb(44, 160, 44),
+            label: Some(format!("best #{}: PDM score {:.3}", verdict.best_index, verdict.best_score)),
+        },
+        Overlay {
+            points: to_map(verdict.worst_index),
+            color: Rgba::rgb(214, 39, 40),
+            label: Some(format!("worst #{}: PDM score {:.3}", verdict.worst_index, verdict.worst_score)),
+        },
+    ];
+    Ok((scene, step, overlays))
+}
+
 /// Writes PATH.png and PATH.svg.
 pub fn save(picture: &Picture, path: &Path) -> Result<()> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -181,6 +252,19 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let default_path = |name: &str| args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(name)));
 
+    if let Some(id) = &args.scenario {
+        let (scene, step, overlays) = scenario_overlays(&output, id)?;
+        let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);
+        let picture = draw_scene(
+            &scene,
+            &MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks },
+            step,
+            0,
+            frame,
+            &overlays,
+        );
+        return save(&picture, &args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(id))));
+    }
     if let Some(id) = &args.scene {
         let scenes = output.read_table::<SceneRow>()?;
         let scene = scenes.iter().find(|s| &s.scene_id == id).with_context(|| {
