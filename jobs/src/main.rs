@@ -42,6 +42,7 @@ enum Command {
     Realism(commands::realism::RealismArgs),
     Run(commands::run::RunArgs),
     Inspect(commands::inspect::InspectArgs),
+    Vocab(commands::vocab::VocabArgs),
 }
 
 fn main() {
@@ -72,6 +73,7 @@ fn main() {
         Command::Realism(args) => commands::realism::run(args),
         Command::Run(args) => commands::run::run(args),
         Command::Inspect(args) => commands::inspect::run(args),
+        Command::Vocab(args) => commands::vocab::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -164,3 +164,32 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
         assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
     }
 }
+
+/// `collisiongen vocab` clusters the real logs, reports coverage beside the Hydra vocabulary,
+/// and its `.npy` serves a run as its vocabulary.
+#[test]
+fn a_kmeans_vocabulary_covers_held_out_windows_and_drives_a_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let vocab = dir.path().join("vocab");
+    let stdout = ok(&["vocab", vocab.to_str().unwrap(), "--k", "24", "--max-iterations", "50"]);
+    assert!(stdout.contains("k-means (") && stdout.contains("hydra_8192.npy"), "{stdout}");
+    let coverage: Vec<f64> = stdout
+        .lines()
+        .filter(|l| l.starts_with("k-means (") || l.contains("hydra_8192"))
+        .map(|l| l.split_whitespace().nth_back(1).unwrap().parse().unwrap())
+        .collect();
+    // 8192 entries cover real driving better than 24 do, and both within metres.
+    assert!(coverage[1] < coverage[0] && coverage[0] < 3.0, "{coverage:?}");
+    let npy = vocab.join("vocabulary.npy");
+    let spec = small_spec(dir.path());
+    let out = dir.path().join("out");
+    let path = format!("vocabulary.path={}", toml_string(npy.to_str().unwrap()));
+    small_run(&spec, &out, "2", &["--set", &path, "--set", "vocabulary.subset=0"]);
+    let inspected = ok(&["inspect", out.to_str().unwrap()]);
+    let line = inspected.lines().find(|l| l.starts_with("vocabulary ")).unwrap().to_string();
+    assert_eq!(line.split_whitespace().nth(1), Some("24"), "{inspected}");
+}
+
+fn toml_string(text: &str) -> String {
+    format!("\"{}\"", text.replace('\\', "\\\\").replace('"', "\\\""))
+}

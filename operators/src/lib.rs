@@ -21,4 +21,5 @@ pub mod regions;
 pub mod render;
 pub mod retrieval;
 pub mod step1;
+pub mod vocab;
 pub mod z;

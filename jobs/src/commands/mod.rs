@@ -11,6 +11,7 @@ pub mod realism;
 pub mod regions;
 pub mod render;
 pub mod run;
+pub mod vocab;
 
 use anyhow::{Context, Result};
 use cluster::{Location, Output};

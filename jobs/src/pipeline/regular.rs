@@ -5,6 +5,7 @@
 //! parked at the kerb, half off the drivable area, where every trajectory scores DAC = 0 and
 //! the scene teaches a planner nothing about driving.
 
+use operators::vocab::track_window;
 use schemas::{ErrorRow, RegularSampleRow, SceneRow, TrackRow};
 
 use super::prepare::digest;
@@ -15,25 +16,6 @@ pub const FUTURE_STEPS: usize = 40;
 
 fn is_vehicle(track: &TrackRow) -> bool {
     matches!(track.object_type.as_str(), "VEHICLE" | "EGO")
-}
-
-/// The track's rear-axle poses at `step + 1 …= step + 40` in the frame of its rear axle at
-/// `step` (the Pacifica's rear axle, as the scoring scene places the ego).
-fn logged_future(track: &TrackRow, step: usize) -> Vec<[f64; 3]> {
-    let r = pdm::state::Vehicle::PACIFICA.rear_axle_to_center();
-    let rear_axle = |k: usize| {
-        let h = track.heading[k];
-        [track.x[k] - r * h.cos(), track.y[k] - r * h.sin(), h]
-    };
-    let origin = rear_axle(step);
-    let (sin, cos) = origin[2].sin_cos();
-    (step + 1..=step + FUTURE_STEPS)
-        .map(|k| {
-            let p = rear_axle(k);
-            let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
-            [cos * dx + sin * dy, -sin * dx + cos * dy, pdm::state::normalize_angle(p[2] - origin[2])]
-        })
-        .collect()
 }
 
 /// Every eligible (scene, vehicle, step) every `stride_steps`, thinned to `max_samples` by a
@@ -71,7 +53,7 @@ pub fn regular_samples(scenes: &[SceneRow], spec: &JobSpec) -> (Vec<RegularSampl
                     ego_track_index: index as u32,
                     ego_track_id: track.track_id.clone(),
                     step: step as u32,
-                    logged_future_xyh: logged_future(track, step),
+                    logged_future_xyh: track_window(track, step).map_or_else(Vec::new, |w| w.to_vec()),
                 });
             }
         }
