@@ -43,6 +43,7 @@ enum Command {
     Run(commands::run::RunArgs),
     Inspect(commands::inspect::InspectArgs),
     Vocab(commands::vocab::VocabArgs),
+    Bench(commands::bench::BenchArgs),
 }
 
 fn main() {
@@ -74,6 +75,7 @@ fn main() {
         Command::Run(args) => commands::run::run(args),
         Command::Inspect(args) => commands::inspect::run(args),
         Command::Vocab(args) => commands::vocab::run(args),
+        Command::Bench(args) => commands::bench::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");
