@@ -7,6 +7,7 @@ mod commands;
 mod generation;
 mod pipeline;
 mod provenance;
+mod rescore;
 mod summary;
 
 use clap::{Parser, Subcommand};
@@ -44,6 +45,7 @@ enum Command {
     Inspect(commands::inspect::InspectArgs),
     Vocab(commands::vocab::VocabArgs),
     Bench(commands::bench::BenchArgs),
+    Rescore(rescore::RescoreArgs),
 }
 
 fn main() {
@@ -76,6 +78,7 @@ fn main() {
         Command::Inspect(args) => commands::inspect::run(args),
         Command::Vocab(args) => commands::vocab::run(args),
         Command::Bench(args) => commands::bench::run(args),
+        Command::Rescore(args) => rescore::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

@@ -1,83 +1,12 @@
 //! `collisiongen run` end to end on the shipped data, on a small spec: identical tables for 1
 //! and 2 workers, resumption after an interruption, the README's DuckDB queries, `inspect`.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("jobs/ sits in the workspace").to_path_buf()
-}
-
-fn ok(args: &[&str]) -> String {
-    let output = Command::new(env!("CARGO_BIN_EXE_collisiongen"))
-        .current_dir(root())
-        .args(args)
-        .output()
-        .expect("the collisiongen binary runs");
-    let stdout = String::from_utf8_lossy(&output.stdout).to_string();
-    assert!(
-        output.status.success(),
-        "collisiongen {args:?} failed:\n{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    stdout
-}
-
-/// A spec small enough for a test: 240 candidates, 16 trajectories, 24 regular samples.
-fn small_spec(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("jobs/specs/demo.toml")).unwrap();
-    let path = dir.join("small.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn small_run(spec: &Path, out: &Path, workers: &str, extra: &[&str]) -> String {
-    let mut args = vec![
-        "run",
-        spec.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-w",
-        workers,
-        "--set",
-        "generator.candidates=240",
-        "--set",
-        "prompts.per_set=40",
-        "--set",
-        "vocabulary.subset=16",
-        "--set",
-        "regular.max_samples=24",
-        "--set",
-        "output.parts=4",
-    ];
-    args.extend_from_slice(extra);
-    ok(&args)
-}
-
-/// Every Parquet part of an output: relative path → BLAKE3 of its bytes.
-fn part_digests(out: &Path) -> BTreeMap<String, String> {
-    let mut digests = BTreeMap::new();
-    let mut stack = vec![out.to_path_buf()];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "parquet") {
-                let relative = path.strip_prefix(out).unwrap().to_string_lossy().to_string();
-                digests.insert(relative, blake3::hash(&std::fs::read(&path).unwrap()).to_hex().to_string());
-            }
-        }
-    }
-    digests
-}
-
-fn manifest_run(out: &Path) -> serde_json::Value {
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
-    manifest["config"]["run"].clone()
-}
+use common::{manifest_run, ok, part_digests, root, small_run, small_spec};
 
 #[test]
 fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {

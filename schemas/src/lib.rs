@@ -13,6 +13,7 @@
 
 pub mod arrays;
 pub mod candidates;
+pub mod changes;
 pub mod datasets;
 pub mod errors;
 pub mod manifest;
@@ -24,6 +25,7 @@ pub mod scores;
 
 pub use arrow::record_batch::RecordBatch;
 pub use candidates::{CandidateRow, Step1MeasureRow, Step1VerdictRow};
+pub use changes::ChangeRow;
 pub use datasets::{DatasetRow, RegularSampleRow, VocabularyRow};
 pub use errors::ErrorRow;
 pub use manifest::Manifest;

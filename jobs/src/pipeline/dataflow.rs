@@ -30,9 +30,12 @@ use timely::dataflow::channels::pact::Pipeline;
 use timely::dataflow::operators::vec::{Map, ToStream};
 use timely::dataflow::operators::{Concat, Exchange, Operator, Probe};
 
+use super::keys::{
+    bucket_partition, content_key, pool_key, score_key, shard_partition, step1_verdict_key, step2_verdict_key,
+};
 use super::ledger::{Ledger, Progress, commit};
 use super::prepare::{Prepared, bucket_of, digest};
-use super::step2::{Job, JobKind, Scorer, decode_slot, verdict};
+use super::step2::{Job, JobKind, Scorer, decode_slot, rederive, verdict};
 use crate::generation::{measure_rows, verdict_row};
 
 /// A scored scenario's membership, on its way to the split.
@@ -61,14 +64,6 @@ impl WorkerContext {
     fn failed(&self) -> bool {
         self.ledger.lock().expect("ledger lock").fatal.is_some()
     }
-}
-
-fn shard_partition(shard: u32) -> String {
-    format!("shard={shard:04}")
-}
-
-fn bucket_partition(bucket: u32) -> String {
-    format!("bucket={bucket:04}")
 }
 
 /// Step 1 on one region shard; returns the survivors.
@@ -110,9 +105,8 @@ fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
         candidates.push(generated.candidate);
     }
     let partition = shard_partition(shard);
-    let key = digest(&[&prepared.generation_key, &partition]);
-    let filter = serde_json::to_string(&spec.filter).expect("serialisable");
-    let verdict_key = digest(&[&key, &filter]);
+    let key = pool_key(&prepared.generation_key, shard);
+    let verdict_key = step1_verdict_key(&prepared.generation_key, shard, spec);
     let result = commit::<CandidateRow>(&cx.output, &cx.ledger, Some(&partition), &key, &candidates)
         .and_then(|_| commit::<Step1MeasureRow>(&cx.output, &cx.ledger, Some(&partition), &key, &measures))
         .and_then(|_| commit::<Step1VerdictRow>(&cx.output, &cx.ledger, Some(&partition), &verdict_key, &verdicts));
@@ -175,13 +169,15 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
     let ids: Vec<&str> = scenes.iter().map(|s| s.scenario_id.as_str()).collect();
     let partition = bucket_partition(bucket);
     let context = &prepared.score_context;
-    let key = format!("{context}-{}", digest(&[&partition, &ids.join(",")]));
+    let key = score_key(context, bucket, spec, &ids);
+    let config = spec.scorer.config().expect("validated");
     let mut stored = stored_scores(&cx.output, &partition, context);
     let rows: Vec<PdmScoreRow> = scenes
         .iter()
         .map(|scene| match stored.remove(&scene.scenario_id) {
-            Some(row) => {
+            Some(mut row) => {
                 Progress::add(&cx.progress.reused, 1);
+                rederive(&mut row, &config, &spec.scorer.formula);
                 row
             }
             None => {
@@ -192,11 +188,10 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
             }
         })
         .collect();
-    let feasibility = serde_json::to_string(&spec.feasibility).expect("serialisable");
     let verdicts: Vec<Step2VerdictRow> =
         rows.iter().map(|r| verdict(r, &spec.feasibility.rule, spec.feasibility.min_score)).collect();
     let result = commit::<PdmScoreRow>(&cx.output, &cx.ledger, Some(&partition), &key, &rows).and_then(|_| {
-        commit::<Step2VerdictRow>(&cx.output, &cx.ledger, Some(&partition), &digest(&[&key, &feasibility]), &verdicts)
+        commit::<Step2VerdictRow>(&cx.output, &cx.ledger, Some(&partition), &step2_verdict_key(&key, spec), &verdicts)
     });
     if let Err(e) = result {
         cx.fail(e);
@@ -339,7 +334,7 @@ pub fn execute(
                                 spec.split.collision_test_fraction,
                                 spec.split.regular_test_fraction,
                             );
-                            let key = digest(&[&format!("{rows:?}")]);
+                            let key = content_key(&rows);
                             if let Err(e) = commit::<DatasetRow>(&split.output, &split.ledger, None, &key, &rows) {
                                 split.fail(e);
                             }

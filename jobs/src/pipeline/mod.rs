@@ -8,6 +8,7 @@
 //! * [`ledger`]: what workers report (parts, errors, counts, progress).
 
 pub mod dataflow;
+pub mod keys;
 pub mod ledger;
 pub mod prepare;
 pub mod regular;
@@ -128,8 +129,7 @@ pub fn run(spec: JobSpec, workers: usize) -> Result<RunReport> {
     let mut errors: Vec<ErrorRow> = prepared.errors.iter().cloned().chain(ledger.errors.drain(..)).collect();
     errors.sort();
     let ledger = Mutex::new(ledger);
-    commit::<ErrorRow>(&output, &ledger, None, &digest(&[&format!("{errors:?}")]), &errors)
-        .map_err(anyhow::Error::msg)?;
+    commit::<ErrorRow>(&output, &ledger, None, &keys::content_key(&errors), &errors).map_err(anyhow::Error::msg)?;
     let mut ledger = ledger.into_inner().expect("ledger lock");
     ledger.errors = errors;
     let removed = sweep(&output, &ledger)?;

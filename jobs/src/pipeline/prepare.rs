@@ -56,9 +56,9 @@ pub struct Prepared {
     pub errors: Vec<ErrorRow>,
     /// Digest of everything the candidate pool depends on: inputs, seed, prompts, generator.
     pub generation_key: String,
-    /// Digest of what a scenario's scores depend on besides the scenario itself: the inputs
-    /// (maps), the vocabulary and the scorer formula. Score rows under the same context are
-    /// reused by scenario id.
+    /// Digest of what a scenario's sub-scores depend on besides the scenario itself: the inputs
+    /// (maps), the vocabulary and the simulation side of the scorer (not its weights). Score
+    /// rows under the same context are reused by scenario id, their totals re-derived.
     pub score_context: String,
 }
 
@@ -70,6 +70,25 @@ pub fn digest(parts: &[&str]) -> String {
         hasher.update(&[0]);
     }
     hasher.finalize().to_hex()[..16].to_string()
+}
+
+fn inputs_digest(inputs: &[InputDigest]) -> String {
+    inputs.iter().map(|d| d.blake3.as_str()).collect::<Vec<_>>().join(",")
+}
+
+/// [`Prepared::generation_key`] of a spec on inputs.
+pub fn generation_key(spec: &JobSpec, inputs: &[InputDigest]) -> String {
+    let generation = serde_json::json!({
+        "seed": spec.seed, "prompts": spec.prompts, "generator": spec.generator,
+        "schema": schemas::SCHEMA_VERSION, "version": env!("CARGO_PKG_VERSION"),
+    })
+    .to_string();
+    digest(&[&inputs_digest(inputs), &generation])
+}
+
+/// [`Prepared::score_context`] of a spec on inputs with a vocabulary.
+pub fn score_context(spec: &JobSpec, inputs: &[InputDigest], vocabulary_id: &str) -> Result<String> {
+    Ok(digest(&[&inputs_digest(inputs), vocabulary_id, &spec.scorer.simulation_key()?, schemas::SCHEMA_VERSION]))
 }
 
 /// A well-spread shard or bucket number of a hex id (timely routes by `key % peers`).
@@ -211,14 +230,8 @@ impl Prepared {
             regular = samples;
             errors.extend(problems);
         }
-        let inputs_digest: String = inputs.iter().map(|d| d.blake3.as_str()).collect::<Vec<_>>().join(",");
-        let generation = serde_json::json!({
-            "seed": spec.seed, "prompts": spec.prompts, "generator": spec.generator,
-            "schema": schemas::SCHEMA_VERSION, "version": env!("CARGO_PKG_VERSION"),
-        })
-        .to_string();
-        let generation_key = digest(&[&inputs_digest, &generation]);
-        let score_context = digest(&[&inputs_digest, &vocabulary_id, &spec.scorer.formula, schemas::SCHEMA_VERSION]);
+        let generation_key = generation_key(&spec, &inputs);
+        let score_context = score_context(&spec, &inputs, &vocabulary_id)?;
         errors.sort();
         Ok(Self {
             spec,

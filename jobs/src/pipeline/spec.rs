@@ -188,24 +188,83 @@ impl Default for Vocabulary {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scorer {
-    /// `navsim_v1_1` (default), `navsim_v1_0` or `paper`.
+    /// The base formula: `navsim_v1_1` (default), `navsim_v1_0` or `paper`.
     pub formula: String,
+    /// Overrides of the base formula's aggregation (absent: the base's). These change only
+    /// totals, which are re-derived from the stored sub-scores without simulating again.
+    pub progress_weight: Option<f64>,
+    pub ttc_weight: Option<f64>,
+    pub comfort_weight: Option<f64>,
+    /// Weight of DDC in the weighted average (used when DDC is not multiplicative).
+    pub ddc_weight: Option<f64>,
+    pub ddc_multiplicative: Option<bool>,
+    /// Below this best masked progress (metres), EP is 1 for every admissible trajectory.
+    pub ep_threshold_m: Option<f64>,
 }
 
 impl Default for Scorer {
     fn default() -> Self {
-        Self { formula: "navsim_v1_1".into() }
+        Self {
+            formula: "navsim_v1_1".into(),
+            progress_weight: None,
+            ttc_weight: None,
+            comfort_weight: None,
+            ddc_weight: None,
+            ddc_multiplicative: None,
+            ep_threshold_m: None,
+        }
     }
 }
 
 impl Scorer {
     pub fn config(&self) -> Result<pdm::scorer::ScorerConfig> {
-        Ok(match self.formula.as_str() {
+        let mut config = match self.formula.as_str() {
             "navsim_v1_1" => pdm::scorer::ScorerConfig::navsim_v1_1(),
             "navsim_v1_0" => pdm::scorer::ScorerConfig::navsim_v1_0(),
             "paper" => pdm::scorer::ScorerConfig::paper(),
             other => bail!("scorer.formula = {other:?}: use \"navsim_v1_1\", \"navsim_v1_0\" or \"paper\""),
-        })
+        };
+        let weights = [
+            (&mut config.progress_weight, self.progress_weight, "progress_weight"),
+            (&mut config.ttc_weight, self.ttc_weight, "ttc_weight"),
+            (&mut config.comfortable_weight, self.comfort_weight, "comfort_weight"),
+            (&mut config.driving_direction_weight, self.ddc_weight, "ddc_weight"),
+            (&mut config.progress_distance_threshold, self.ep_threshold_m, "ep_threshold_m"),
+        ];
+        for (field, value, name) in weights {
+            if let Some(value) = value {
+                if !(value.is_finite() && value >= 0.0) {
+                    bail!("scorer.{name} = {value}: a finite number ≥ 0");
+                }
+                *field = value;
+            }
+        }
+        if let Some(multiplicative) = self.ddc_multiplicative {
+            config.ddc_multiplicative = multiplicative;
+        }
+        if config.progress_weight + config.ttc_weight + config.comfortable_weight <= 0.0 {
+            bail!("scorer: the progress, TTC and comfort weights sum to 0");
+        }
+        Ok(config)
+    }
+
+    /// What a trajectory's sub-scores depend on in the configuration (not the aggregation):
+    /// stored rows with the same simulation key are reused, their totals re-derived.
+    pub fn simulation_key(&self) -> Result<String> {
+        let c = self.config()?;
+        Ok(format!(
+            "{}:{}:{}:{}:{}",
+            c.driving_direction_horizon,
+            c.driving_direction_compliance_threshold,
+            c.driving_direction_violation_threshold,
+            c.stopped_speed_threshold,
+            c.ddc_v10_window_bug
+        ))
+    }
+
+    /// A name of the whole configuration, for part keys.
+    pub fn formula_key(&self) -> Result<String> {
+        Ok(serde_json::to_string(&self.config()?).expect("serialisable"))
     }
 }
 
@@ -292,6 +351,30 @@ impl JobSpec {
         let spec: JobSpec = toml::Value::Table(table)
             .try_into()
             .with_context(|| format!("{}: not a valid job spec", path.display()))?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// This spec with `key=value` overrides applied.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self> {
+        let mut table = toml::Table::try_from(self).context("the spec as TOML")?;
+        for assignment in overrides {
+            apply_override(&mut table, assignment)?;
+        }
+        let spec: JobSpec = toml::Value::Table(table).try_into().context("not a valid job spec")?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// The spec a run recorded in its manifest (`config`, less what the run added).
+    pub fn from_manifest(config: &serde_json::Value) -> Result<Self> {
+        let mut config = config.clone();
+        if let serde_json::Value::Object(map) = &mut config {
+            map.remove("run");
+            map.remove("rescore");
+        }
+        let spec: JobSpec = serde_json::from_value(config)
+            .context("the output's manifest holds no job spec; is it the output of `collisiongen run`?")?;
         spec.validate()?;
         Ok(spec)
     }

@@ -133,6 +133,21 @@ impl<'a> Scorer<'a> {
         }
     }
 
+    /// The scoring scene of a stored candidate.
+    pub fn candidate(&self, candidate: &CandidateRow) -> Result<ScoringScene, ErrorRow> {
+        let context = self.contexts.get(candidate.map_id.as_str()).ok_or_else(|| {
+            ErrorRow::new("step2", "candidates", &candidate.scenario_id, "the candidate's map has no lanes")
+        })?;
+        let scene = scene_at(&candidate_scene(candidate), 0, 0, context)
+            .map_err(|e| ErrorRow::new("step2", "candidates", &candidate.scenario_id, e))?;
+        Ok(ScoringScene {
+            scenario_id: candidate.scenario_id.clone(),
+            dataset: "collision",
+            origin: candidate.prompt_set.clone(),
+            scene,
+        })
+    }
+
     /// Simulates and scores `[PDM-Closed, vocabulary…]` on the scene.
     pub fn score(&self, scoring: &ScoringScene) -> PdmScoreRow {
         let scene = &scoring.scene;
@@ -198,6 +213,38 @@ fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
             score: score_all,
         },
     )
+}
+
+/// Re-derives a stored row's totals (multiplicative product, EP, score; PDM-Closed's too) under
+/// another aggregation, from its sub-scores: the batch is `[PDM-Closed, vocabulary…]` as scored.
+pub fn rederive(row: &mut PdmScoreRow, config: &ScorerConfig, formula: &str) {
+    let with_reference =
+        |closed: f64, values: &[f64]| std::iter::once(closed).chain(values.iter().copied()).collect::<Vec<_>>();
+    let (c, t) = (&row.pdm_closed, &row.trajectories);
+    let nc = with_reference(c.no_at_fault_collisions, &t.no_at_fault_collisions);
+    let dac = with_reference(c.drivable_area_compliance, &t.drivable_area_compliance);
+    let ddc = with_reference(c.driving_direction_compliance, &t.driving_direction_compliance);
+    let ttc = with_reference(c.time_to_collision_within_bound, &t.time_to_collision_within_bound);
+    let comfort = with_reference(c.comfort, &t.comfort);
+    let progress = with_reference(c.progress_raw_m, &t.progress_raw_m);
+    let totals = pdm::scorer::totals(
+        &pdm::scorer::SubScores {
+            no_at_fault_collisions: &nc,
+            drivable_area_compliance: &dac,
+            driving_direction_compliance: &ddc,
+            time_to_collision_within_bound: &ttc,
+            comfort: &comfort,
+            progress_raw_m: &progress,
+        },
+        config,
+    );
+    row.pdm_closed.multiplicative_product = totals.multiplicative[0];
+    row.pdm_closed.ego_progress = totals.ego_progress[0];
+    row.pdm_closed.score = totals.score[0];
+    row.trajectories.multiplicative_product = totals.multiplicative[1..].to_vec();
+    row.trajectories.ego_progress = totals.ego_progress[1..].to_vec();
+    row.trajectories.score = totals.score[1..].to_vec();
+    row.scorer = formula.to_string();
 }
 
 /// Whether trajectory values satisfy a feasibility rule (see `feasibility.rule`).

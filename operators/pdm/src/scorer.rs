@@ -364,15 +364,59 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
     } else {
         proposals.iter().map(|p| p.driving_direction_compliance).collect()
     };
-    let multiplicative: Vec<f64> = proposals
-        .iter()
-        .zip(&ddc)
-        .map(|(p, d)| {
-            let base = p.no_at_fault_collisions * p.drivable_area_compliance;
-            if config.ddc_multiplicative { base * d } else { base }
+    let column = |f: fn(&ProposalMetrics) -> f64| proposals.iter().map(f).collect::<Vec<f64>>();
+    let (nc, dac) = (column(|p| p.no_at_fault_collisions), column(|p| p.drivable_area_compliance));
+    let (ttc, comfort) = (column(|p| p.time_to_collision_within_bound), column(|p| p.comfort));
+    let progress = column(|p| p.progress_raw_m);
+    let sub_scores = SubScores {
+        no_at_fault_collisions: &nc,
+        drivable_area_compliance: &dac,
+        driving_direction_compliance: &ddc,
+        time_to_collision_within_bound: &ttc,
+        comfort: &comfort,
+        progress_raw_m: &progress,
+    };
+    let Totals { multiplicative, ego_progress, score } = totals(&sub_scores, config);
+    BatchScores {
+        proposals,
+        driving_direction_compliance: ddc,
+        multiplicative_product: multiplicative,
+        ego_progress,
+        score,
+    }
+}
+
+/// The per-proposal sub-scores a batch's totals are derived from, proposal order.
+pub struct SubScores<'a> {
+    pub no_at_fault_collisions: &'a [f64],
+    pub drivable_area_compliance: &'a [f64],
+    /// DDC as the configuration defines it.
+    pub driving_direction_compliance: &'a [f64],
+    pub time_to_collision_within_bound: &'a [f64],
+    pub comfort: &'a [f64],
+    pub progress_raw_m: &'a [f64],
+}
+
+/// The multiplicative product, EP and PDM score of a batch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Totals {
+    pub multiplicative: Vec<f64>,
+    pub ego_progress: Vec<f64>,
+    pub score: Vec<f64>,
+}
+
+/// The batch totals from stored sub-scores: what [`aggregate`] computes after DDC, in the same
+/// order of operations, so that totals re-derived under another formula (weights, DDC
+/// multiplicative or not, the EP threshold) equal a fresh scoring's to the last bit.
+pub fn totals(s: &SubScores, config: &ScorerConfig) -> Totals {
+    let n = s.no_at_fault_collisions.len();
+    let multiplicative: Vec<f64> = (0..n)
+        .map(|i| {
+            let base = s.no_at_fault_collisions[i] * s.drivable_area_compliance[i];
+            if config.ddc_multiplicative { base * s.driving_direction_compliance[i] } else { base }
         })
         .collect();
-    let raw: Vec<f64> = proposals.iter().zip(&multiplicative).map(|(p, m)| p.progress_raw_m * m).collect();
+    let raw: Vec<f64> = (0..n).map(|i| s.progress_raw_m[i] * multiplicative[i]).collect();
     let max_raw = raw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let ego_progress: Vec<f64> = if max_raw > config.progress_distance_threshold {
         raw.iter().map(|r| r / max_raw).collect()
@@ -384,23 +428,16 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
     let weight_sum = config.progress_weight + config.ttc_weight + config.comfortable_weight + ddc_weight;
     let score = (0..n)
         .map(|i| {
-            let p = &proposals[i];
             let mut weighted = config.progress_weight * ego_progress[i]
-                + config.ttc_weight * p.time_to_collision_within_bound
-                + config.comfortable_weight * p.comfort;
+                + config.ttc_weight * s.time_to_collision_within_bound[i]
+                + config.comfortable_weight * s.comfort[i];
             if weighted_ddc {
-                weighted += ddc_weight * ddc[i];
+                weighted += ddc_weight * s.driving_direction_compliance[i];
             }
             multiplicative[i] * (weighted / weight_sum)
         })
         .collect();
-    BatchScores {
-        proposals,
-        driving_direction_compliance: ddc,
-        multiplicative_product: multiplicative,
-        ego_progress,
-        score,
-    }
+    Totals { multiplicative, ego_progress, score }
 }
 
 /// Scores a batch of simulated proposals in one call (EP normalised over all of them).
