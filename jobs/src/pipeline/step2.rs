@@ -66,8 +66,8 @@ pub fn decode_slot(prepared: &Prepared, slot: u32) -> Option<Generated> {
     prepared.world.sample(&entry.prompt, entry.interpretation.as_ref()?, region, entry.key, slot.sample as usize)
 }
 
-/// Scores scenarios on one worker: map contexts built once per map, a one-thread rayon pool
-/// so that a timely worker uses one core.
+/// Scores scenarios: map contexts built once per map, a rayon pool of its own (one thread on
+/// a timely worker, so that a worker uses one core).
 pub struct Scorer<'a> {
     prepared: &'a Prepared,
     contexts: HashMap<&'a str, MapContext<'a>>,
@@ -77,6 +77,11 @@ pub struct Scorer<'a> {
 
 impl<'a> Scorer<'a> {
     pub fn new(prepared: &'a Prepared, config: ScorerConfig) -> Self {
+        Self::with_threads(prepared, config, 1)
+    }
+
+    /// A scorer whose batches spread over `threads` cores (for work outside the dataflow).
+    pub fn with_threads(prepared: &'a Prepared, config: ScorerConfig, threads: usize) -> Self {
         let contexts = prepared
             .world
             .lanes_by_map
@@ -86,7 +91,7 @@ impl<'a> Scorer<'a> {
                 (map.as_str(), MapContext::new(lanes, areas))
             })
             .collect();
-        let threads = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
+        let threads = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("a thread pool");
         Self { prepared, contexts, threads, config }
     }
 

@@ -186,7 +186,8 @@ impl Session {
                 Some(Prepared::new(spec.clone()).context("preparing the run's inputs to score new survivors")?);
         }
         let prepared = self.prepared.as_ref().expect("just built");
-        let scorer = Scorer::new(prepared, spec.scorer.config()?);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let scorer = Scorer::with_threads(prepared, spec.scorer.config()?, cores);
         let mut rows = Vec::new();
         for id in todo {
             let scene = match self.candidates.get(id.as_str()) {
