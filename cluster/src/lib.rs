@@ -8,10 +8,16 @@
 //!   part, and a restarted job can trust every part it lists.
 //! * The manifest (`manifest.json`) is written last, so its presence marks a finished run.
 //!
-//! The process topology of multi-process runs joins this crate with the cluster work.
+//! * [`Topology`] says where a process sits in a run (processes, workers, hostfile) and builds
+//!   timely's configuration from it; [`launch`] starts the processes of a local run and
+//!   watches them; [`scripts`] writes SLURM and Kubernetes launch files.
 
+pub mod launch;
 mod location;
 mod output;
+pub mod scripts;
+mod topology;
 
 pub use location::{Location, LocationError};
 pub use output::{Output, OutputError};
+pub use topology::{Topology, TopologyError, loopback_addresses};

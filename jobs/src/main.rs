@@ -46,6 +46,7 @@ enum Command {
     Vocab(commands::vocab::VocabArgs),
     Bench(commands::bench::BenchArgs),
     Rescore(rescore::RescoreArgs),
+    Cluster(commands::cluster_run::ClusterArgs),
 }
 
 fn main() {
@@ -62,6 +63,25 @@ fn main() {
         )
         .with_writer(std::io::stderr)
         .init();
+    // A process of a multi-process run that loses a peer gets a panic from timely's network
+    // thread; say what happened and stop at once rather than wait for a peer that is gone.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("timely communication error") {
+            eprintln!(
+                "error: lost the connection to another process of this run ({message}); stopping. \
+                 Committed parts are kept: run the same command again to finish."
+            );
+            std::process::exit(3);
+        }
+        default_hook(info);
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ingest(args) => commands::ingest::run(args),
@@ -79,6 +99,7 @@ fn main() {
         Command::Vocab(args) => commands::vocab::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Rescore(args) => rescore::run(args),
+        Command::Cluster(args) => commands::cluster_run::run(args),
     };
     if let Err(error) = result {
         eprintln!("error: {error:#}");

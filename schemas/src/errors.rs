@@ -9,7 +9,7 @@ use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 use crate::arrays::Columns;
 use crate::{RecordBatch, SchemaError, Table};
 
-#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 pub struct ErrorRow {
     /// The job stage that refused the record, e.g. `ingest`, `regions`.
     pub stage: String,

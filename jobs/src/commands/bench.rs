@@ -69,7 +69,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         overrides.push(format!("output.location={}", toml::Value::String(dir.path().display().to_string())));
         let spec = JobSpec::load(&args.spec, &overrides)?;
         let started = std::time::Instant::now();
-        let report = run_pipeline(spec, workers)?;
+        let report = run_pipeline(spec, &cluster::Topology::single(workers)?)?.expect("one process leads");
         let wall = started.elapsed().as_secs_f64();
         let base = *first.get_or_insert(wall);
         let candidates = report.ledger.tables.get("candidates").map_or(0, |t| t.rows);

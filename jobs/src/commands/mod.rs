@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod cluster_run;
 pub mod generate;
 pub mod ingest;
 pub mod inspect;

@@ -42,6 +42,15 @@ pub struct RunArgs {
     /// Override a spec key, e.g. --set filter.lane_deviation_m=2 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
+    /// This process's index in a multi-process run (0-based; see `collisiongen cluster`).
+    #[arg(long, default_value_t = 0, requires = "processes")]
+    pub process: usize,
+    /// Processes of a multi-process run; each runs this command with its own --process.
+    #[arg(long, default_value_t = 1)]
+    pub processes: usize,
+    /// `host:port` of every process, one per line, process i on line i.
+    #[arg(long)]
+    pub hostfile: Option<PathBuf>,
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
@@ -51,10 +60,13 @@ pub fn run(args: RunArgs) -> Result<()> {
     }
     let spec = JobSpec::load(&args.spec, &overrides)?;
     let workers = args.workers.unwrap_or(spec.run.workers);
+    let topology = cluster::Topology::cluster(workers, args.process, args.processes, args.hostfile.as_deref())?;
     let name = spec.name.clone();
     let location = spec.output.location.clone();
-    let report = run_pipeline(spec, workers)?;
-    print_summary(&name, &location, &report);
+    match run_pipeline(spec, &topology)? {
+        Some(report) => print_summary(&name, &location, &report),
+        None => println!("process {} of {}: done; process 0 writes the summary", args.process, args.processes),
+    }
     Ok(())
 }
 

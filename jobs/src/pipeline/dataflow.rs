@@ -172,11 +172,13 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
     let key = score_key(context, bucket, spec, &ids);
     let config = spec.scorer.config().expect("validated");
     let mut stored = stored_scores(&cx.output, &partition, context);
+    let (mut scored, mut reused, mut trajectories) = (0u64, 0u64, 0u64);
     let rows: Vec<PdmScoreRow> = scenes
         .iter()
         .map(|scene| match stored.remove(&scene.scenario_id) {
             Some(mut row) => {
                 Progress::add(&cx.progress.reused, 1);
+                reused += 1;
                 rederive(&mut row, &config, &spec.scorer.formula);
                 row
             }
@@ -184,6 +186,8 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
                 let row = scorer.score(scene);
                 Progress::add(&cx.progress.scored, 1);
                 Progress::add(&cx.progress.trajectories, row.vocabulary_size() as u64 + 1);
+                scored += 1;
+                trajectories += row.vocabulary_size() as u64 + 1;
                 row
             }
         })
@@ -213,6 +217,10 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
         c.scored += 1;
         c.kept += u64::from(member.kept);
     }
+    ledger.scored += scored;
+    ledger.reused += reused;
+    ledger.failed += errors.len() as u64;
+    ledger.trajectories += trajectories;
     ledger.errors.extend(errors);
     ledger.time("step 2", started, rows.len() as u64);
     members
@@ -238,29 +246,37 @@ pub fn split_datasets(members: &[Member], seed: u64, collision_test: f64, regula
     rows
 }
 
-/// Runs the dataflow on `workers` threads of this process.
+/// What leaves the scoring stage for worker 0: memberships, then each worker's ledger.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum Outcome {
+    Member(Member),
+    Report(Box<Ledger>),
+}
+
+/// Runs the dataflow on the topology's workers (this process's threads, connected to the other
+/// processes when there are several). Returns the run's merged ledger on the process that
+/// holds worker 0, `None` on the others.
 pub fn execute(
     prepared: Arc<Prepared>,
     location: Location,
-    workers: usize,
-    ledger: Arc<Mutex<Ledger>>,
+    topology: &cluster::Topology,
     progress: Arc<Progress>,
-) -> Result<()> {
-    let guards = timely::execute(timely::Config::process(workers), move |worker| {
+) -> Result<Option<Ledger>> {
+    let config = topology.timely_config();
+    let guards = timely::execute(config, move |worker| {
         let (index, peers) = (worker.index(), worker.peers());
+        let ledger = Arc::new(Mutex::new(Ledger::default()));
+        let merged: Rc<std::cell::RefCell<Option<Ledger>>> = Rc::default();
         let output = match Output::open(&location) {
             Ok(output) => output,
             Err(e) => {
+                // The dataflow must still be built and run so that the peers finish.
                 ledger.lock().expect("ledger lock").fatal.get_or_insert(e.to_string());
-                return;
+                Output::open(&Location::Local(std::env::temp_dir().join("collisiongen-unwritable")))
+                    .expect("a temporary folder opens")
             }
         };
-        let cx = Rc::new(WorkerContext {
-            prepared: prepared.clone(),
-            output,
-            ledger: ledger.clone(),
-            progress: progress.clone(),
-        });
+        let cx = Rc::new(WorkerContext { prepared: prepared.clone(), output, ledger, progress: progress.clone() });
         let parts = prepared.spec.output.parts;
         let shards: Vec<u32> = (0..parts).filter(|s| *s as usize % peers == index).collect();
         let regular: Vec<Job> = (0..prepared.regular.len())
@@ -270,83 +286,110 @@ pub fn execute(
                 kind: JobKind::Regular { sample: i as u32 },
             })
             .collect();
-        worker.dataflow::<u64, _, _>(|scope| {
+        let probe = worker.dataflow::<u64, _, _>(|scope| {
             let step1 = cx.clone();
             let survivors = shards
                 .to_stream(scope)
                 .flat_map(move |shard| if step1.failed() { Vec::new() } else { step1_shard(&step1, shard) });
             let step2 = cx.clone();
             let split = cx.clone();
+            let result = merged.clone();
             survivors
                 .concat(regular.to_stream(scope))
                 .exchange(|job: &Job| job.bucket as u64)
-                .unary_frontier::<CapacityContainerBuilder<Vec<Member>>, _, _, _>(Pipeline, "ScoreBuckets", |cap, _| {
-                    let mut capability = Some(cap);
-                    let mut buckets: BTreeMap<u32, Vec<Job>> = BTreeMap::new();
-                    move |(input, frontier), output| {
-                        input.for_each_stamp(|_, data| {
-                            for batch in data {
-                                for job in batch.drain(..) {
-                                    Progress::add(&step2.progress.queued, 1);
-                                    buckets.entry(job.bucket).or_default().push(job);
+                .unary_frontier::<CapacityContainerBuilder<Vec<Outcome>>, _, _, _>(
+                    Pipeline,
+                    "ScoreBuckets",
+                    |cap, _| {
+                        let mut capability = Some(cap);
+                        let mut buckets: BTreeMap<u32, Vec<Job>> = BTreeMap::new();
+                        move |(input, frontier), output| {
+                            input.for_each_stamp(|_, data| {
+                                for batch in data {
+                                    for job in batch.drain(..) {
+                                        Progress::add(&step2.progress.queued, 1);
+                                        buckets.entry(job.bucket).or_default().push(job);
+                                    }
                                 }
-                            }
-                        });
-                        if frontier.is_empty()
-                            && let Some(cap) = capability.take()
-                        {
-                            // Every worker's step 1 is done: score bucket by bucket, so that
-                            // only one bucket's tensors are in memory at a time.
-                            let scorer =
-                                Scorer::new(&step2.prepared, step2.prepared.spec.scorer.config().expect("validated"));
-                            let mut session = output.session(&cap);
-                            for (bucket, jobs) in std::mem::take(&mut buckets) {
-                                if step2.failed() {
-                                    break;
+                            });
+                            if frontier.is_empty()
+                                && let Some(cap) = capability.take()
+                            {
+                                // Every worker's step 1 is done: score bucket by bucket, so that
+                                // only one bucket's tensors are in memory at a time.
+                                let scorer = Scorer::new(
+                                    &step2.prepared,
+                                    step2.prepared.spec.scorer.config().expect("validated"),
+                                );
+                                let mut session = output.session(&cap);
+                                for (bucket, jobs) in std::mem::take(&mut buckets) {
+                                    if step2.failed() {
+                                        break;
+                                    }
+                                    for member in score_bucket(&step2, &scorer, bucket, jobs) {
+                                        session.give(Outcome::Member(member));
+                                    }
                                 }
-                                for member in score_bucket(&step2, &scorer, bucket, jobs) {
-                                    session.give(member);
-                                }
+                                let report = std::mem::take(&mut *step2.ledger.lock().expect("ledger lock"));
+                                session.give(Outcome::Report(Box::new(report)));
                             }
                         }
-                    }
-                })
-                .exchange(|_: &Member| 0)
+                    },
+                )
+                .exchange(|_: &Outcome| 0)
                 .unary_frontier::<CapacityContainerBuilder<Vec<()>>, _, _, _>(Pipeline, "SplitDatasets", |cap, _| {
                     let mut capability = Some(cap);
                     let mut members = Vec::new();
+                    let mut ledger = Ledger::default();
                     move |(input, frontier), _output| {
                         input.for_each_stamp(|_, data| {
                             for batch in data {
-                                members.append(batch);
+                                for outcome in batch.drain(..) {
+                                    match outcome {
+                                        Outcome::Member(m) => members.push(m),
+                                        Outcome::Report(r) => ledger.merge(*r),
+                                    }
+                                }
                             }
                         });
-                        if frontier.is_empty()
-                            && capability.take().is_some()
-                            && index == 0
-                            && !split.failed()
-                            && split.prepared.spec.run.scores()
-                        {
+                        if frontier.is_empty() && capability.take().is_some() && index == 0 {
                             let spec = &split.prepared.spec;
-                            let rows = split_datasets(
-                                &members,
-                                spec.seed,
-                                spec.split.collision_test_fraction,
-                                spec.split.regular_test_fraction,
-                            );
-                            let key = content_key(&rows);
-                            if let Err(e) = commit::<DatasetRow>(&split.output, &split.ledger, None, &key, &rows) {
-                                split.fail(e);
+                            let merged_ledger = Mutex::new(std::mem::take(&mut ledger));
+                            if merged_ledger.lock().expect("ledger lock").fatal.is_none() && spec.run.scores() {
+                                let rows = split_datasets(
+                                    &members,
+                                    spec.seed,
+                                    spec.split.collision_test_fraction,
+                                    spec.split.regular_test_fraction,
+                                );
+                                if let Err(e) = commit::<DatasetRow>(
+                                    &split.output,
+                                    &merged_ledger,
+                                    None,
+                                    &content_key(&rows),
+                                    &rows,
+                                ) {
+                                    merged_ledger.lock().expect("ledger lock").fatal.get_or_insert(e);
+                                }
                             }
+                            *result.borrow_mut() = Some(merged_ledger.into_inner().expect("ledger lock"));
                         }
                     }
                 })
-                .probe();
+                .probe()
+                .0
         });
+        while !probe.done() {
+            worker.step();
+        }
+        merged.borrow_mut().take()
     })
     .map_err(|e| anyhow!("starting the timely workers: {e}"))?;
+    let mut leader = None;
     for result in guards.join() {
-        result.map_err(|e| anyhow!("a worker stopped: {e}"))?;
+        if let Some(ledger) = result.map_err(|e| anyhow!("a worker stopped: {e}"))? {
+            leader = Some(ledger);
+        }
     }
-    Ok(())
+    Ok(leader)
 }

@@ -40,7 +40,7 @@ impl Progress {
 }
 
 /// Counts per dataset and origin (prompt set or log source).
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct Counts {
     pub candidates: u64,
     pub passed_step1: u64,
@@ -49,20 +49,27 @@ pub struct Counts {
 }
 
 /// Busy seconds and items of one stage, summed over workers.
-#[derive(Debug, Default, Clone, Copy)]
+#[derive(Debug, Default, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct StageTime {
     pub seconds: f64,
     pub items: u64,
 }
 
-#[derive(Default)]
+/// What one worker did; the workers' ledgers meet on worker 0 (across processes too, through
+/// the dataflow), which merges them into the run's.
+#[derive(Debug, Default, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Ledger {
     pub tables: BTreeMap<String, TableSummary>,
     pub parts_written: u64,
     pub parts_reused: u64,
     pub errors: Vec<ErrorRow>,
     pub counts: BTreeMap<(String, String), Counts>,
-    pub stages: BTreeMap<&'static str, StageTime>,
+    pub stages: BTreeMap<String, StageTime>,
+    /// Scenarios simulated, reused from stored rows, without a scoring scene; trajectories.
+    pub scored: u64,
+    pub reused: u64,
+    pub failed: u64,
+    pub trajectories: u64,
     /// The first failure that stops the run (an output that cannot be written).
     pub fatal: Option<String>,
 }
@@ -72,10 +79,42 @@ impl Ledger {
         self.counts.entry((dataset.to_string(), origin.to_string())).or_default()
     }
 
-    pub fn time(&mut self, stage: &'static str, started: Instant, items: u64) {
-        let entry = self.stages.entry(stage).or_default();
+    pub fn time(&mut self, stage: &str, started: Instant, items: u64) {
+        let entry = self.stages.entry(stage.to_string()).or_default();
         entry.seconds += started.elapsed().as_secs_f64();
         entry.items += items;
+    }
+
+    /// Adds another worker's ledger to this one.
+    pub fn merge(&mut self, other: Ledger) {
+        for (table, summary) in other.tables {
+            let entry = self.tables.entry(table).or_insert_with(|| TableSummary { rows: 0, parts: Vec::new() });
+            entry.rows += summary.rows;
+            entry.parts.extend(summary.parts);
+            entry.parts.sort();
+        }
+        self.parts_written += other.parts_written;
+        self.parts_reused += other.parts_reused;
+        self.errors.extend(other.errors);
+        for (key, c) in other.counts {
+            let entry = self.counts.entry(key).or_default();
+            entry.candidates += c.candidates;
+            entry.passed_step1 += c.passed_step1;
+            entry.scored += c.scored;
+            entry.kept += c.kept;
+        }
+        for (stage, t) in other.stages {
+            let entry = self.stages.entry(stage).or_default();
+            entry.seconds += t.seconds;
+            entry.items += t.items;
+        }
+        self.scored += other.scored;
+        self.reused += other.reused;
+        self.failed += other.failed;
+        self.trajectories += other.trajectories;
+        if self.fatal.is_none() {
+            self.fatal = other.fatal;
+        }
     }
 
     fn record(&mut self, table: &str, key: String, rows: u64) {
@@ -119,7 +158,11 @@ pub fn commit<T: Table>(
 /// A live display on stderr (hidden when stderr is not a terminal), until `finished` is set.
 pub fn display(progress: &Progress, finished: &std::sync::atomic::AtomicBool) {
     let started = Instant::now();
-    let bar = indicatif::ProgressBar::new(0);
+    let bar = if std::env::var("COLLISIONGEN_PROGRESS").is_ok_and(|v| v == "off") {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} (eta {eta}) {msg}")
             .expect("a valid template"),

@@ -93,19 +93,20 @@ fn sweep(output: &Output, ledger: &Ledger) -> Result<usize> {
     Ok(removed)
 }
 
-/// Runs a spec into its output location with `workers` timely workers.
-pub fn run(spec: JobSpec, workers: usize) -> Result<RunReport> {
-    if workers == 0 {
-        bail!("-w/--workers must be at least 1");
-    }
+/// Runs a spec into its output location on a topology (one process's workers, or one process
+/// of several). The process holding worker 0 commits the inputs, the errors and the manifest and
+/// returns the report; the others return `None` once their share is done.
+pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunReport>> {
     let started = Instant::now();
     let mut run = crate::provenance::Run::start(serde_json::to_value(&spec).expect("serialisable"));
     let location = Location::parse(&spec.output.location)?;
     let output = Output::open(&location).with_context(|| format!("opening output location {location}"))?;
     let prepared = Arc::new(Prepared::new(spec)?);
     run.manifest.inputs = prepared.inputs.clone();
-    let ledger = Arc::new(Mutex::new(Ledger::default()));
-    commit_inputs(&output, &ledger, &prepared).map_err(anyhow::Error::msg)?;
+    let inputs_ledger = Mutex::new(Ledger::default());
+    if topology.is_leader() {
+        commit_inputs(&output, &inputs_ledger, &prepared).map_err(anyhow::Error::msg)?;
+    }
     let prepare_s = started.elapsed().as_secs_f64();
 
     let progress = Arc::new(Progress::default());
@@ -116,13 +117,14 @@ pub fn run(spec: JobSpec, workers: usize) -> Result<RunReport> {
         std::thread::spawn(move || ledger::display(&progress, &finished))
     };
     let dataflow_started = Instant::now();
-    let result = dataflow::execute(prepared.clone(), location, workers, ledger.clone(), progress.clone());
+    let result = dataflow::execute(prepared.clone(), location, topology, progress.clone());
     finished.store(true, std::sync::atomic::Ordering::Relaxed);
     let _ = display.join();
-    result?;
+    let Some(merged) = result? else { return Ok(None) };
     let dataflow_s = dataflow_started.elapsed().as_secs_f64();
 
-    let mut ledger = std::mem::take(&mut *ledger.lock().expect("ledger lock"));
+    let mut ledger = inputs_ledger.into_inner().expect("ledger lock");
+    ledger.merge(merged);
     if let Some(fatal) = &ledger.fatal {
         bail!("the run stopped: {fatal}; committed parts are kept, re-run the same spec to finish");
     }
@@ -140,16 +142,16 @@ pub fn run(spec: JobSpec, workers: usize) -> Result<RunReport> {
         config.insert(
             "run".into(),
             serde_json::json!({
-                "workers": workers, "parts_written": ledger.parts_written, "parts_reused": ledger.parts_reused,
+                "workers": topology.workers, "processes": topology.processes,
+                "parts_written": ledger.parts_written, "parts_reused": ledger.parts_reused,
                 "parts_removed": removed, "prepare_s": prepare_s, "dataflow_s": dataflow_s,
-                "scenarios_scored": Progress::get(&progress.scored),
-                "scenarios_reused": Progress::get(&progress.reused),
-                "trajectories_simulated": Progress::get(&progress.trajectories),
+                "scenarios_scored": ledger.scored,
+                "scenarios_reused": ledger.reused,
+                "trajectories_simulated": ledger.trajectories,
             }),
         );
     }
-    let (scored, reused, trajectories) =
-        (Progress::get(&progress.scored), Progress::get(&progress.reused), Progress::get(&progress.trajectories));
+    let (scored, reused, trajectories) = (ledger.scored, ledger.reused, ledger.trajectories);
     run.finish(&output)?;
-    Ok(RunReport { ledger, scored, reused, trajectories, prepare_s, dataflow_s, workers })
+    Ok(Some(RunReport { ledger, scored, reused, trajectories, prepare_s, dataflow_s, workers: topology.peers() }))
 }
