@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 
 use crate::pipeline::run as run_pipeline;
@@ -21,20 +21,22 @@ pub enum BenchCommand {
     Pipeline(PipelineArgs),
 }
 
-/// Run a job spec from scratch with each worker count and print the throughput per stage.
+/// Run a job spec from scratch on each topology and print the throughput per stage.
 ///
-/// Each run writes to a fresh temporary folder (nothing is reused), so the times are those of a
-/// first run: step 1 in candidates per second, step 2 in scenarios and trajectories per second
-/// of wall time, and the speed-up over the first worker count. Ends with the peak RSS of this
-/// process (the largest run's).
+/// A topology is PxW: P processes of W worker threads (1x2 runs in this process; 2x1 starts
+/// two processes connected on loopback, as `collisiongen cluster local` does). Each run writes
+/// to a fresh temporary folder (nothing is reused), so the times are those of a first run:
+/// step 1 in candidates per second, step 2 in trajectories per second of wall time, and the
+/// speed-up over the first topology. Ends with the peak RSS of this process.
 ///
-/// Example: collisiongen bench pipeline jobs/specs/demo.toml --workers 1,2
+/// Example: collisiongen bench pipeline jobs/specs/demo.toml --topology 1x1,1x2,2x1
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct PipelineArgs {
     pub spec: PathBuf,
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
-    pub workers: Vec<usize>,
+    /// Topologies PxW (processes × workers each), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1x1,1x2,2x1")]
+    pub topology: Vec<String>,
     /// Override a spec key (repeatable), e.g. --set generator.candidates=1000.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
@@ -46,13 +48,35 @@ fn peak_rss_mb() -> Option<f64> {
     Some(line.split_whitespace().nth(1)?.parse::<f64>().ok()? / 1024.0)
 }
 
+fn parse_topology(text: &str) -> Result<(usize, usize)> {
+    let (p, w) = text.split_once('x').with_context(|| format!("--topology {text}: write PxW, e.g. 2x1"))?;
+    let (p, w): (usize, usize) = (p.parse()?, w.parse()?);
+    if p == 0 || w == 0 {
+        bail!("--topology {text}: processes and workers must be at least 1");
+    }
+    Ok((p, w))
+}
+
+/// (wall s, prepare s, dataflow s, candidates, scored, trajectories) of a run's manifest.
+fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 6]> {
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
+    let run = &manifest["config"]["run"];
+    let number = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0);
+    Ok([
+        wall,
+        number(&run["prepare_s"]),
+        number(&run["dataflow_s"]),
+        number(&manifest["tables"]["candidates"]["rows"]),
+        number(&run["scenarios_scored"]),
+        number(&run["trajectories_simulated"]),
+    ])
+}
+
 pub fn run(args: BenchArgs) -> Result<()> {
     let BenchCommand::Pipeline(args) = args.command;
-    if args.workers.is_empty() || args.workers.contains(&0) {
-        bail!("--workers: a list of worker counts ≥ 1, e.g. 1,2");
-    }
+    let topologies: Vec<(usize, usize)> = args.topology.iter().map(|t| parse_topology(t)).collect::<Result<_>>()?;
     let mut table = TextTable::new(&[
-        "workers",
+        "processes × workers",
         "wall s",
         "prepare s",
         "dataflow s",
@@ -63,40 +87,42 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "speed-up",
     ]);
     let mut first: Option<f64> = None;
-    for &workers in &args.workers {
+    for (processes, workers) in topologies {
         let dir = tempfile::tempdir()?;
-        let mut overrides = args.overrides.clone();
-        overrides.push(format!("output.location={}", toml::Value::String(dir.path().display().to_string())));
-        let spec = JobSpec::load(&args.spec, &overrides)?;
         let started = std::time::Instant::now();
-        let report = run_pipeline(spec, &cluster::Topology::single(workers)?)?.expect("one process leads");
+        if processes == 1 {
+            let mut overrides = args.overrides.clone();
+            overrides.push(format!("output.location={}", toml::Value::String(dir.path().display().to_string())));
+            let spec = JobSpec::load(&args.spec, &overrides)?;
+            run_pipeline(spec, &cluster::Topology::single(workers)?)?.expect("one process leads");
+        } else {
+            let mut command = std::process::Command::new(std::env::current_exe()?);
+            command.args(["cluster", "local"]).arg(&args.spec);
+            command.args(["--processes", &processes.to_string(), "--workers", &workers.to_string(), "--out"]);
+            command.arg(dir.path());
+            for set in &args.overrides {
+                command.args(["--set", set]);
+            }
+            let output = command.output()?;
+            if !output.status.success() {
+                bail!("{processes}x{workers}: {}", String::from_utf8_lossy(&output.stderr));
+            }
+        }
         let wall = started.elapsed().as_secs_f64();
+        let [wall, prepare, dataflow, candidates, scored, trajectories] = manifest_figures(dir.path(), wall)?;
         let base = *first.get_or_insert(wall);
-        let candidates = report.ledger.tables.get("candidates").map_or(0, |t| t.rows);
         table.row(vec![
-            workers.to_string(),
+            format!("{processes} × {workers}"),
             format!("{wall:.2}"),
-            format!("{:.2}", report.prepare_s),
-            format!("{:.2}", report.dataflow_s),
-            candidates.to_string(),
-            report.scored.to_string(),
-            report.trajectories.to_string(),
-            format!("{:.0}", report.trajectories as f64 / report.dataflow_s.max(1e-9)),
+            format!("{prepare:.2}"),
+            format!("{dataflow:.2}"),
+            format!("{candidates:.0}"),
+            format!("{scored:.0}"),
+            format!("{trajectories:.0}"),
+            format!("{:.0}", trajectories / dataflow.max(1e-9)),
             format!("{:.2}×", base / wall),
         ]);
-        let mut stages = TextTable::new(&["  stage", "items", "busy s", "items / busy s (one worker)"]);
-        for (stage, time) in &report.ledger.stages {
-            stages.row(vec![
-                format!("  {stage}"),
-                time.items.to_string(),
-                format!("{:.2}", time.seconds),
-                format!("{:.1}", time.items as f64 / time.seconds.max(1e-9)),
-            ]);
-        }
-        println!("{workers} worker(s):");
-        print!("{}", stages.render());
     }
-    println!();
     print!("{}", table.render());
     if let Some(mb) = peak_rss_mb() {
         println!("peak RSS of this process: {mb:.0} MB");
