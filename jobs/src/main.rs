@@ -5,6 +5,7 @@
 
 mod commands;
 mod generation;
+mod llm;
 mod pipeline;
 mod provenance;
 mod rescore;

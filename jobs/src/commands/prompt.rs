@@ -1,6 +1,6 @@
 //! `collisiongen prompt` and `collisiongen prompts`: interpret a description, list the library.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use operators::interpret::by_name;
 use operators::prompts::{PromptSet, library};
@@ -8,7 +8,8 @@ use operators::z::print_lctgen;
 
 /// Turn a collision description into the structured representation z.
 ///
-/// Reads PROMPT (English text, or LCTGen's format with --interpreter structured). Prints z in
+/// Reads PROMPT or --file (English text; with --interpreter structured, z itself in LCTGen's
+/// format or as YAML: summary, agents as 8-integer rows with the ego first, map). Prints z in
 /// LCTGen's interpreter format (Summary, Explanation, Actor Vector with the ego as V1 and the
 /// striker as V2, Map Vector; distances in 5 m bins, speeds in 2.5 m/s bins), then the phrases
 /// the interpreter used and those it could not use. Writes nothing.
@@ -17,14 +18,30 @@ use operators::z::print_lctgen;
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct PromptArgs {
-    pub prompt: String,
+    #[arg(required_unless_present = "file")]
+    pub prompt: Option<String>,
+    /// Read the prompt (or the structured z) from a file.
+    #[arg(long, conflicts_with = "prompt")]
+    pub file: Option<std::path::PathBuf>,
+    /// `rules` (English), `structured` (z as LCTGen text or YAML) or `llm` (an OpenAI-compatible
+    /// endpoint: COLLISIONGEN_LLM_BASE_URL, COLLISIONGEN_LLM_MODEL, COLLISIONGEN_LLM_API_KEY,
+    /// answers cached in COLLISIONGEN_LLM_CACHE, default out/llm-cache).
     #[arg(long, default_value = "rules")]
     pub interpreter: String,
 }
 
 pub fn run(args: PromptArgs) -> Result<()> {
-    let interpreter = by_name(&args.interpreter)?;
-    let interpretation = interpreter.interpret(&args.prompt)?;
+    let prompt = match (&args.prompt, &args.file) {
+        (_, Some(path)) => std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+        (Some(text), None) => text.clone(),
+        (None, None) => bail!("give a PROMPT or --file"),
+    };
+    let interpreter: Box<dyn operators::interpret::Interpreter> = if args.interpreter == "llm" {
+        Box::new(crate::llm::LlmInterpreter::from_env()?)
+    } else {
+        by_name(&args.interpreter)?
+    };
+    let interpretation = interpreter.interpret(&prompt)?;
     let explanation = interpretation.explanation.iter().map(|l| format!("- {l}")).collect::<Vec<_>>().join("\n");
     print!("{}", print_lctgen(&interpretation.summary, &explanation, &interpretation.z));
     println!("\nused: {}", interpretation.used.join(" | "));

@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context, Result, bail};
 use operators::interpret::Interpretation;
-use operators::interpret::rules::interpret;
 use operators::prompts::{Prompt, library};
 use operators::regions::{RegionParams, enumerate_map_regions};
 use pdm::scene::Proposal;
@@ -169,10 +168,14 @@ impl Prepared {
 
         // Prompts of every set, interpreted once.
         let sets = spec.prompt_sets()?;
+        let interpreter: Box<dyn operators::interpret::Interpreter> = match spec.prompts.interpreter.as_str() {
+            "llm" => Box::new(crate::llm::LlmInterpreter::from_env()?),
+            _ => Box::new(operators::interpret::rules::Rules),
+        };
         let mut prompts = Vec::new();
         for set in &sets {
             for prompt in library(*set, spec.prompts.per_set, spec.seed) {
-                let interpretation = match interpret(&prompt.text) {
+                let interpretation = match interpreter.interpret(&prompt.text) {
                     Ok(i) => Some(i),
                     Err(e) => {
                         errors.push(ErrorRow::new("interpret", "prompts", &prompt.prompt_id, e.to_string()));

@@ -92,7 +92,8 @@ pub struct Prompts {
     pub sets: Vec<String>,
     /// Distinct prompts drawn from each set's templates.
     pub per_set: usize,
-    /// Text to z: `rules` (the offline interpreter).
+    /// Text to z: `rules` (the offline interpreter) or `llm` (an OpenAI-compatible endpoint; see
+    /// `collisiongen prompt --help`).
     pub interpreter: String,
 }
 
@@ -396,8 +397,12 @@ impl JobSpec {
         self.prompt_sets()?;
         self.filter.thresholds()?;
         self.scorer.config()?;
-        if self.prompts.interpreter != "rules" {
-            bail!("prompts.interpreter = {:?}: only \"rules\" is built into this version", self.prompts.interpreter);
+        if !["rules", "llm"].contains(&self.prompts.interpreter.as_str()) {
+            bail!(
+                "prompts.interpreter = {:?}: use \"rules\" (offline) or \"llm\" (an OpenAI-compatible endpoint from \
+                 COLLISIONGEN_LLM_BASE_URL / _MODEL / _API_KEY, answers cached in COLLISIONGEN_LLM_CACHE)",
+                self.prompts.interpreter
+            );
         }
         if self.prompts.per_set == 0 || self.prompts.sets.is_empty() {
             bail!("prompts: at least one set and prompts.per_set ≥ 1 are needed");

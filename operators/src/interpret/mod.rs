@@ -2,7 +2,7 @@
 //!
 //! All implement [`Interpreter`] and are selected by name ([`by_name`]):
 //! * `rules` — an offline, deterministic reader of English collision descriptions;
-//! * `structured` — z given directly, in LCTGen's text format.
+//! * `structured` — z given directly, in LCTGen's text format or as YAML ([`crate::z::parse_yaml`]).
 
 pub mod rules;
 
@@ -73,7 +73,7 @@ pub trait Interpreter: Send + Sync {
     fn interpret(&self, prompt: &str) -> Result<Interpretation, InterpretError>;
 }
 
-/// z given directly in LCTGen's text format.
+/// z given directly: LCTGen's text format (it starts with `Summary:`) or YAML.
 pub struct Structured;
 
 impl Interpreter for Structured {
@@ -82,12 +82,17 @@ impl Interpreter for Structured {
     }
 
     fn interpret(&self, prompt: &str) -> Result<Interpretation, InterpretError> {
-        let (summary, explanation, z) = parse_lctgen(prompt, Bins::TEXT)?;
+        let (summary, explanation, z) = if prompt.trim_start().starts_with("Summary:") {
+            let (summary, explanation, z) = parse_lctgen(prompt, Bins::TEXT)?;
+            (summary, explanation.lines().map(str::to_string).collect(), z)
+        } else {
+            crate::z::parse_yaml(prompt).map_err(InterpretError::Invalid)?
+        };
         Ok(Interpretation {
             striker: (z.agents.len() > 1).then_some(1),
             z,
             summary,
-            explanation: explanation.lines().map(str::to_string).collect(),
+            explanation,
             impact_side: None,
             impact_time_s: None,
             used: vec!["LCTGen actor and map vectors".into()],

@@ -6,8 +6,10 @@
 //! conversion between them is explicit ([`Z::rebin`]).
 
 mod text;
+mod yaml;
 
-pub use text::{ParseError, parse_lctgen, print_lctgen};
+pub use text::{ParseError, agent_from_ints, map_from_ints, parse_lctgen, print_lctgen};
+pub use yaml::parse_yaml;
 
 /// Maximum agents in a scene, ego included (LCTGen's `MAX_AGENT_NUM`).
 pub const MAX_AGENTS: usize = 32;

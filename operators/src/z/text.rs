@@ -88,21 +88,7 @@ pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), Parse
         if v.len() != 8 {
             return Err(err(i, &format!("an agent vector has 8 integers, found {}", v.len())));
         }
-        let quadrant = if v[0] == -1 {
-            None
-        } else {
-            Some(Quadrant::from_id(v[0]).ok_or_else(|| err(i, "quadrant must be -1 (ego) or 0..3"))?)
-        };
-        let direction = Direction::from_id(v[2]).ok_or_else(|| err(i, "direction must be 0..3"))?;
-        let mut actions = [None; 4];
-        for (slot, id) in actions.iter_mut().zip(&v[4..8]) {
-            *slot = if *id == -1 {
-                None
-            } else {
-                Some(Action::from_id(*id).ok_or_else(|| err(i, "actions must be -1 or 0..7"))?)
-            };
-        }
-        agents.push(AgentVector { quadrant, distance_bin: v[1], direction, speed_bin: v[3], actions });
+        agents.push(agent_from_ints(&v).map_err(|m| err(i, &m))?);
         i += 1;
     }
     if i == lines.len() {
@@ -114,14 +100,7 @@ pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), Parse
     if name != "Map" || m.len() != 6 {
         return Err(err(i, "expected `- 'Map': [6 integers]`"));
     }
-    let map = MapVector {
-        same_direction_lanes: m[0],
-        opposite_direction_lanes: m[1],
-        perpendicular_up_lanes: m[2],
-        perpendicular_down_lanes: m[3],
-        intersection_distance_bin: m[4],
-        ego_lane: m[5],
-    };
+    let map = map_from_ints(&m);
     let map_line = i;
     i += 1;
     skip_blank(&mut i);
@@ -134,6 +113,34 @@ pub fn parse_lctgen(text: &str, bins: Bins) -> Result<(String, String, Z), Parse
         explanation.pop();
     }
     Ok((summary, explanation.join("\n"), z))
+}
+
+/// An agent row from its 8 integers (ranges of the categorical columns checked here, bins by
+/// [`Z::validate`]).
+pub fn agent_from_ints(v: &[i32]) -> Result<AgentVector, String> {
+    if v.len() != 8 {
+        return Err(format!("an agent vector has 8 integers, found {}", v.len()));
+    }
+    let quadrant =
+        if v[0] == -1 { None } else { Some(Quadrant::from_id(v[0]).ok_or("quadrant must be -1 (ego) or 0..3")?) };
+    let direction = Direction::from_id(v[2]).ok_or("direction must be 0..3")?;
+    let mut actions = [None; 4];
+    for (slot, id) in actions.iter_mut().zip(&v[4..8]) {
+        *slot = if *id == -1 { None } else { Some(Action::from_id(*id).ok_or("actions must be -1 or 0..7")?) };
+    }
+    Ok(AgentVector { quadrant, distance_bin: v[1], direction, speed_bin: v[3], actions })
+}
+
+/// The map vector from its 6 integers (the caller checks there are 6).
+pub fn map_from_ints(m: &[i32]) -> MapVector {
+    MapVector {
+        same_direction_lanes: m[0],
+        opposite_direction_lanes: m[1],
+        perpendicular_up_lanes: m[2],
+        perpendicular_down_lanes: m[3],
+        intersection_distance_bin: m[4],
+        ego_lane: m[5],
+    }
 }
 
 fn list(values: &[i32]) -> String {
