@@ -20,6 +20,7 @@ pub mod realism;
 pub mod regions;
 pub mod render;
 pub mod retrieval;
+pub mod scr;
 pub mod step1;
 pub mod vocab;
 pub mod z;

@@ -13,6 +13,7 @@ use schemas::{LaneRow, SceneRow};
 
 use super::{lanes_by_map, open_output};
 use crate::summary::TextTable;
+use operators::scr::{AgentBoxes, scenario_collision_rate};
 
 /// Measure how real decoded scenes look: encode real log windows into z, decode them again on
 /// the region around the real ego, and compare with the real agents.
@@ -22,7 +23,9 @@ use crate::summary::TextTable;
 /// bins), decodes it with the lane decoder and with a naive baseline (uniform lane placement,
 /// constant velocity), and prints MMD (position, heading, velocity, size; LCTGen's kernel, mean
 /// over windows) and mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched
-/// pairs), lower is better. Writes nothing.
+/// pairs), lower is better, and LCTGen's scenario collision rate (SCR: the share of agents
+/// whose padded box overlaps another's with IoU > 0.1 at some frame) beside the real logs'.
+/// Writes nothing.
 ///
 /// Example: collisiongen realism out/demo --seed 1
 #[derive(Args)]
@@ -36,14 +39,16 @@ pub struct RealismArgs {
 #[derive(Default)]
 struct Totals {
     windows: usize,
+    scr_sum: f64,
     mmd_sums: [f64; 4],
     mmd_counts: [usize; 4],
     displacements: Vec<(f64, f64)>,
 }
 
 impl Totals {
-    fn add(&mut self, realism: WindowRealism) {
+    fn add(&mut self, realism: WindowRealism, scr: f64) {
         self.windows += 1;
+        self.scr_sum += scr;
         for (i, value) in realism.mmd.iter().enumerate() {
             if value.is_finite() {
                 self.mmd_sums[i] += value;
@@ -62,8 +67,34 @@ impl Totals {
         row.push(format!("{:.2}", self.displacements.iter().map(|d| d.0).sum::<f64>() / n));
         row.push(format!("{:.2}", self.displacements.iter().map(|d| d.1).sum::<f64>() / n));
         row.push(self.displacements.len().to_string());
+        row.push(format!("{:.3}", self.scr_sum / self.windows.max(1) as f64));
         row
     }
+}
+
+fn decoded_scr(agents: &[operators::decode::DecodedAgent]) -> f64 {
+    let boxes: Vec<AgentBoxes> = agents
+        .iter()
+        .map(|a| AgentBoxes {
+            length_m: a.length_m,
+            width_m: a.width_m,
+            poses: (0..a.x.len()).map(|k| Some([a.x[k], a.y[k], a.heading[k]])).collect(),
+        })
+        .collect();
+    scenario_collision_rate(&boxes)
+}
+
+fn real_scr(window: &operators::realism::RealWindow) -> f64 {
+    let boxes: Vec<AgentBoxes> = window
+        .agents
+        .iter()
+        .map(|a| AgentBoxes {
+            length_m: a.length_m,
+            width_m: a.width_m,
+            poses: (0..a.x.len()).map(|k| a.valid[k].then(|| [a.x[k], a.y[k], a.heading[k]])).collect(),
+        })
+        .collect();
+    scenario_collision_rate(&boxes)
 }
 
 pub fn run(args: RealismArgs) -> Result<()> {
@@ -74,6 +105,7 @@ pub fn run(args: RealismArgs) -> Result<()> {
     let decoder = LaneDecoder::with_sizes(sizes.clone());
     let params = RegionParams::default();
     let (mut ours, mut baseline) = (Totals::default(), Totals::default());
+    let mut real = (0usize, 0.0f64);
     let mut skipped = 0usize;
     for scene in &scenes {
         let Some(lanes) = lanes_by_map.get(&scene.map_id) else { continue };
@@ -99,13 +131,16 @@ pub fn run(args: RealismArgs) -> Result<()> {
             };
             let seed = operators::prompts::splitmix(args.seed, (w as u64) << 32 | window.start_step as u64);
             match decoder.decode(&interpretation, &region, lanes, seed) {
-                Ok(scenario) => ours.add(window_realism(&window, &scenario.agents)),
+                Ok(scenario) => ours.add(window_realism(&window, &scenario.agents), decoded_scr(&scenario.agents)),
                 Err(_) => {
                     skipped += 1;
                     continue;
                 }
             }
-            baseline.add(window_realism(&window, &naive_baseline(&z, &region, &sizes, seed)));
+            let naive = naive_baseline(&z, &region, &sizes, seed);
+            baseline.add(window_realism(&window, &naive), decoded_scr(&naive));
+            real.0 += 1;
+            real.1 += real_scr(&window);
         }
     }
     let mut table = TextTable::new(&[
@@ -118,9 +153,14 @@ pub fn run(args: RealismArgs) -> Result<()> {
         "mADE m",
         "mFDE m",
         "matched pairs",
+        "SCR",
     ]);
     table.row(ours.row("lane decoder"));
     table.row(baseline.row("naive baseline"));
+    let mut logs = vec!["real logs".to_string(), real.0.to_string()];
+    logs.extend(std::iter::repeat_n("-".to_string(), 7));
+    logs.push(format!("{:.3}", real.1 / real.0.max(1) as f64));
+    table.row(logs);
     print!("{}", table.render());
     if skipped > 0 {
         eprintln!("warning: {skipped} windows had no region or could not be decoded and were skipped");
