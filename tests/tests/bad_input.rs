@@ -42,6 +42,8 @@ fn every_broken_file_is_reported_and_the_rest_lands() {
     assert_error(&c, "sensor_log_bad_feather/annotations.feather", "not an Arrow IPC");
     // A file that once made arrow-ipc's reader panic (found by the av2_feather fuzz target).
     assert_error(&c, "sensor_log_fuzz_crash/annotations.feather", "Arrow IPC");
+    // A compressed buffer whose length prefix claims 83 PB: refused before arrow-ipc allocates.
+    assert_error(&c, "sensor_log_fuzz_alloc/annotations.feather", "claims 83357427355778368 bytes uncompressed");
 
     // Files with bad records: the record is reported, the rest lands.
     assert_error(&c, "log_map_archive_wrong_types.json", "lane_segments[3]");

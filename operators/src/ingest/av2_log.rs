@@ -208,7 +208,58 @@ pub fn parse_csv(
     Ok((scene, problems.errors))
 }
 
+/// Compressed buffers larger than this many times the file (plus 1 MiB) are refused before
+/// decoding: LZ4 and zstd rarely exceed 10× on these logs, and the length comes from the file.
+const MAX_EXPANSION: u64 = 256;
+
+/// Checks the uncompressed length that prefixes every compressed body buffer of an IPC file
+/// against the file's size. arrow-ipc allocates that length before decompressing, so a corrupt
+/// prefix (fuzzing found one claiming a petabyte) would abort the process, which no
+/// `catch_unwind` can stop. Anything this walk cannot follow is left to arrow-ipc's own errors.
+fn check_compressed_lengths(bytes: &[u8]) -> Result<(), String> {
+    use arrow::ipc::{root_as_footer, root_as_message};
+    let len = bytes.len();
+    let limit = (len as u64).saturating_mul(MAX_EXPANSION).saturating_add(1 << 20);
+    let read_i32 = |at: usize| bytes.get(at..at + 4).map(|b| i32::from_le_bytes(b.try_into().expect("4 bytes")));
+    let read_i64 = |at: usize| bytes.get(at..at + 8).map(|b| i64::from_le_bytes(b.try_into().expect("8 bytes")));
+    let Some(footer_len) = len.checked_sub(10).and_then(read_i32).filter(|n| *n > 0) else { return Ok(()) };
+    let Some(footer) = (len - 10).checked_sub(footer_len as usize).and_then(|start| bytes.get(start..len - 10)) else {
+        return Ok(());
+    };
+    let Ok(footer) = root_as_footer(footer) else { return Ok(()) };
+    for block in footer.recordBatches().iter().flatten() {
+        let (Ok(offset), Ok(meta_len)) = (usize::try_from(block.offset()), usize::try_from(block.metaDataLength()))
+        else {
+            continue;
+        };
+        // The metadata is a flatbuffer after a length (after a 0xFFFFFFFF continuation marker
+        // in the current format).
+        let skip = if read_i32(offset) == Some(-1) { 8 } else { 4 };
+        let Some(meta) = bytes.get(offset + skip..offset + meta_len) else { continue };
+        let Ok(message) = root_as_message(meta) else { continue };
+        let Some(batch) = message.header_as_record_batch() else { continue };
+        if batch.compression().is_none() {
+            continue;
+        }
+        let body = offset + meta_len;
+        for buffer in batch.buffers().iter().flatten() {
+            let (Ok(at), true) = (usize::try_from(buffer.offset()), buffer.length() >= 8) else { continue };
+            if let Some(claimed) = body.checked_add(at).and_then(read_i64)
+                && claimed > 0
+                && claimed as u64 > limit
+            {
+                return Err(format!(
+                    "corrupt Arrow IPC file: a compressed buffer claims {claimed} bytes uncompressed, more than \
+                     {MAX_EXPANSION}× the file's {len} bytes"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn read_ipc(bytes: &[u8], source_file: &str) -> Result<Vec<RecordBatch>, ErrorRow> {
+    check_compressed_lengths(bytes).map_err(|message| Problems::file_error(source_file, message))?;
     // arrow-ipc 60 can panic on corrupt files instead of returning an error (fuzzing found an
     // out-of-bounds slice in its reader); a corrupt file must become an `errors` row, so the
     // decoder runs behind `catch_unwind`.
