@@ -252,6 +252,23 @@ fn runs_write_to_s3_and_others_read_them_back() {
     }
     assert_eq!(remote, local_files);
 
+    // An interrupted S3 run (parts that never got written) finishes with the same objects.
+    server.python(
+        "parts = [i.path for i in fs.get_file_info(pyarrow.fs.FileSelector('runs/demo/pdm_scores', recursive=True)) \
+         if i.path.endswith('.parquet')]\nfor path in parts[:2]:\n    fs.delete_file(path)",
+    );
+    run("s3://runs/demo", &[]);
+    let resumed: serde_json::Value =
+        serde_json::from_str(&server.python("print(fs.open_input_stream('runs/demo/manifest.json').read().decode())"))
+            .unwrap();
+    assert_eq!(resumed["config"]["run"]["parts_written"], 2, "only the two lost parts are written again");
+    let relisted = server.python(
+        "for info in fs.get_file_info(pyarrow.fs.FileSelector('runs/demo', recursive=True)):\n    \
+         if info.path.endswith('.parquet'):\n        \
+         print(info.path[len('runs/demo/'):], hashlib.blake2b(fs.open_input_stream(info.path).read()).hexdigest())",
+    );
+    assert_eq!(relisted, listing);
+
     // Two processes writing to S3 produce the same objects.
     let output = run_with_env(
         &["cluster", "local", spec.to_str().unwrap(), "--processes", "2", "--workers", "1", "--out", "s3://runs/two"],
