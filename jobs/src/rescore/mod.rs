@@ -255,14 +255,26 @@ fn apply(worker: &mut timely::worker::Worker, session: &mut Session, views: &mut
     let cause = changed_keys(&session.current, &spec)?;
     views.set(&spec);
     let first = views.settle(worker);
+    println!("{}", if cause.is_empty() { "no setting changed".to_string() } else { cause.join("; ") });
     // Newly admitted scenarios without stored scores: simulate them and feed their rows in.
-    let missing = views::state(&views.changes.borrow().missing);
+    let missing: Vec<String> = views::state(&views.changes.borrow().missing)
+        .into_iter()
+        .filter(|id| !session.failed.contains_key(id))
+        .collect();
+    if !missing.is_empty() {
+        // Say at once what the settings did; only the newcomers' scores are still to come.
+        println!(
+            "{:.2} s: the views have settled; {} newly admitted scenarios to simulate",
+            started.elapsed().as_secs_f64(),
+            missing.len()
+        );
+        print_delta(session, views, first);
+    }
     let before = session.simulated;
     let rows = session.score_missing(&missing, &spec)?;
     views.add_scores(rows);
     views.settle(worker);
     let simulated = session.simulated - before;
-    println!("{}", if cause.is_empty() { "no setting changed".to_string() } else { cause.join("; ") });
     print_delta(session, views, first);
     let written = write::version(session, views, &spec, &cause, first, simulated)?;
     session.current = spec;
