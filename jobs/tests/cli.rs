@@ -219,3 +219,17 @@ fn realism_of_the_decoder_beats_the_naive_baseline_on_real_logs() {
     assert!(ours[5] < naive[5] && ours[6] < naive[6], "mADE / mFDE: {stdout}");
     assert!(ours[1..5].iter().all(|v| (0.0..=2.0).contains(v)), "MMD² of a normalised kernel lies in [0, 2]");
 }
+
+#[test]
+fn fit_writes_the_generator_mixtures_and_motion_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    ok(&["ingest", data_dir().to_str().unwrap(), "--out", out, "-q"]);
+    let stdout = ok(&["fit", out]);
+    let count = |model: &str| stdout.lines().filter(|l| l.starts_with(model)).count();
+    assert_eq!((count("lane_offset"), count("size"), count("speed"), count("motion_mode")), (5, 5, 5, 12), "{stdout}");
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("out/manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["tables"]["generator_fit"]["rows"], 27);
+}

@@ -10,6 +10,7 @@
 //! * [`geom`]: the plane geometry they share.
 
 pub mod decode;
+pub mod fit;
 pub mod geom;
 pub mod ingest;
 pub mod interpret;

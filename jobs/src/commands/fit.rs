@@ -1,0 +1,111 @@
+//! `collisiongen fit`: the generator's attribute mixtures and motion modes from the real logs.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use operators::fit::{ATTRIBUTE_COMPONENTS, MOTION_MODES, attribute_samples, fit_attributes, fit_motion_modes};
+use operators::vocab::{nearest, real_windows};
+use schemas::{GeneratorFitRow, LaneRow, SceneRow};
+use serde_json::json;
+
+use super::{lanes_by_map, open_output};
+use crate::provenance::Run;
+use crate::summary::TextTable;
+
+/// Fit LCTGen's attribute mixtures (K = 5) and motion modes (K′ = 12) on the real logs.
+///
+/// Reads `scenes` and `lanes` of OUT (an ingest output). For every logged vehicle every
+/// --stride steps near a vehicle lane it takes the signed lateral offset and heading offset from
+/// the nearest lane segment, the box size and the speed, and fits one Gaussian mixture per
+/// attribute (EM, linfa-clustering, seeded); it clusters 4 s windows of the same vehicles (own
+/// frame) into motion modes (k-means). Writes the `generator_fit` table to OUT and prints the
+/// components. The lane decoder does not draw from them yet.
+///
+/// Example: collisiongen fit out/demo
+#[derive(Args)]
+#[command(verbatim_doc_comment)]
+pub struct FitArgs {
+    pub out: String,
+    #[arg(long, default_value_t = ATTRIBUTE_COMPONENTS)]
+    pub components: usize,
+    #[arg(long, default_value_t = MOTION_MODES)]
+    pub modes: usize,
+    /// Steps between samples along a track.
+    #[arg(long, default_value_t = 5)]
+    pub stride: usize,
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+}
+
+pub fn run(args: FitArgs) -> Result<()> {
+    let output = open_output(&args.out)?;
+    let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
+    let lanes = lanes_by_map(output.read_table::<LaneRow>()?);
+    let mut run = Run::extend(
+        &output,
+        json!({ "fit": { "components": args.components, "modes": args.modes, "stride": args.stride, "seed": args.seed } }),
+    )?;
+    let samples = attribute_samples(&scenes, &lanes, args.stride);
+    let mixtures = fit_attributes(&samples, args.components, args.seed)?;
+    let modes = fit_motion_modes(&scenes, args.modes, args.seed)?;
+    let windows: Vec<_> = real_windows(&scenes, 5).into_iter().map(|w| w.window).collect();
+    let mut shares = vec![0usize; modes.len()];
+    for window in &windows {
+        shares[nearest(&modes, window).0] += 1;
+    }
+    let mut rows = Vec::new();
+    let mut table = TextTable::new(&["model", "component", "weight", "mean", "std"]);
+    for mixture in &mixtures {
+        let d = mixture.dimensions.len();
+        for (c, weight) in mixture.weights.iter().enumerate() {
+            let std: Vec<String> = (0..d).map(|i| format!("{:.3}", mixture.covariances[c][i * d + i].sqrt())).collect();
+            let mean: Vec<String> = mixture.means[c].iter().map(|v| format!("{v:.3}")).collect();
+            table.row(vec![
+                mixture.attribute.into(),
+                c.to_string(),
+                format!("{weight:.3}"),
+                mean.join(", "),
+                std.join(", "),
+            ]);
+            rows.push(GeneratorFitRow {
+                model: mixture.attribute.to_string(),
+                component: c as u32,
+                weight: *weight,
+                dimensions: mixture.dimensions.iter().map(|s| s.to_string()).collect(),
+                mean: mixture.means[c].clone(),
+                covariance: mixture.covariances[c].clone(),
+                samples: mixture.samples as u64,
+            });
+        }
+    }
+    for (c, mode) in modes.iter().enumerate() {
+        let end = mode[mode.len() - 1];
+        let weight = shares[c] as f64 / windows.len().max(1) as f64;
+        table.row(vec![
+            "motion_mode".into(),
+            c.to_string(),
+            format!("{weight:.3}"),
+            format!("ends at ({:.1}, {:.1}) m, {:.2} rad", end[0], end[1], end[2]),
+            String::new(),
+        ]);
+        rows.push(GeneratorFitRow {
+            model: "motion_mode".into(),
+            component: c as u32,
+            weight,
+            dimensions: (0..mode.len()).flat_map(|_| ["x_m", "y_m", "heading_rad"]).map(str::to_string).collect(),
+            mean: mode.iter().flatten().copied().collect(),
+            covariance: Vec::new(),
+            samples: windows.len() as u64,
+        });
+    }
+    run.record("generator_fit", output.write_part("part-00000", &rows)?);
+    run.finish(&output)?;
+    print!("{}", table.render());
+    println!(
+        "{} attribute samples, {} motion windows; {} rows written to {}",
+        samples.len(),
+        windows.len(),
+        rows.len(),
+        output.location()
+    );
+    Ok(())
+}

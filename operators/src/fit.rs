@@ -1,0 +1,163 @@
+//! The `fit` step: LCTGen's generator draws each agent's attributes from K = 5 Gaussian mixtures
+//! and its motion from K′ = 12 modes (spec `lctgen.md` §1). Here both are fitted on the real
+//! logs: mixtures (linfa-clustering's EM, seeded) over every logged vehicle relative to its
+//! nearest lane segment, and motion modes (k-means, [`crate::vocab::kmeans`]) over 4 s windows
+//! of the same vehicles in their own frame.
+//!
+//! Attributes, one mixture each:
+//! * `lane_offset`: (signed lateral offset from the lane centerline m, heading offset rad);
+//! * `size`: (length m, width m);
+//! * `speed`: speed m/s.
+//!
+//! The decoder does not draw from them yet (it draws sizes from the logged ones and offsets
+//! uniformly); the table is what a data-driven draw will read.
+
+use linfa::DatasetBase;
+use linfa::traits::Fit;
+use linfa_clustering::GaussianMixtureModel;
+use ndarray::Array2;
+use rand_xoshiro::Xoshiro256Plus;
+use rand_xoshiro::rand_core::SeedableRng;
+use schemas::{LaneRow, SceneRow};
+
+use crate::geom::wrap_angle;
+use crate::lane_index::LaneIndex;
+use crate::regions::is_vehicle_lane;
+use crate::vocab::{Window, kmeans, real_windows};
+
+/// LCTGen's mixture components and motion modes.
+pub const ATTRIBUTE_COMPONENTS: usize = 5;
+pub const MOTION_MODES: usize = 12;
+
+/// One fitted mixture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mixture {
+    pub attribute: &'static str,
+    /// Names of the dimensions, in order.
+    pub dimensions: Vec<&'static str>,
+    pub weights: Vec<f64>,
+    /// `weights.len()` means of `dimensions.len()` values.
+    pub means: Vec<Vec<f64>>,
+    /// Row-major covariance matrices, `dimensions.len()²` values each.
+    pub covariances: Vec<Vec<f64>>,
+    /// Samples the mixture was fitted on.
+    pub samples: usize,
+}
+
+/// Per logged vehicle, every `stride` steps: (lateral offset, heading offset, length, width,
+/// speed), where a vehicle lane lies within 5 m and the heading is within 45° of it.
+pub fn attribute_samples(
+    scenes: &[SceneRow],
+    lanes_by_map: &std::collections::BTreeMap<String, Vec<LaneRow>>,
+    stride: usize,
+) -> Vec<[f64; 5]> {
+    let mut samples = Vec::new();
+    for scene in scenes {
+        let Some(lanes) = lanes_by_map.get(&scene.map_id) else { continue };
+        let index = LaneIndex::build(lanes, is_vehicle_lane);
+        for track in scene.tracks.iter().filter(|t| matches!(t.object_type.as_str(), "VEHICLE" | "EGO")) {
+            for k in (0..track.valid.len()).step_by(stride.max(1)).filter(|&k| track.valid[k]) {
+                let p = [track.x[k], track.y[k]];
+                let Some(nearest) = index.nearest(p) else { continue };
+                let heading_offset = wrap_angle(track.heading[k] - nearest.segment.heading());
+                if nearest.distance_m > 5.0 || heading_offset.abs() > std::f64::consts::FRAC_PI_4 {
+                    continue;
+                }
+                let (a, b) = (nearest.segment.a, nearest.segment.b);
+                let side = ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])).signum();
+                let speed = track.vx[k].hypot(track.vy[k]);
+                samples.push([side * nearest.distance_m, heading_offset, track.length_m, track.width_m, speed]);
+            }
+        }
+    }
+    samples
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error("{attribute}: {samples} samples for {components} components; add logs")]
+    TooFew { attribute: &'static str, samples: usize, components: usize },
+    #[error("{attribute}: {message}")]
+    Em { attribute: &'static str, message: String },
+    #[error(transparent)]
+    Modes(#[from] crate::vocab::VocabError),
+}
+
+fn fit_mixture(
+    attribute: &'static str,
+    dimensions: Vec<&'static str>,
+    rows: &[Vec<f64>],
+    components: usize,
+    seed: u64,
+) -> Result<Mixture, FitError> {
+    let d = dimensions.len();
+    if rows.len() < components * 10 {
+        return Err(FitError::TooFew { attribute, samples: rows.len(), components });
+    }
+    let data = Array2::from_shape_vec((rows.len(), d), rows.iter().flatten().copied().collect()).expect("rows of d");
+    let model = GaussianMixtureModel::params_with_rng(components, Xoshiro256Plus::seed_from_u64(seed))
+        .n_runs(1)
+        .tolerance(1e-4)
+        .max_n_iterations(300)
+        // A floor on the variances keeps a component on a repeated value (a common car size)
+        // from collapsing.
+        .reg_covariance(1e-4)
+        .fit(&DatasetBase::from(data))
+        .map_err(|e| FitError::Em { attribute, message: e.to_string() })?;
+    let covariances = model.covariances();
+    Ok(Mixture {
+        attribute,
+        dimensions,
+        weights: model.weights().to_vec(),
+        means: model.means().rows().into_iter().map(|r| r.to_vec()).collect(),
+        covariances: (0..components)
+            .map(|c| (0..d).flat_map(|i| (0..d).map(move |j| (i, j))).map(|(i, j)| covariances[[c, i, j]]).collect())
+            .collect(),
+        samples: rows.len(),
+    })
+}
+
+/// The three attribute mixtures of [`attribute_samples`].
+pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Result<Vec<Mixture>, FitError> {
+    let pick =
+        |idx: &[usize]| -> Vec<Vec<f64>> { samples.iter().map(|s| idx.iter().map(|&i| s[i]).collect()).collect() };
+    Ok(vec![
+        fit_mixture("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], &pick(&[0, 1]), components, seed)?,
+        fit_mixture("size", vec!["length_m", "width_m"], &pick(&[2, 3]), components, seed)?,
+        fit_mixture("speed", vec!["speed_mps"], &pick(&[4]), components, seed)?,
+    ])
+}
+
+/// K′ motion modes: k-means centroids of the logged vehicles' 4 s windows in their own frame.
+pub fn fit_motion_modes(scenes: &[SceneRow], modes: usize, seed: u64) -> Result<Vec<Window>, FitError> {
+    let windows: Vec<Window> = real_windows(scenes, 5).into_iter().map(|w| w.window).collect();
+    Ok(kmeans(&windows, modes, seed, 300)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mixtures_recover_two_clusters() {
+        // Cars and trucks: two sizes with a little spread, speeds around 5 and 15 m/s.
+        let samples: Vec<[f64; 5]> = (0..400)
+            .map(|i| {
+                let jitter = ((i * 37) % 100) as f64 / 100.0 - 0.5;
+                if i % 2 == 0 {
+                    [0.1 * jitter, 0.01 * jitter, 4.5 + 0.2 * jitter, 1.9 + 0.05 * jitter, 5.0 + jitter]
+                } else {
+                    [-0.1 * jitter, -0.01 * jitter, 10.0 + 0.5 * jitter, 2.5 + 0.05 * jitter, 15.0 + jitter]
+                }
+            })
+            .collect();
+        let mixtures = fit_attributes(&samples, 2, 1).unwrap();
+        let size = &mixtures[1];
+        let mut lengths: Vec<f64> = size.means.iter().map(|m| m[0]).collect();
+        lengths.sort_by(f64::total_cmp);
+        assert!((lengths[0] - 4.5).abs() < 0.1 && (lengths[1] - 10.0).abs() < 0.2, "{lengths:?}");
+        assert!((size.weights.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        assert_eq!(size.covariances[0].len(), 4);
+        assert!(matches!(fit_attributes(&samples[..5], 2, 1), Err(FitError::TooFew { .. })));
+    }
+}
