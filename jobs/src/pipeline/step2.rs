@@ -102,18 +102,7 @@ impl<'a> Scorer<'a> {
                 let generated = decode_slot(self.prepared, slot).ok_or_else(|| {
                     ErrorRow::new("step2", "candidates", slot.to_string(), "the slot no longer decodes")
                 })?;
-                let candidate = &generated.candidate;
-                let context = self.contexts.get(candidate.map_id.as_str()).ok_or_else(|| {
-                    ErrorRow::new("step2", "candidates", &candidate.scenario_id, "the candidate's map has no lanes")
-                })?;
-                let scene = scene_at(&candidate_scene(candidate), 0, 0, context)
-                    .map_err(|e| ErrorRow::new("step2", "candidates", &candidate.scenario_id, e))?;
-                Ok(ScoringScene {
-                    scenario_id: candidate.scenario_id.clone(),
-                    dataset: "collision",
-                    origin: candidate.prompt_set.clone(),
-                    scene,
-                })
+                self.candidate(&generated.candidate)
             }
             JobKind::Regular { sample } => {
                 let sample = &self.prepared.regular[sample as usize];
