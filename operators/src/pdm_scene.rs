@@ -22,7 +22,7 @@ use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType};
 use pdm::scene::Scene;
 use pdm::state::{State, Vehicle, idx};
-use schemas::{DrivableAreaRow, LaneRow, Point2, SceneRow};
+use schemas::{CandidateRow, DrivableAreaRow, LaneRow, Point2, SceneRow};
 
 use crate::geom::{cumulative_length, point_at, wrap_angle};
 use crate::lane_index::LaneIndex;
@@ -51,6 +51,22 @@ impl<'a> MapContext<'a> {
 
     fn lane(&self, id: i64) -> Option<&'a LaneRow> {
         self.by_id.get(&id).map(|&i| &self.lanes[i])
+    }
+}
+
+/// A candidate's tracks as a logged scene: step k at k·dt, the ego at track 0.
+pub fn candidate_scene(candidate: &CandidateRow) -> SceneRow {
+    SceneRow {
+        scene_id: candidate.scenario_id.clone(),
+        map_id: candidate.map_id.clone(),
+        source: "candidate".into(),
+        source_file: String::new(),
+        dt_s: candidate.dt_s,
+        num_steps: candidate.num_steps,
+        start_time_s: 0.0,
+        step_time_s: (0..candidate.num_steps).map(|k| k as f64 * candidate.dt_s).collect(),
+        ego_index: 0,
+        tracks: candidate.tracks.clone(),
     }
 }
 

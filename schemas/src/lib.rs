@@ -24,6 +24,7 @@ pub mod parquet_io;
 pub mod regions;
 pub mod scenes;
 pub mod scores;
+pub mod training;
 
 pub use arrow::record_batch::RecordBatch;
 pub use candidates::{CandidateRow, Step1MeasureRow, Step1VerdictRow};
@@ -38,6 +39,7 @@ pub use parquet_io::{decode_parquet, encode_parquet};
 pub use regions::RegionRow;
 pub use scenes::{SceneRow, TrackRow};
 pub use scores::{Metrics, PdmScoreRow, Step2VerdictRow};
+pub use training::{EvaluationRow, TrainingLogRow};
 
 use arrow::datatypes::SchemaRef;
 

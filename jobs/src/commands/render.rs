@@ -163,7 +163,7 @@ fn scenario_overlays(output: &cluster::Output, id: &str) -> Result<(SceneRow, us
     let (scene, ego, step) = if verdict.dataset == "collision" {
         let candidate = output.read_table::<CandidateRow>()?.into_iter().find(|c| c.scenario_id == id);
         let candidate = candidate.with_context(|| format!("scenario `{id}` has a verdict but no candidate row"))?;
-        (crate::pipeline::step2::candidate_scene(&candidate), 0, 0)
+        (operators::pdm_scene::candidate_scene(&candidate), 0, 0)
     } else {
         let sample = output.read_table::<RegularSampleRow>()?.into_iter().find(|s| s.sample_id == id);
         let sample = sample.with_context(|| format!("sample `{id}` has a verdict but no regular_samples row"))?;

@@ -8,10 +8,10 @@
 
 use std::collections::HashMap;
 
-use operators::pdm_scene::{MapContext, scene_at};
+use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use pdm::scene::{Normalisation, evaluate};
 use pdm::scorer::{BatchScores, ScorerConfig};
-use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, SceneRow, Step2VerdictRow};
+use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
 
 use super::prepare::Prepared;
@@ -40,22 +40,6 @@ pub struct ScoringScene {
     /// Prompt set or log source, for the summary and `datasets`.
     pub origin: String,
     pub scene: pdm::scene::Scene,
-}
-
-/// A candidate's tracks as a logged scene: step k at k·dt, the ego at track 0.
-pub fn candidate_scene(candidate: &CandidateRow) -> SceneRow {
-    SceneRow {
-        scene_id: candidate.scenario_id.clone(),
-        map_id: candidate.map_id.clone(),
-        source: "candidate".into(),
-        source_file: String::new(),
-        dt_s: candidate.dt_s,
-        num_steps: candidate.num_steps,
-        start_time_s: 0.0,
-        step_time_s: (0..candidate.num_steps).map(|k| k as f64 * candidate.dt_s).collect(),
-        ego_index: 0,
-        tracks: candidate.tracks.clone(),
-    }
 }
 
 /// Decodes the candidate of a slot again (the same row step 1 wrote).

@@ -7,7 +7,7 @@
 //! paper's figures) and a scale bar.
 
 pub mod draw;
-mod font;
+pub mod font;
 
 use std::fmt::Write as _;
 

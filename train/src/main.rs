@@ -1,0 +1,241 @@
+//! `safefusion`: train the SafeFusion planner on a collisiongen output, evaluate planners the
+//! NAVSIM way, and write the paper's tables.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use cluster::{Location, Output};
+use collisiongen_train::config::TrainConfig;
+use collisiongen_train::data::{Vocabulary, load};
+use collisiongen_train::eval::{evaluate_planners, read_evaluations, scorer_config, write_evaluations};
+use collisiongen_train::experiment::{ExperimentOptions, run_experiment};
+use collisiongen_train::planners::{ConstantVelocity, Idm, Learned, PdmClosed, Planner};
+use collisiongen_train::report::{ReportOptions, report, write};
+use collisiongen_train::run::{TrainOptions, read_state, train};
+
+#[derive(Parser)]
+#[command(
+    name = "safefusion",
+    version,
+    about = "Train a Hydra-style planner on collisiongen's PDM score tensors and evaluate it",
+    long_about = "Train a Hydra-style planner on collisiongen's PDM score tensors and evaluate it.\n\n\
+        A typical session, on the output of `collisiongen run jobs/specs/demo.toml`:\n\n  \
+        safefusion experiment --data out/demo-run --out out/safefusion\n\n\
+        or step by step:\n\n  \
+        safefusion train --data out/demo-run --config train/configs/cpu.toml --run out/runs/regular\n  \
+        safefusion train --data out/demo-run --config train/configs/cpu.toml --run out/runs/safefusion \\\n      \
+        --init out/runs/regular --set mixing.strategy='\"random\"' --set optim.epochs=4\n  \
+        safefusion eval --data out/demo-run --out out/eval --learned out/runs/regular --learned out/runs/safefusion\n  \
+        safefusion report out/eval --baseline learned:regular"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train (or fine-tune, or resume) one planner.
+    Train {
+        /// The collisiongen output to train on (a folder or an s3:// location).
+        #[arg(long)]
+        data: String,
+        /// TOML configuration (defaults when omitted; see train/configs/).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run folder: checkpoint, config and training log go here.
+        #[arg(long)]
+        run: PathBuf,
+        /// Override a configuration key, e.g. `--set optim.epochs=2`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Start from the weights of another run (fine-tuning).
+        #[arg(long, conflicts_with = "resume")]
+        init: Option<PathBuf>,
+        /// Continue the run from its last checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// Stop after this many steps (a checkpoint is left to `--resume` from).
+        #[arg(long)]
+        max_steps: Option<usize>,
+    },
+    /// Evaluate planners on the test splits: a Parquet part per planner under OUT/evaluations/.
+    Eval {
+        #[arg(long)]
+        data: String,
+        #[arg(long)]
+        out: PathBuf,
+        /// A trained run to evaluate (repeatable); named by its folder, or `NAME=RUN`.
+        #[arg(long = "learned", value_name = "[NAME=]RUN")]
+        learned: Vec<String>,
+        /// Rule-based planners to evaluate beside them.
+        #[arg(long, value_delimiter = ',', default_value = "pdm_closed,idm,constant_velocity")]
+        baselines: Vec<String>,
+        /// Splits to evaluate.
+        #[arg(long, value_delimiter = ',', default_value = "test")]
+        splits: Vec<String>,
+        /// Scorer formula: navsim_v1_1, navsim_v1_0 or paper.
+        #[arg(long, default_value = "navsim_v1_1")]
+        scorer: String,
+        /// At most this many scenes per dataset.
+        #[arg(long)]
+        limit: Option<usize>,
+    },
+    /// Write the paper's tables (Markdown) and a bar chart per sub-metric (PNG).
+    Report {
+        /// An `eval` output folder.
+        eval: PathBuf,
+        /// The regular-only planner whose NC = 0 / TTC = 0 scenes make Table V.
+        #[arg(long)]
+        baseline: Option<String>,
+        /// Planners of the mixing-ablation tables.
+        #[arg(long, value_delimiter = ',')]
+        ablations: Vec<String>,
+        /// Where to write REPORT.md and the charts (default: EVAL/report).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The paper's experiment end to end: regular-only planners, SafeFusion, ablations, eval, report.
+    Experiment {
+        #[arg(long)]
+        data: String,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// Epochs of SafeFusion's fine-tuning and of each ablation.
+        #[arg(long, default_value_t = 4)]
+        finetune_epochs: usize,
+        /// Skip the mixing ablations.
+        #[arg(long)]
+        no_ablations: bool,
+        #[arg(long, default_value = "navsim_v1_1")]
+        scorer: String,
+        /// Evaluate at most this many test scenes per dataset.
+        #[arg(long)]
+        eval_limit: Option<usize>,
+    },
+}
+
+fn config(path: &Option<PathBuf>, overrides: &[String]) -> Result<TrainConfig> {
+    let base = match path {
+        Some(p) => TrainConfig::load(p)?,
+        None => TrainConfig::default(),
+    };
+    base.with_overrides(overrides)
+}
+
+fn open(data: &str) -> Result<Output> {
+    let location = Location::parse(data).with_context(|| format!("--data {data}"))?;
+    Ok(Output::open(&location)?)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    match cli.command {
+        Command::Train { data, config: path, run, overrides, init, resume, max_steps } => {
+            let config = if resume && path.is_none() && overrides.is_empty() {
+                read_state(&run)?.config
+            } else {
+                config(&path, &overrides)?
+            };
+            let output = open(&data)?;
+            let examples = load(&output, &config, &["train"], progress)?;
+            for (id, reason) in examples.skipped.iter().take(5) {
+                eprintln!("skipped {id}: {reason}");
+            }
+            let summary = train(
+                &config,
+                &examples,
+                &TrainOptions { run: &run, data_location: data.clone(), init: init.as_deref(), resume, stop_after: max_steps, progress },
+            )?;
+            println!(
+                "trained {}: {} regular + {} collision scenes, {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",
+                run.display(),
+                summary.counts.regular,
+                summary.counts.collision,
+                summary.steps,
+                summary.seconds,
+                summary.steps_per_second,
+                summary.first_loss,
+                summary.last_loss
+            );
+        }
+        Command::Eval { data, out, learned, baselines, splits, scorer, limit } => {
+            let output = open(&data)?;
+            let mut models = Vec::new();
+            for spec in &learned {
+                let (name, run) = match spec.split_once('=') {
+                    Some((n, r)) => (n.to_string(), PathBuf::from(r)),
+                    None => {
+                        let run = PathBuf::from(spec);
+                        let name = run.file_name().map_or("learned".into(), |n| n.to_string_lossy().to_string());
+                        (name, run)
+                    }
+                };
+                let state = read_state(&run)?;
+                let vocabulary = Vocabulary::load(&output, state.config.data.vocabulary_size)?;
+                models.push(Learned::load(&run, &name, vocabulary)?);
+            }
+            let mut planners: Vec<&dyn Planner> = models.iter().map(|m| m as &dyn Planner).collect();
+            for name in &baselines {
+                planners.push(match name.as_str() {
+                    "pdm_closed" => &PdmClosed,
+                    "idm" => &Idm,
+                    "constant_velocity" => &ConstantVelocity,
+                    "" | "none" => continue,
+                    other => anyhow::bail!("unknown baseline `{other}`: pdm_closed, idm or constant_velocity"),
+                });
+            }
+            anyhow::ensure!(!planners.is_empty(), "nothing to evaluate: give --learned RUN or --baselines");
+            let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
+            let summary = evaluate_planners(&output, &planners, &splits, scorer_config(&scorer)?, limit, progress)?;
+            let files = write_evaluations(&out, &summary.rows)?;
+            println!(
+                "evaluated {} planners on {} scenes in {:.1} s ({} skipped); wrote {}",
+                planners.len(),
+                summary.scenes,
+                summary.seconds,
+                summary.skipped.len(),
+                files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+            );
+        }
+        Command::Report { eval, baseline, ablations, out } => {
+            let rows = read_evaluations(&eval)?;
+            let result = report(
+                &rows,
+                &ReportOptions {
+                    planners: Vec::new(),
+                    baseline: baseline.as_deref(),
+                    ablations,
+                    title: format!("Evaluation of {}", eval.display()),
+                    settings: Vec::new(),
+                },
+            )?;
+            let dir = out.unwrap_or_else(|| eval.join("report"));
+            write(&dir, &result)?;
+            print!("{}", result.markdown);
+            eprintln!("wrote {}", dir.display());
+        }
+        Command::Experiment { data, out, config: path, overrides, finetune_epochs, no_ablations, scorer, eval_limit } => {
+            let config = config(&path, &overrides)?;
+            let report = run_experiment(&ExperimentOptions {
+                data,
+                out,
+                config,
+                finetune_epochs,
+                ablations: !no_ablations,
+                scorer,
+                eval_limit,
+                progress,
+            })?;
+            print!("{}", std::fs::read_to_string(&report)?);
+            eprintln!("wrote {}", report.display());
+        }
+    }
+    Ok(())
+}
