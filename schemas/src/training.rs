@@ -126,7 +126,7 @@ pub struct TrainingLogRow {
     /// The batches the step's gradient came from: `regular`, `collision` or `mixed`.
     pub batch_source: String,
     pub learning_rate: f64,
-    /// The weighted loss the optimiser stepped on.
+    /// The weighted loss, averaged over the step's batches (`accumulate` sums their gradients).
     pub loss: f64,
     /// Unweighted per-head BCE: NC, DAC, DDC, TTC, EP, C, then the imitation cross-entropy
     /// (0 when the head is off or the batch has no logged future).

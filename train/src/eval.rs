@@ -1,6 +1,10 @@
 //! NAVSIM-style non-reactive evaluation: every planner outputs a trajectory at the scene's
 //! start, the PDM simulator tracks it, and the scorer scores it pairwise with PDM-Closed, so
-//! EP is normalised over `[PDM-Closed, planner]` as in NAVSIM's `run_pdm_score`.
+//! EP is normalised over `[PDM-Closed, planner]` as in NAVSIM's `pdm_score`.
+//!
+//! NAVSIM has no PDM-Closed agent: its PDM-Closed numbers are the reference row of that pair.
+//! So the `pdm_closed` planner is the reference itself, paired with itself; re-deriving poses
+//! from its states and tracking them again would drive a slightly different trajectory.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -9,12 +13,12 @@ use std::sync::Mutex;
 use anyhow::Result;
 use cluster::Output;
 use pdm::pdm_closed::{PdmClosedConfig, plan};
-use pdm::scene::{Normalisation, Scene, evaluate};
-use pdm::scorer::ScorerConfig;
+use pdm::scene::{Normalisation, Proposal, Scene, evaluate};
+use pdm::scorer::{ScorerConfig, aggregate};
 use rayon::prelude::*;
 use schemas::EvaluationRow;
 
-use crate::planners::{Plan, PlanningScene, Planner};
+use crate::planners::{Plan, PlanningScene, Planner, Trajectory};
 use crate::scenes::{MapLayers, Member, for_each_scene, members};
 
 /// The scorer formula by the name `pdm_scores.scorer` uses.
@@ -82,14 +86,30 @@ pub fn evaluate_planners(
         .enumerate()
         .map(|(s, (member, _, scene))| {
             let reference = plan(scene, &PdmClosedConfig::default());
-            let proposals: Vec<_> = plans.iter().map(|p| p[s].proposal).collect();
+            // Every distinct trajectory is simulated once, in one batch behind the reference;
+            // each planner is then scored in its pair [PDM-Closed, planner] as NAVSIM does.
+            let proposals: Vec<Proposal> = plans
+                .iter()
+                .filter_map(|p| match &p[s].trajectory {
+                    Trajectory::Poses(poses) => Some(*poses),
+                    Trajectory::PdmClosedReference => None,
+                })
+                .collect();
             let observation = scene.logged_observation();
-            let evaluation =
-                evaluate(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Pairwise);
-            let scores = &evaluation.scores;
+            let evaluation = evaluate(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Batch);
+            let metrics = &evaluation.scores.proposals;
+            let mut next_proposal = 1;
             let rows = (0..planners.len())
                 .map(|p| {
-                    let metrics = &scores.proposals[p];
+                    let row = match plans[p][s].trajectory {
+                        Trajectory::Poses(_) => {
+                            next_proposal += 1;
+                            next_proposal - 1
+                        }
+                        Trajectory::PdmClosedReference => 0,
+                    };
+                    let pair = aggregate(vec![metrics[0].clone(), metrics[row].clone()], &scorer);
+                    let own = &pair.proposals[1];
                     EvaluationRow {
                         planner: names[p].clone(),
                         scenario_id: member.scenario_id.clone(),
@@ -97,13 +117,13 @@ pub fn evaluate_planners(
                         split: member.split.clone(),
                         origin: member.origin.clone(),
                         vocabulary_entry: plans[p][s].vocabulary_entry,
-                        no_at_fault_collisions: metrics.no_at_fault_collisions,
-                        drivable_area_compliance: metrics.drivable_area_compliance,
-                        driving_direction_compliance: scores.driving_direction_compliance[p],
-                        time_to_collision_within_bound: metrics.time_to_collision_within_bound,
-                        ego_progress: scores.ego_progress[p],
-                        comfort: metrics.comfort,
-                        score: scores.score[p],
+                        no_at_fault_collisions: own.no_at_fault_collisions,
+                        drivable_area_compliance: own.drivable_area_compliance,
+                        driving_direction_compliance: pair.driving_direction_compliance[1],
+                        time_to_collision_within_bound: own.time_to_collision_within_bound,
+                        ego_progress: pair.ego_progress[1],
+                        comfort: own.comfort,
+                        score: pair.score[1],
                     }
                 })
                 .collect();

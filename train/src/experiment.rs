@@ -121,7 +121,7 @@ fn evaluate_and_report(output: &Output, data: &TrainingData, trained: &[Trained]
         .collect();
     let c = &options.config;
     let mut settings = vec![
-        format!("data: `{}` (digest {}), vocabulary {} of {} entries", options.data, data.digest, data.vocabulary.len(), data.vocabulary.vocabulary_id),
+        format!("data: `{}` (digest {}); the planners score {} entries of vocabulary {}", options.data, data.digest, data.vocabulary.len(), data.vocabulary.vocabulary_id),
         format!(
             "model: d_model {}, FFN {}, {} heads, {} decoder layer(s); {} agents, {} lanes × {} points",
             c.model.d_model, c.model.d_ffn, c.model.heads, c.model.decoder_layers, c.data.max_agents, c.data.max_polylines, c.data.points_per_polyline

@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::Result;
 use burn::tensor::Device;
 use operators::pdm_scene::MapContext;
-use pdm::pdm_closed::{PdmClosedConfig, idm_planner, plan};
+use pdm::pdm_closed::{PdmClosedConfig, idm_planner};
 use pdm::scene::{Proposal, Scene, to_proposal};
 use pdm::state::idx;
 
@@ -26,10 +26,19 @@ pub struct PlanningScene<'a> {
     pub map: &'a MapContext<'a>,
 }
 
+/// What a planner drives.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Trajectory {
+    Poses(Proposal),
+    /// PDM-Closed's own trajectory: the evaluation's reference, scored as NAVSIM scores its
+    /// reference row (tracked from PDM-Closed's 0.1 s states, not from poses re-derived from them).
+    PdmClosedReference,
+}
+
 /// A planner's output on one scene.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
-    pub proposal: Proposal,
+    pub trajectory: Trajectory,
     /// The vocabulary entry (a learned planner's choice).
     pub vocabulary_entry: Option<u32>,
 }
@@ -50,14 +59,7 @@ impl Planner for PdmClosed {
         "pdm_closed".into()
     }
     fn plan(&self, scenes: &[PlanningScene]) -> Vec<Plan> {
-        use rayon::prelude::*;
-        scenes
-            .par_iter()
-            .map(|s| {
-                let result = plan(s.scene, &PdmClosedConfig::default());
-                Plan { proposal: to_proposal(&s.scene.ego, &result.states_41), vocabulary_entry: None }
-            })
-            .collect()
+        scenes.iter().map(|_| Plan { trajectory: Trajectory::PdmClosedReference, vocabulary_entry: None }).collect()
     }
 }
 
@@ -71,7 +73,7 @@ impl Planner for Idm {
             .par_iter()
             .map(|s| {
                 let states = idm_planner(s.scene, &PdmClosedConfig::default());
-                Plan { proposal: to_proposal(&s.scene.ego, &states), vocabulary_entry: None }
+                Plan { trajectory: Trajectory::Poses(to_proposal(&s.scene.ego, &states)), vocabulary_entry: None }
             })
             .collect()
     }
@@ -88,7 +90,7 @@ impl Planner for ConstantVelocity {
             .map(|s| {
                 let speed = s.scene.ego[idx::VX].hypot(s.scene.ego[idx::VY]);
                 let proposal = std::array::from_fn(|t| [speed * 0.1 * (t + 1) as f64, 0.0, 0.0]);
-                Plan { proposal, vocabulary_entry: None }
+                Plan { trajectory: Trajectory::Poses(proposal), vocabulary_entry: None }
             })
             .collect()
     }
@@ -200,7 +202,10 @@ impl Planner for Learned {
                 let m = &metric[b * 6 * k..(b + 1) * 6 * k];
                 let o = imitation.as_ref().map(|o| &o[b * k..(b + 1) * k]);
                 let choice = self.select(m, o);
-                plans.push(Plan { proposal: self.vocabulary.poses[choice], vocabulary_entry: Some(self.vocabulary.entries[choice]) });
+                plans.push(Plan {
+                    trajectory: Trajectory::Poses(self.vocabulary.poses[choice]),
+                    vocabulary_entry: Some(self.vocabulary.entries[choice]),
+                });
             }
         }
         plans

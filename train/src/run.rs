@@ -233,7 +233,7 @@ fn train_step(
         let batch = batch(&examples, k, &config.data, device);
         let outputs = model.forward(batch.inputs.clone(), vocabulary.clone());
         let loss = loss(&outputs, &batch, &config.optim, scheduled.weight);
-        total_loss += loss.total.clone().into_scalar::<f32>() as f64;
+        total_loss += loss.total.clone().into_scalar::<f32>() as f64 / step.batches.len() as f64;
         for (h, value) in loss.heads.iter().enumerate() {
             heads[h] += value.clone().into_scalar::<f32>() as f64 / step.batches.len() as f64;
         }

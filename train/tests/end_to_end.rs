@@ -1,0 +1,193 @@
+//! `safefusion train`, `eval` and `report` on a real collisiongen output, and the evaluation
+//! checked against the pipeline's own PDM scores.
+//!
+//! The output comes from the `collisiongen` binary, which `cargo test --workspace` builds beside
+//! this test's binary.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use cluster::{Location, Output};
+use collisiongen_train::eval::read_evaluations;
+use pdm::scorer::{ScorerConfig, SubScores, totals};
+use schemas::{EvaluationRow, PdmScoreRow};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn collisiongen() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().and_then(Path::parent).unwrap();
+    let binary = profile_dir.join("collisiongen");
+    assert!(
+        binary.exists(),
+        "{} is missing: build it first (`cargo build --release -p collisiongen-jobs`, or run `cargo test --workspace`)",
+        binary.display()
+    );
+    binary
+}
+
+fn run(program: &Path, args: &[&str]) -> String {
+    let output = Command::new(program)
+        .current_dir(root())
+        .env("COLLISIONGEN_PROGRESS", "off")
+        .env("SAFEFUSION_PROGRESS", "off")
+        .args(args)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).to_string();
+    assert!(
+        output.status.success(),
+        "{} {args:?} failed:\n{stdout}\n{}",
+        program.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+fn safefusion(args: &[&str]) -> String {
+    run(Path::new(env!("CARGO_BIN_EXE_safefusion")), args)
+}
+
+const SMALL_MODEL: &[&str] = &[
+    "--set", "data.vocabulary_size=16",
+    "--set", "model.d_model=16",
+    "--set", "model.d_ffn=32",
+    "--set", "model.heads=2",
+    "--set", "model.head_hidden=16",
+    "--set", "optim.epochs=1",
+    "--set", "optim.batch_size=8",
+];
+
+#[test]
+fn train_eval_and_report_on_a_pipeline_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let data_arg = data.to_str().unwrap();
+    run(&collisiongen(), &[
+        "run", "jobs/specs/demo.toml", "--out", data_arg,
+        "--set", "generator.candidates=240",
+        "--set", "prompts.per_set=40",
+        "--set", "vocabulary.subset=16",
+        "--set", "regular.max_samples=24",
+        "--set", "output.parts=4",
+    ]);
+
+    let run_dir = dir.path().join("regular");
+    let mut args = vec!["train", "--data", data_arg, "--config", "train/configs/cpu.toml", "--run", run_dir.to_str().unwrap()];
+    args.extend_from_slice(SMALL_MODEL);
+    let stdout = safefusion(&args);
+    assert!(stdout.contains("trained"), "{stdout}");
+    for file in ["config.toml", "training_log.parquet", "checkpoint/model.bpk", "checkpoint/optimizer.bpk", "checkpoint/state.json"] {
+        assert!(run_dir.join(file).exists(), "{file} is missing");
+    }
+
+    // Fine-tuning on both datasets from the regular-only weights.
+    let tuned = dir.path().join("safefusion");
+    let mut args = vec![
+        "train", "--data", data_arg, "--config", "train/configs/cpu.toml", "--run", tuned.to_str().unwrap(),
+        "--init", run_dir.to_str().unwrap(), "--set", "mixing.strategy=\"random\"", "--set", "mixing.ratio=2.0",
+    ];
+    args.extend_from_slice(SMALL_MODEL);
+    safefusion(&args);
+
+    let eval = dir.path().join("eval");
+    safefusion(&[
+        "eval", "--data", data_arg, "--out", eval.to_str().unwrap(),
+        "--learned", run_dir.to_str().unwrap(), "--learned", &format!("tuned={}", tuned.display()),
+        "--splits", "train,test",
+    ]);
+    let rows = read_evaluations(&eval).unwrap();
+    let planners: std::collections::BTreeSet<&str> = rows.iter().map(|r| r.planner.as_str()).collect();
+    assert_eq!(
+        planners.into_iter().collect::<Vec<_>>(),
+        ["constant_velocity", "idm", "learned:regular", "learned:tuned", "pdm_closed"]
+    );
+
+    let output = Output::open(&Location::parse(data_arg).unwrap()).unwrap();
+    let scores: HashMap<String, PdmScoreRow> =
+        output.read_table::<PdmScoreRow>().unwrap().into_iter().map(|r| (r.scenario_id.clone(), r)).collect();
+    let learned: Vec<&EvaluationRow> = rows.iter().filter(|r| r.planner == "learned:regular").collect();
+    assert!(learned.len() >= 20, "only {} scenes evaluated", learned.len());
+    assert!(learned.iter().any(|r| r.dataset == "collision") && learned.iter().any(|r| r.dataset == "regular"));
+    let config = ScorerConfig::navsim_v1_1();
+    for row in &learned {
+        // The chosen entry, re-simulated on the scene rebuilt from the tables, scores what the
+        // pipeline's step 2 stored for it; the pair with PDM-Closed re-derives EP and the total.
+        let stored = &scores[&row.scenario_id];
+        let e = row.vocabulary_entry.unwrap() as usize;
+        let t = &stored.trajectories;
+        let c = &stored.pdm_closed;
+        let context = format!("{} entry {e}", row.scenario_id);
+        assert_eq!(row.no_at_fault_collisions, t.no_at_fault_collisions[e], "{context}: NC");
+        assert_eq!(row.drivable_area_compliance, t.drivable_area_compliance[e], "{context}: DAC");
+        assert_eq!(row.driving_direction_compliance, t.driving_direction_compliance[e], "{context}: DDC");
+        assert_eq!(row.time_to_collision_within_bound, t.time_to_collision_within_bound[e], "{context}: TTC");
+        assert_eq!(row.comfort, t.comfort[e], "{context}: C");
+        let pair = |closed: f64, entry: f64| [closed, entry];
+        let derived = totals(
+            &SubScores {
+                no_at_fault_collisions: &pair(c.no_at_fault_collisions, t.no_at_fault_collisions[e]),
+                drivable_area_compliance: &pair(c.drivable_area_compliance, t.drivable_area_compliance[e]),
+                driving_direction_compliance: &pair(c.driving_direction_compliance, t.driving_direction_compliance[e]),
+                time_to_collision_within_bound: &pair(c.time_to_collision_within_bound, t.time_to_collision_within_bound[e]),
+                comfort: &pair(c.comfort, t.comfort[e]),
+                progress_raw_m: &pair(c.progress_raw_m, t.progress_raw_m[e]),
+            },
+            &config,
+        );
+        assert!((row.ego_progress - derived.ego_progress[1]).abs() < 1e-9, "{context}: EP {} vs {}", row.ego_progress, derived.ego_progress[1]);
+        assert!((row.score - derived.score[1]).abs() < 1e-9, "{context}: score {} vs {}", row.score, derived.score[1]);
+    }
+
+    // PDM-Closed: the evaluation's numbers are the reference row step 2 stored, paired with itself.
+    for row in rows.iter().filter(|r| r.planner == "pdm_closed") {
+        let c = &scores[&row.scenario_id].pdm_closed;
+        let id = &row.scenario_id;
+        assert_eq!(row.no_at_fault_collisions, c.no_at_fault_collisions, "{id}: NC");
+        assert_eq!(row.drivable_area_compliance, c.drivable_area_compliance, "{id}: DAC");
+        assert_eq!(row.driving_direction_compliance, c.driving_direction_compliance, "{id}: DDC");
+        assert_eq!(row.time_to_collision_within_bound, c.time_to_collision_within_bound, "{id}: TTC");
+        assert_eq!(row.comfort, c.comfort, "{id}: C");
+        let same = |v: f64| [v, v];
+        let derived = totals(
+            &SubScores {
+                no_at_fault_collisions: &same(c.no_at_fault_collisions),
+                drivable_area_compliance: &same(c.drivable_area_compliance),
+                driving_direction_compliance: &same(c.driving_direction_compliance),
+                time_to_collision_within_bound: &same(c.time_to_collision_within_bound),
+                comfort: &same(c.comfort),
+                progress_raw_m: &same(c.progress_raw_m),
+            },
+            &config,
+        );
+        assert!((row.ego_progress - derived.ego_progress[1]).abs() < 1e-9, "{id}: EP");
+        assert!((row.score - derived.score[1]).abs() < 1e-9, "{id}: score {} vs {}", row.score, derived.score[1]);
+    }
+
+    let stdout = safefusion(&["report", eval.to_str().unwrap(), "--baseline", "learned:regular", "--ablations", "learned:regular,learned:tuned"]);
+    for title in ["Collision test (Table III)", "Regular test (Table IV)", "Hard regular samples (Table V)", "(Table VI)", "(Table VII)"] {
+        assert!(stdout.contains(title), "the report lacks {title}:\n{stdout}");
+    }
+    assert!(stdout.contains("| pdm_closed |"), "{stdout}");
+    let report = eval.join("report");
+    assert!(report.join("REPORT.md").exists());
+    for metric in ["nc", "dac", "ddc", "ttc", "ep", "c", "score"] {
+        let png = std::fs::read(report.join(format!("bars_{metric}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+}
+
+#[test]
+fn a_missing_output_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_safefusion"))
+        .args(["train", "--data", dir.path().to_str().unwrap(), "--run", dir.path().join("r").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("collisiongen run") || stderr.contains("vocabulary"), "{stderr}");
+}
