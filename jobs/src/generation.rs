@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context, Result};
 use operators::decode::scene::to_scene;
-use operators::decode::{LaneDecoder, Role, SceneDecoder, real_vehicle_sizes};
+use operators::decode::{LaneDecoder, Role, SceneDecoder};
 use operators::geom::Pose2;
 use operators::interpret::{ImpactSide, Interpretation};
 use operators::lane_index::LaneIndex;
@@ -89,10 +89,11 @@ impl World {
         Ok(Self::new(regions, &output.read_table::<SceneRow>()?, output.read_table::<LaneRow>()?))
     }
 
-    /// Vehicle sizes come from the real logs; the default size only where there are none.
+    /// The decoder draws from the attribute mixtures fitted on these logs (logged sizes and
+    /// uniform draws only where they are too few to fit).
     pub fn new(regions: Vec<RegionRow>, scenes: &[SceneRow], lanes: Vec<LaneRow>) -> Self {
-        let decoder = LaneDecoder::with_sizes(real_vehicle_sizes(scenes));
         let lanes_by_map = crate::commands::lanes_by_map(lanes);
+        let decoder = LaneDecoder::fitted_on(scenes, &lanes_by_map);
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
         let map_vectors = regions.iter().map(region_map_vector).collect();

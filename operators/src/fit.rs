@@ -9,8 +9,8 @@
 //! * `size`: (length m, width m);
 //! * `speed`: speed m/s.
 //!
-//! The decoder does not draw from them yet (it draws sizes from the logged ones and offsets
-//! uniformly); the table is what a data-driven draw will read.
+//! The lane decoder draws from the mixtures ([`crate::decode::attributes`]); the motion modes
+//! are fitted and written but do not shape the decoded motion yet.
 
 use linfa::DatasetBase;
 use linfa::traits::Fit;

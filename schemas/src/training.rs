@@ -60,9 +60,11 @@ impl Table for EvaluationRow {
             s(|r| &r.origin),
             Arc::new(UInt32Array::from_iter(rows.iter().map(|r| r.vocabulary_entry))) as ArrayRef,
         ];
-        columns.extend(EVALUATION_METRICS.iter().map(|m| {
-            Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.metric(m)))) as ArrayRef
-        }));
+        columns.extend(
+            EVALUATION_METRICS
+                .iter()
+                .map(|m| Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.metric(m)))) as ArrayRef),
+        );
         Ok(RecordBatch::try_new(Self::schema(), columns)?)
     }
     fn from_batch(batch: &RecordBatch) -> Result<Vec<Self>, SchemaError> {
@@ -136,7 +138,8 @@ pub struct TrainingLogRow {
 }
 
 /// The per-head loss columns of `training_log`, in the order of [`TrainingLogRow::loss_heads`].
-pub const LOSS_COLUMNS: [&str; 7] = ["loss_nc", "loss_dac", "loss_ddc", "loss_ttc", "loss_ep", "loss_c", "loss_imitation"];
+pub const LOSS_COLUMNS: [&str; 7] =
+    ["loss_nc", "loss_dac", "loss_ddc", "loss_ttc", "loss_ep", "loss_c", "loss_imitation"];
 
 impl Table for TrainingLogRow {
     const NAME: &'static str = "training_log";

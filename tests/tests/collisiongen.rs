@@ -27,13 +27,20 @@ fn regions() -> &'static Vec<(RegionRow, Vec<LaneRow>)> {
     })
 }
 
-fn sizes() -> Vec<(f64, f64)> {
-    operators::decode::real_vehicle_sizes(&shipped().scenes)
+/// The pipeline's decoder: attributes drawn from the mixtures fitted on the shipped logs.
+fn decoder() -> LaneDecoder {
+    let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
+    for lane in &shipped().lanes {
+        lanes_by_map.entry(lane.map_id.clone()).or_default().push(lane.clone());
+    }
+    let decoder = LaneDecoder::fitted_on(&shipped().scenes, &lanes_by_map);
+    assert!(decoder.attributes.is_some(), "the shipped logs are enough to fit the attribute mixtures");
+    decoder
 }
 
 #[test]
 fn strikers_hit_from_the_intended_side() {
-    let decoder = LaneDecoder { sizes: sizes() };
+    let decoder = decoder();
     let prompts = library(PromptSet::Ours, 120, 11);
     let mut outcomes: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
     for (i, prompt) in prompts.iter().enumerate() {
@@ -61,7 +68,7 @@ fn strikers_hit_from_the_intended_side() {
 
 #[test]
 fn decoded_agents_start_on_lanes_and_respect_z() {
-    let decoder = LaneDecoder { sizes: sizes() };
+    let decoder = decoder();
     let prompt = "The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds. Another car drives ahead in the same direction at 10 m/s.";
     let interpretation = interpret(prompt).unwrap();
     assert_eq!(interpretation.z.agents.len(), 3);
@@ -79,6 +86,11 @@ fn decoded_agents_start_on_lanes_and_respect_z() {
             assert!(other.x[0] > 0.0, "V3 must start ahead");
             let d = other.x[0].hypot(other.y[0]);
             assert!((5.0..=30.0).contains(&d), "V3 starts {d:.1} m away");
+            // Its speed, drawn from the fitted speed mixture, stays in z's speed bin.
+            let bins = interpretation.z.bins;
+            let low = interpretation.z.agents[2].speed_bin as f64 * bins.speed_mps;
+            let v = other.vx[0].hypot(other.vy[0]);
+            assert!(v > low - 0.3 && v < low + bins.speed_mps + 0.3, "V3 drives {v:.2} m/s, bin starts at {low}");
         }
         assert_eq!(decoder.decode(&interpretation, region, lanes, 5).unwrap(), scenario, "same seed, same scenario");
     }
@@ -88,7 +100,7 @@ fn decoded_agents_start_on_lanes_and_respect_z() {
 fn step1_verdicts_join_measures_with_thresholds() {
     use operators::decode::STEPS;
     use operators::step1::{Involvement, Thresholds, measure, verdict};
-    let decoder = LaneDecoder { sizes: sizes() };
+    let decoder = decoder();
     let interpretation = interpret("The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds.").unwrap();
     let (region, lanes) = regions().iter().find(|(r, _)| !r.has_intersection).unwrap();
     let scenario = decoder.decode(&interpretation, region, lanes, 2).unwrap();

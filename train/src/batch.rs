@@ -24,12 +24,19 @@ pub fn inputs(examples: &[&Example], data: &DataConfig, device: &Device) -> Inpu
     let b = examples.len();
     let (a, m, p) = (data.max_agents, data.max_polylines, data.points_per_polyline);
     let cat = |f: &dyn Fn(&Example) -> &[f32]| examples.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<f32>>();
-    let cat_bool = |f: &dyn Fn(&Example) -> &[bool]| examples.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<bool>>();
+    let cat_bool =
+        |f: &dyn Fn(&Example) -> &[bool]| examples.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<bool>>();
     Inputs {
         agents: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.agents), [b, a, AGENT_FEATURES]), device),
-        agent_padding: Tensor::<2, Bool>::from_data(TensorData::new(cat_bool(&|e| &e.tokens.agent_padding), [b, a]), device),
+        agent_padding: Tensor::<2, Bool>::from_data(
+            TensorData::new(cat_bool(&|e| &e.tokens.agent_padding), [b, a]),
+            device,
+        ),
         lanes: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.lanes), [b, m, p, POINT_FEATURES]), device),
-        lane_padding: Tensor::<2, Bool>::from_data(TensorData::new(cat_bool(&|e| &e.tokens.lane_padding), [b, m]), device),
+        lane_padding: Tensor::<2, Bool>::from_data(
+            TensorData::new(cat_bool(&|e| &e.tokens.lane_padding), [b, m]),
+            device,
+        ),
         ego: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.ego), [b, EGO_FEATURES]), device),
     }
 }
@@ -37,10 +44,8 @@ pub fn inputs(examples: &[&Example], data: &DataConfig, device: &Device) -> Inpu
 pub fn batch(examples: &[&Example], k: usize, data: &DataConfig, device: &Device) -> Batch {
     let b = examples.len();
     let labels: Vec<f32> = examples.iter().flat_map(|e| e.labels.iter().copied()).collect();
-    let imitation: Vec<f32> = examples
-        .iter()
-        .flat_map(|e| e.imitation.clone().unwrap_or_else(|| vec![0.0; k]))
-        .collect();
+    let imitation: Vec<f32> =
+        examples.iter().flat_map(|e| e.imitation.clone().unwrap_or_else(|| vec![0.0; k])).collect();
     let present: Vec<f32> = examples.iter().map(|e| f32::from(u8::from(e.imitation.is_some()))).collect();
     Batch {
         inputs: inputs(examples, data, device),

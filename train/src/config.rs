@@ -173,8 +173,8 @@ impl Default for InferenceConfig {
 
 impl TrainConfig {
     pub fn from_toml(text: &str, origin: &str) -> anyhow::Result<Self> {
-        let config: Self =
-            toml::from_str(text).map_err(|e| anyhow::anyhow!("{origin}: {e}(every key is listed in train/README.md)"))?;
+        let config: Self = toml::from_str(text)
+            .map_err(|e| anyhow::anyhow!("{origin}: {e}(every key is listed in train/README.md)"))?;
         config.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
         Ok(config)
     }
@@ -211,7 +211,12 @@ impl TrainConfig {
     pub fn validate(&self) -> anyhow::Result<()> {
         let m = &self.model;
         anyhow::ensure!(m.d_model > 0 && m.heads > 0, "model.d_model and model.heads must be positive");
-        anyhow::ensure!(m.d_model % m.heads == 0, "model.d_model ({}) must be a multiple of model.heads ({})", m.d_model, m.heads);
+        anyhow::ensure!(
+            m.d_model.is_multiple_of(m.heads),
+            "model.d_model ({}) must be a multiple of model.heads ({})",
+            m.d_model,
+            m.heads
+        );
         anyhow::ensure!(self.optim.batch_size > 0, "optim.batch_size must be positive");
         anyhow::ensure!(self.optim.learning_rate > 0.0, "optim.learning_rate must be positive");
         anyhow::ensure!(self.mixing.ratio > 0.0, "mixing.ratio must be positive");

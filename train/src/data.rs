@@ -57,7 +57,11 @@ impl Vocabulary {
             })?;
             poses.push(entry);
         }
-        Ok(Self { vocabulary_id: rows[0].vocabulary_id.clone(), entries: keep.iter().map(|&i| rows[i].entry).collect(), poses })
+        Ok(Self {
+            vocabulary_id: rows[0].vocabulary_id.clone(),
+            entries: keep.iter().map(|&i| rows[i].entry).collect(),
+            poses,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -100,6 +104,9 @@ pub fn data_digest(output: &Output) -> Result<String> {
     Ok(hasher.finalize().to_hex()[..16].to_string())
 }
 
+/// A member's tokens and imitation target, before its labels arrive.
+type BuiltScene = (Tokens, Option<Vec<f32>>);
+
 /// Loads the members of `splits` (e.g. `["train"]`) with their labels.
 pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bool) -> Result<TrainingData> {
     let vocabulary = Vocabulary::load(output, config.data.vocabulary_size)?;
@@ -110,7 +117,7 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
     let bar = crate::progress::bar(progress, chosen.len() as u64 * 2, "reading scenes and scores");
     let layers = MapLayers::load(output)?;
     let contexts = layers.contexts();
-    let built: Mutex<HashMap<String, (Tokens, Option<Vec<f32>>)>> = Mutex::new(HashMap::new());
+    let built: Mutex<HashMap<String, BuiltScene>> = Mutex::new(HashMap::new());
     let data_config: &DataConfig = &config.data;
     let scene_errors = for_each_scene(output, &contexts, &wanted, |scene| {
         let map = &contexts[scene.map_id.as_str()];

@@ -18,7 +18,7 @@ use pdm::scorer::{ScorerConfig, aggregate};
 use rayon::prelude::*;
 use schemas::EvaluationRow;
 
-use crate::planners::{Plan, PlanningScene, Planner, Trajectory};
+use crate::planners::{Plan, Planner, PlanningScene, Trajectory};
 use crate::scenes::{MapLayers, Member, for_each_scene, members};
 
 /// The scorer formula by the name `pdm_scores.scorer` uses.
@@ -96,7 +96,8 @@ pub fn evaluate_planners(
                 })
                 .collect();
             let observation = scene.logged_observation();
-            let evaluation = evaluate(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Batch);
+            let evaluation =
+                evaluate(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Batch);
             let metrics = &evaluation.scores.proposals;
             let mut next_proposal = 1;
             let rows = (0..planners.len())

@@ -62,7 +62,14 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
         let summary = train(
             config,
             &data,
-            &TrainOptions { run: &run, data_location: options.data.clone(), init, resume: false, stop_after: None, progress: options.progress },
+            &TrainOptions {
+                run: &run,
+                data_location: options.data.clone(),
+                init,
+                resume: false,
+                stop_after: None,
+                progress: options.progress,
+            },
         )?;
         eprintln!(
             "  {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",
@@ -89,26 +96,61 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
         c
     };
     let e = options.finetune_epochs;
-    fit("safefusion", &finetune(MixingStrategy::Random, 10.0), Some(&base), format!("fine-tune of (2) on D_R + D_C, random 10:1, {e} epochs"))?;
+    fit(
+        "safefusion",
+        &finetune(MixingStrategy::Random, 10.0),
+        Some(&base),
+        format!("fine-tune of (2) on D_R + D_C, random 10:1, {e} epochs"),
+    )?;
     if options.ablations {
-        fit("ablation_random_5", &finetune(MixingStrategy::Random, 5.0), Some(&base), format!("random 5:1, {e} epochs"))?;
-        fit("ablation_random_15", &finetune(MixingStrategy::Random, 15.0), Some(&base), format!("random 15:1, {e} epochs"))?;
-        fit("ablation_concatenate", &finetune(MixingStrategy::Concatenate, 10.0), Some(&base), format!("concatenate, {e} epochs"))?;
-        fit("ablation_accumulate", &finetune(MixingStrategy::Accumulate, 10.0), Some(&base), format!("accumulate 10 + 1 batches, {e} epochs"))?;
+        fit(
+            "ablation_random_5",
+            &finetune(MixingStrategy::Random, 5.0),
+            Some(&base),
+            format!("random 5:1, {e} epochs"),
+        )?;
+        fit(
+            "ablation_random_15",
+            &finetune(MixingStrategy::Random, 15.0),
+            Some(&base),
+            format!("random 15:1, {e} epochs"),
+        )?;
+        fit(
+            "ablation_concatenate",
+            &finetune(MixingStrategy::Concatenate, 10.0),
+            Some(&base),
+            format!("concatenate, {e} epochs"),
+        )?;
+        fit(
+            "ablation_accumulate",
+            &finetune(MixingStrategy::Accumulate, 10.0),
+            Some(&base),
+            format!("accumulate 10 + 1 batches, {e} epochs"),
+        )?;
     }
 
     evaluate_and_report(&output, &data, &trained, options)
 }
 
-fn evaluate_and_report(output: &Output, data: &TrainingData, trained: &[Trained], options: &ExperimentOptions) -> Result<PathBuf> {
-    let learned: Vec<Learned> = trained
-        .iter()
-        .map(|t| Learned::load(&t.run, t.name, data.vocabulary.clone()))
-        .collect::<Result<_>>()?;
+fn evaluate_and_report(
+    output: &Output,
+    data: &TrainingData,
+    trained: &[Trained],
+    options: &ExperimentOptions,
+) -> Result<PathBuf> {
+    let learned: Vec<Learned> =
+        trained.iter().map(|t| Learned::load(&t.run, t.name, data.vocabulary.clone())).collect::<Result<_>>()?;
     let mut planners: Vec<&dyn Planner> = learned.iter().map(|l| l as &dyn Planner).collect();
     planners.extend([&PdmClosed as &dyn Planner, &Idm, &ConstantVelocity]);
     eprintln!("evaluating {} planners on the test splits", planners.len());
-    let summary = evaluate_planners(output, &planners, &["test"], scorer_config(&options.scorer)?, options.eval_limit, options.progress)?;
+    let summary = evaluate_planners(
+        output,
+        &planners,
+        &["test"],
+        scorer_config(&options.scorer)?,
+        options.eval_limit,
+        options.progress,
+    )?;
     eprintln!("  {} scenes in {:.1} s ({} skipped)", summary.scenes, summary.seconds, summary.skipped.len());
     write_evaluations(&options.out, &summary.rows)?;
 
@@ -116,21 +158,44 @@ fn evaluate_and_report(output: &Output, data: &TrainingData, trained: &[Trained]
     let main: Vec<String> = names.iter().filter(|n| !n.contains("ablation")).cloned().collect();
     let ablations: Vec<String> = names
         .iter()
-        .filter(|n| n.contains("ablation") || n.as_str() == "learned:safefusion" || n.as_str() == "learned:regular_distillation")
+        .filter(|n| {
+            n.contains("ablation") || n.as_str() == "learned:safefusion" || n.as_str() == "learned:regular_distillation"
+        })
         .cloned()
         .collect();
     let c = &options.config;
     let mut settings = vec![
-        format!("data: `{}` (digest {}); the planners score {} entries of vocabulary {}", options.data, data.digest, data.vocabulary.len(), data.vocabulary.vocabulary_id),
+        format!(
+            "data: `{}` (digest {}); the planners score {} entries of vocabulary {}",
+            options.data,
+            data.digest,
+            data.vocabulary.len(),
+            data.vocabulary.vocabulary_id
+        ),
         format!(
             "model: d_model {}, FFN {}, {} heads, {} decoder layer(s); {} agents, {} lanes × {} points",
-            c.model.d_model, c.model.d_ffn, c.model.heads, c.model.decoder_layers, c.data.max_agents, c.data.max_polylines, c.data.points_per_polyline
+            c.model.d_model,
+            c.model.d_ffn,
+            c.model.heads,
+            c.model.decoder_layers,
+            c.data.max_agents,
+            c.data.max_polylines,
+            c.data.points_per_polyline
         ),
         format!(
             "optimiser: AdamW lr {} → {} cosine, weight decay {}, batch {}, {} epochs (fine-tuning {}), seed {}",
-            c.optim.learning_rate, c.optim.min_learning_rate, c.optim.weight_decay, c.optim.batch_size, c.optim.epochs, options.finetune_epochs, c.seed
+            c.optim.learning_rate,
+            c.optim.min_learning_rate,
+            c.optim.weight_decay,
+            c.optim.batch_size,
+            c.optim.epochs,
+            options.finetune_epochs,
+            c.seed
         ),
-        format!("evaluation: {} test scenes, scorer {}, pairwise with PDM-Closed, in {:.1} s", summary.scenes, options.scorer, summary.seconds),
+        format!(
+            "evaluation: {} test scenes, scorer {}, pairwise with PDM-Closed, in {:.1} s",
+            summary.scenes, options.scorer, summary.seconds
+        ),
     ];
     for t in trained {
         settings.push(format!(

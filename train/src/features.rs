@@ -231,10 +231,7 @@ pub fn imitation_target(vocabulary: &[[[f64; 3]; 40]], logged: &[[f64; 3]], sigm
     let distances: Vec<f64> = vocabulary
         .iter()
         .map(|entry| {
-            (4..40)
-                .step_by(5)
-                .map(|t| (0..3).map(|c| (entry[t][c] - logged[t][c]).powi(2)).sum::<f64>())
-                .sum::<f64>()
+            (4..40).step_by(5).map(|t| (0..3).map(|c| (entry[t][c] - logged[t][c]).powi(2)).sum::<f64>()).sum::<f64>()
                 / sigma
         })
         .collect();

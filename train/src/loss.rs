@@ -25,14 +25,14 @@ pub fn bce_with_logits<const D: usize>(logits: Tensor<D>, targets: Tensor<D>) ->
 pub fn loss(outputs: &Outputs, batch: &Batch, optim: &OptimConfig, batch_weight: f64) -> Loss {
     let [b, heads, k] = outputs.metric_logits.dims();
     let per_element = bce_with_logits(outputs.metric_logits.clone(), batch.labels.clone());
-    let per_head: Vec<Tensor<1>> = (0..heads)
-        .map(|m| per_element.clone().slice([0..b, m..m + 1, 0..k]).mean().reshape([1]))
-        .collect();
+    let per_head: Vec<Tensor<1>> =
+        (0..heads).map(|m| per_element.clone().slice([0..b, m..m + 1, 0..k]).mean().reshape([1])).collect();
     let device = per_element.device();
     let zero = || Tensor::<1>::zeros([1], &device);
     let imitation = match (&outputs.imitation_logits, batch.has_imitation) {
         (Some(logits), true) => {
-            let cross_entropy = (log_softmax(logits.clone(), 1) * batch.imitation.clone()).sum_dim(1).neg().reshape([b]);
+            let cross_entropy =
+                (log_softmax(logits.clone(), 1) * batch.imitation.clone()).sum_dim(1).neg().reshape([b]);
             let present = batch.imitation_present.clone();
             (cross_entropy * present.clone()).sum() / present.sum()
         }

@@ -151,7 +151,14 @@ fn main() -> Result<()> {
             let summary = train(
                 &config,
                 &examples,
-                &TrainOptions { run: &run, data_location: data.clone(), init: init.as_deref(), resume, stop_after: max_steps, progress },
+                &TrainOptions {
+                    run: &run,
+                    data_location: data.clone(),
+                    init: init.as_deref(),
+                    resume,
+                    stop_after: max_steps,
+                    progress,
+                },
             )?;
             println!(
                 "trained {}: {} regular + {} collision scenes, {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",
@@ -221,7 +228,16 @@ fn main() -> Result<()> {
             print!("{}", result.markdown);
             eprintln!("wrote {}", dir.display());
         }
-        Command::Experiment { data, out, config: path, overrides, finetune_epochs, no_ablations, scorer, eval_limit } => {
+        Command::Experiment {
+            data,
+            out,
+            config: path,
+            overrides,
+            finetune_epochs,
+            no_ablations,
+            scorer,
+            eval_limit,
+        } => {
             let config = config(&path, &overrides)?;
             let report = run_experiment(&ExperimentOptions {
                 data,

@@ -196,7 +196,8 @@ mod tests {
         assert_eq!(steps.len(), 20);
         for step in &steps {
             assert_eq!(step.batches.len(), 11);
-            let collision_batches = step.batches.iter().filter(|b| b.source == Source::Dataset(DatasetKind::Collision)).count();
+            let collision_batches =
+                step.batches.iter().filter(|b| b.source == Source::Dataset(DatasetKind::Collision)).count();
             assert_eq!(collision_batches, 1);
         }
     }

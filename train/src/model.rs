@@ -30,7 +30,10 @@ pub struct Mlp {
 
 impl Mlp {
     pub fn new(input: usize, hidden: usize, output: usize, device: &Device) -> Self {
-        Self { first: LinearConfig::new(input, hidden).init(device), second: LinearConfig::new(hidden, output).init(device) }
+        Self {
+            first: LinearConfig::new(input, hidden).init(device),
+            second: LinearConfig::new(hidden, output).init(device),
+        }
     }
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
         self.second.forward(relu(self.first.forward(x)))

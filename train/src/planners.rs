@@ -28,6 +28,7 @@ pub struct PlanningScene<'a> {
 
 /// What a planner drives.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(clippy::large_enum_variant)] // one per planner and scene; boxing buys nothing
 pub enum Trajectory {
     Poses(Proposal),
     /// PDM-Closed's own trajectory: the evaluation's reference, scored as NAVSIM scores its

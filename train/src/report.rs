@@ -99,22 +99,40 @@ pub fn report(rows: &[EvaluationRow], options: &ReportOptions) -> Result<Report>
     if !options.settings.is_empty() {
         markdown.push('\n');
     }
-    table(&mut markdown, "Collision test (Table III)", "Mean over the collision test split; non-reactive, pairwise with PDM-Closed.", &collision);
+    table(
+        &mut markdown,
+        "Collision test (Table III)",
+        "Mean over the collision test split; non-reactive, pairwise with PDM-Closed.",
+        &collision,
+    );
     table(&mut markdown, "Regular test (Table IV)", "Mean over the regular test split.", &regular);
 
     let mut hard = Vec::new();
     if let Some(baseline) = options.baseline {
         let hard_ids: BTreeSet<&str> = of("regular")
-            .filter(|r| r.planner == baseline && (r.no_at_fault_collisions == 0.0 || r.time_to_collision_within_bound == 0.0))
+            .filter(|r| {
+                r.planner == baseline && (r.no_at_fault_collisions == 0.0 || r.time_to_collision_within_bound == 0.0)
+            })
             .map(|r| r.scenario_id.as_str())
             .collect();
         hard = summarise(&planners, of("regular").filter(|r| hard_ids.contains(r.scenario_id.as_str())));
-        let note = format!("Regular test scenes on which `{baseline}` has NC = 0 or TTC = 0: {} scenes.", hard_ids.len());
+        let note =
+            format!("Regular test scenes on which `{baseline}` has NC = 0 or TTC = 0: {} scenes.", hard_ids.len());
         table(&mut markdown, "Hard regular samples (Table V)", &note, &hard);
     }
     if !options.ablations.is_empty() {
-        table(&mut markdown, "Mixing ablations, collision test (Table VI)", "", &summarise(&options.ablations, of("collision")));
-        table(&mut markdown, "Mixing ablations, regular test (Table VII)", "", &summarise(&options.ablations, of("regular")));
+        table(
+            &mut markdown,
+            "Mixing ablations, collision test (Table VI)",
+            "",
+            &summarise(&options.ablations, of("collision")),
+        );
+        table(
+            &mut markdown,
+            "Mixing ablations, regular test (Table VII)",
+            "",
+            &summarise(&options.ablations, of("regular")),
+        );
     }
     Ok(Report { markdown, collision, regular, hard })
 }

@@ -107,7 +107,8 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
     let regular = data.indices(DatasetKind::Regular, "train");
     let collision = data.indices(DatasetKind::Collision, "train");
     let counts = TrainCounts { regular: regular.len(), collision: collision.len() };
-    let steps = schedule(&config.mixing, &regular, &collision, config.optim.batch_size, config.optim.epochs, config.seed)?;
+    let steps =
+        schedule(&config.mixing, &regular, &collision, config.optim.batch_size, config.optim.epochs, config.seed)?;
     let total = steps.len();
     let device = device().autodiff();
     burn::tensor::Device::seed(&device, config.seed);

@@ -72,8 +72,9 @@ pub fn members(output: &Output) -> Result<Vec<Member>> {
     );
     rows.into_iter()
         .map(|r| {
-            let dataset = DatasetKind::parse(&r.dataset)
-                .ok_or_else(|| anyhow::anyhow!("datasets: scenario {} has unknown dataset `{}`", r.scenario_id, r.dataset))?;
+            let dataset = DatasetKind::parse(&r.dataset).ok_or_else(|| {
+                anyhow::anyhow!("datasets: scenario {} has unknown dataset `{}`", r.scenario_id, r.dataset)
+            })?;
             Ok(Member { scenario_id: r.scenario_id, dataset, split: r.split, origin: r.origin })
         })
         .collect()
@@ -148,7 +149,9 @@ where
                 schemas::rows_from_parquet(bytes).with_context(|| format!("reading {key}"))?;
             let chosen: Vec<(&Member, &CandidateRow)> = rows
                 .iter()
-                .filter_map(|r| wanted.get(r.scenario_id.as_str()).filter(|m| m.dataset == DatasetKind::Collision).map(|m| (*m, r)))
+                .filter_map(|r| {
+                    wanted.get(r.scenario_id.as_str()).filter(|m| m.dataset == DatasetKind::Collision).map(|m| (*m, r))
+                })
                 .collect();
             found += chosen.len();
             let failed: Vec<SceneError> = chosen
@@ -165,7 +168,9 @@ where
         let samples = read::<RegularSampleRow>(output)?;
         let chosen: Vec<(&Member, &RegularSampleRow)> = samples
             .iter()
-            .filter_map(|r| wanted.get(r.sample_id.as_str()).filter(|m| m.dataset == DatasetKind::Regular).map(|m| (*m, r)))
+            .filter_map(|r| {
+                wanted.get(r.sample_id.as_str()).filter(|m| m.dataset == DatasetKind::Regular).map(|m| (*m, r))
+            })
             .collect();
         found += chosen.len();
         let failed: Vec<SceneError> = chosen

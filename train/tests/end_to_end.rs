@@ -52,13 +52,20 @@ fn safefusion(args: &[&str]) -> String {
 }
 
 const SMALL_MODEL: &[&str] = &[
-    "--set", "data.vocabulary_size=16",
-    "--set", "model.d_model=16",
-    "--set", "model.d_ffn=32",
-    "--set", "model.heads=2",
-    "--set", "model.head_hidden=16",
-    "--set", "optim.epochs=1",
-    "--set", "optim.batch_size=8",
+    "--set",
+    "data.vocabulary_size=16",
+    "--set",
+    "model.d_model=16",
+    "--set",
+    "model.d_ffn=32",
+    "--set",
+    "model.heads=2",
+    "--set",
+    "model.head_hidden=16",
+    "--set",
+    "optim.epochs=1",
+    "--set",
+    "optim.batch_size=8",
 ];
 
 #[test]
@@ -66,38 +73,75 @@ fn train_eval_and_report_on_a_pipeline_output() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let data_arg = data.to_str().unwrap();
-    run(&collisiongen(), &[
-        "run", "jobs/specs/demo.toml", "--out", data_arg,
-        "--set", "generator.candidates=240",
-        "--set", "prompts.per_set=40",
-        "--set", "vocabulary.subset=16",
-        "--set", "regular.max_samples=24",
-        "--set", "output.parts=4",
-    ]);
+    run(
+        &collisiongen(),
+        &[
+            "run",
+            "jobs/specs/demo.toml",
+            "--out",
+            data_arg,
+            "--set",
+            "generator.candidates=240",
+            "--set",
+            "prompts.per_set=40",
+            "--set",
+            "vocabulary.subset=16",
+            "--set",
+            "regular.max_samples=24",
+            "--set",
+            "output.parts=4",
+        ],
+    );
 
     let run_dir = dir.path().join("regular");
-    let mut args = vec!["train", "--data", data_arg, "--config", "train/configs/cpu.toml", "--run", run_dir.to_str().unwrap()];
+    let mut args =
+        vec!["train", "--data", data_arg, "--config", "train/configs/cpu.toml", "--run", run_dir.to_str().unwrap()];
     args.extend_from_slice(SMALL_MODEL);
     let stdout = safefusion(&args);
     assert!(stdout.contains("trained"), "{stdout}");
-    for file in ["config.toml", "training_log.parquet", "checkpoint/model.bpk", "checkpoint/optimizer.bpk", "checkpoint/state.json"] {
+    for file in [
+        "config.toml",
+        "training_log.parquet",
+        "checkpoint/model.bpk",
+        "checkpoint/optimizer.bpk",
+        "checkpoint/state.json",
+    ] {
         assert!(run_dir.join(file).exists(), "{file} is missing");
     }
 
     // Fine-tuning on both datasets from the regular-only weights.
     let tuned = dir.path().join("safefusion");
     let mut args = vec![
-        "train", "--data", data_arg, "--config", "train/configs/cpu.toml", "--run", tuned.to_str().unwrap(),
-        "--init", run_dir.to_str().unwrap(), "--set", "mixing.strategy=\"random\"", "--set", "mixing.ratio=2.0",
+        "train",
+        "--data",
+        data_arg,
+        "--config",
+        "train/configs/cpu.toml",
+        "--run",
+        tuned.to_str().unwrap(),
+        "--init",
+        run_dir.to_str().unwrap(),
+        "--set",
+        "mixing.strategy=\"random\"",
+        "--set",
+        "mixing.ratio=2.0",
     ];
     args.extend_from_slice(SMALL_MODEL);
     safefusion(&args);
 
     let eval = dir.path().join("eval");
     safefusion(&[
-        "eval", "--data", data_arg, "--out", eval.to_str().unwrap(),
-        "--learned", run_dir.to_str().unwrap(), "--learned", &format!("tuned={}", tuned.display()),
-        "--splits", "train,test",
+        "eval",
+        "--data",
+        data_arg,
+        "--out",
+        eval.to_str().unwrap(),
+        "--learned",
+        run_dir.to_str().unwrap(),
+        "--learned",
+        &format!("tuned={}", tuned.display()),
+        "--splits",
+        "train,test",
     ]);
     let rows = read_evaluations(&eval).unwrap();
     let planners: std::collections::BTreeSet<&str> = rows.iter().map(|r| r.planner.as_str()).collect();
@@ -132,13 +176,21 @@ fn train_eval_and_report_on_a_pipeline_output() {
                 no_at_fault_collisions: &pair(c.no_at_fault_collisions, t.no_at_fault_collisions[e]),
                 drivable_area_compliance: &pair(c.drivable_area_compliance, t.drivable_area_compliance[e]),
                 driving_direction_compliance: &pair(c.driving_direction_compliance, t.driving_direction_compliance[e]),
-                time_to_collision_within_bound: &pair(c.time_to_collision_within_bound, t.time_to_collision_within_bound[e]),
+                time_to_collision_within_bound: &pair(
+                    c.time_to_collision_within_bound,
+                    t.time_to_collision_within_bound[e],
+                ),
                 comfort: &pair(c.comfort, t.comfort[e]),
                 progress_raw_m: &pair(c.progress_raw_m, t.progress_raw_m[e]),
             },
             &config,
         );
-        assert!((row.ego_progress - derived.ego_progress[1]).abs() < 1e-9, "{context}: EP {} vs {}", row.ego_progress, derived.ego_progress[1]);
+        assert!(
+            (row.ego_progress - derived.ego_progress[1]).abs() < 1e-9,
+            "{context}: EP {} vs {}",
+            row.ego_progress,
+            derived.ego_progress[1]
+        );
         assert!((row.score - derived.score[1]).abs() < 1e-9, "{context}: score {} vs {}", row.score, derived.score[1]);
     }
 
@@ -167,8 +219,21 @@ fn train_eval_and_report_on_a_pipeline_output() {
         assert!((row.score - derived.score[1]).abs() < 1e-9, "{id}: score {} vs {}", row.score, derived.score[1]);
     }
 
-    let stdout = safefusion(&["report", eval.to_str().unwrap(), "--baseline", "learned:regular", "--ablations", "learned:regular,learned:tuned"]);
-    for title in ["Collision test (Table III)", "Regular test (Table IV)", "Hard regular samples (Table V)", "(Table VI)", "(Table VII)"] {
+    let stdout = safefusion(&[
+        "report",
+        eval.to_str().unwrap(),
+        "--baseline",
+        "learned:regular",
+        "--ablations",
+        "learned:regular,learned:tuned",
+    ]);
+    for title in [
+        "Collision test (Table III)",
+        "Regular test (Table IV)",
+        "Hard regular samples (Table V)",
+        "(Table VI)",
+        "(Table VII)",
+    ] {
         assert!(stdout.contains(title), "the report lacks {title}:\n{stdout}");
     }
     assert!(stdout.contains("| pdm_closed |"), "{stdout}");

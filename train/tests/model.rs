@@ -49,12 +49,14 @@ fn examples(config: &TrainConfig, n: usize) -> Vec<Example> {
         .map(|i| {
             let dataset = if i % 3 == 2 { DatasetKind::Collision } else { DatasetKind::Regular };
             let agents: Vec<f32> = (0..d.max_agents * AGENT_FEATURES).map(|_| next() * 2.0 - 1.0).collect();
-            let lanes: Vec<f32> = (0..d.max_polylines * d.points_per_polyline * POINT_FEATURES).map(|_| next()).collect();
+            let lanes: Vec<f32> =
+                (0..d.max_polylines * d.points_per_polyline * POINT_FEATURES).map(|_| next()).collect();
             let mut ego = [0.0f32; 8];
             ego[0] = next();
             ego[5] = 1.0;
-            let labels: Vec<f32> =
-                (0..6 * K).map(|j| if (j % K) as f32 / K as f32 > agents[0] * 0.5 + 0.25 { 1.0 } else { 0.0 }).collect();
+            let labels: Vec<f32> = (0..6 * K)
+                .map(|j| if (j % K) as f32 / K as f32 > agents[0] * 0.5 + 0.25 { 1.0 } else { 0.0 })
+                .collect();
             let mut imitation = vec![0.0f32; K];
             imitation[i % K] = 1.0;
             Example {
@@ -89,7 +91,12 @@ fn synthetic_vocabulary() -> Vocabulary {
 }
 
 fn data(config: &TrainConfig, n: usize) -> TrainingData {
-    TrainingData { vocabulary: synthetic_vocabulary(), examples: examples(config, n), skipped: Vec::new(), digest: "d".into() }
+    TrainingData {
+        vocabulary: synthetic_vocabulary(),
+        examples: examples(config, n),
+        skipped: Vec::new(),
+        digest: "d".into(),
+    }
 }
 
 struct ParamIds(Vec<ParamId>);
@@ -166,7 +173,14 @@ fn a_checkpoint_round_trips_to_identical_predictions() {
 
     // Through a training run: the checkpoint it leaves predicts what its own model predicted.
     let run = dir.path().join("run");
-    let options = TrainOptions { run: &run, data_location: "synthetic".into(), init: None, resume: false, stop_after: None, progress: false };
+    let options = TrainOptions {
+        run: &run,
+        data_location: "synthetic".into(),
+        init: None,
+        resume: false,
+        stop_after: None,
+        progress: false,
+    };
     let summary = train(&config, &data, &options).unwrap();
     assert!(summary.steps > 3);
     let (first, state) = load_planner(&run, &device).unwrap();

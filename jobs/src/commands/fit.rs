@@ -18,7 +18,9 @@ use crate::summary::TextTable;
 /// the nearest lane segment, the box size and the speed, and fits one Gaussian mixture per
 /// attribute (EM, linfa-clustering, seeded); it clusters 4 s windows of the same vehicles (own
 /// frame) into motion modes (k-means). Writes the `generator_fit` table to OUT and prints the
-/// components. The lane decoder does not draw from them yet.
+/// components. `run`, `pool` and `generate` fit the same mixtures (this command's default stride
+/// and seed) and the lane decoder draws offsets, sizes and speeds from them; the motion modes
+/// do not shape its motion yet.
 ///
 /// Example: collisiongen fit out/demo
 #[derive(Args)]

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use operators::decode::scene::to_scene;
-use operators::decode::{LaneDecoder, Role, STEPS, SceneDecoder, real_vehicle_sizes};
+use operators::decode::{LaneDecoder, Role, STEPS, SceneDecoder};
 use operators::geom::Pose2;
 use operators::interpret::by_name;
 use operators::lane_index::LaneIndex;
@@ -67,7 +67,7 @@ pub fn run(args: GenerateArgs) -> Result<()> {
     let lanes: Vec<LaneRow> =
         output.read_table::<LaneRow>()?.into_iter().filter(|l| l.map_id == region.map_id).collect();
     let scenes = output.read_table::<SceneRow>()?;
-    let decoder = LaneDecoder::with_sizes(real_vehicle_sizes(&scenes));
+    let decoder = LaneDecoder::fitted_on(&scenes, &super::lanes_by_map(output.read_table::<LaneRow>()?));
     let scenario = decoder.decode(&interpretation, region, &lanes, args.seed)?;
     let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
     let index = LaneIndex::build(&lanes, is_vehicle_lane);

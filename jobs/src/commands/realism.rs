@@ -102,7 +102,7 @@ pub fn run(args: RealismArgs) -> Result<()> {
     let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
     let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
     let sizes = real_vehicle_sizes(&scenes);
-    let decoder = LaneDecoder::with_sizes(sizes.clone());
+    let decoder = LaneDecoder::fitted_on(&scenes, &lanes_by_map);
     let params = RegionParams::default();
     let (mut ours, mut baseline) = (Totals::default(), Totals::default());
     let mut real = (0usize, 0.0f64);

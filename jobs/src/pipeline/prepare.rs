@@ -80,6 +80,8 @@ pub fn generation_key(spec: &JobSpec, inputs: &[InputDigest]) -> String {
     let generation = serde_json::json!({
         "seed": spec.seed, "prompts": spec.prompts, "generator": spec.generator,
         "schema": schemas::SCHEMA_VERSION, "version": env!("CARGO_PKG_VERSION"),
+        // Bumped whenever the decoder draws differently, so old parts are not reused.
+        "decoder": "lane-attribute-mixtures-1",
     })
     .to_string();
     digest(&[&inputs_digest(inputs), &generation])

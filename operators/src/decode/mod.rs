@@ -12,9 +12,12 @@
 //!   the ego's path, or swiping in from the neighbour lane.
 //!
 //! Every draw comes from a counter-based generator keyed by (seed, agent row, draw number).
-//! Not yet data-driven: the attribute GMMs and motion modes fitted on real logs are not built;
-//! sizes are drawn from the real vehicle sizes the caller passes.
+//! With an [`attributes::AttributeModel`] (the K = 5 mixtures `fit` learns on the real logs),
+//! background agents draw their across-lane offset, size and in-bin speed from it and the
+//! striker its size; without one, sizes come from the logged vehicles and offsets and speeds
+//! uniformly. The K′ motion modes do not shape the motion yet: it follows the lane path.
 
+pub mod attributes;
 pub mod path;
 pub mod scene;
 
@@ -109,22 +112,47 @@ pub trait SceneDecoder: Send + Sync {
 /// The default decoder: agents on the region's lanes, the striker by collision intent.
 #[derive(Debug, Clone)]
 pub struct LaneDecoder {
-    /// Real vehicle sizes (length, width) to draw from.
+    /// Real vehicle sizes (length, width) to draw from when there is no attribute model.
     pub sizes: Vec<(f64, f64)>,
+    /// The fitted attribute mixtures, when the logs were enough to fit them.
+    pub attributes: Option<attributes::AttributeModel>,
 }
 
 impl Default for LaneDecoder {
     fn default() -> Self {
-        Self { sizes: vec![(4.6, 1.9)] }
+        Self { sizes: vec![(4.6, 1.9)], attributes: None }
     }
 }
 
 impl LaneDecoder {
     /// A decoder drawing sizes from `sizes`, or the default size where there are none.
     pub fn with_sizes(sizes: Vec<(f64, f64)>) -> Self {
-        if sizes.is_empty() { Self::default() } else { Self { sizes } }
+        if sizes.is_empty() { Self::default() } else { Self { sizes, attributes: None } }
+    }
+
+    /// A decoder drawing attributes from fitted mixtures.
+    pub fn with_attributes(mut self, attributes: Option<attributes::AttributeModel>) -> Self {
+        self.attributes = attributes;
+        self
+    }
+
+    /// The data-driven decoder for a set of logs: the mixtures fitted on them (seeded, K = 5),
+    /// or logged sizes and uniform draws where the logs are too few to fit.
+    pub fn fitted_on(
+        scenes: &[schemas::SceneRow],
+        lanes_by_map: &std::collections::BTreeMap<String, Vec<LaneRow>>,
+    ) -> Self {
+        let samples = crate::fit::attribute_samples(scenes, lanes_by_map, FIT_STRIDE_STEPS);
+        let mixtures = crate::fit::fit_attributes(&samples, crate::fit::ATTRIBUTE_COMPONENTS, FIT_SEED).ok();
+        Self::with_sizes(real_vehicle_sizes(scenes))
+            .with_attributes(mixtures.as_deref().and_then(attributes::AttributeModel::from_mixtures))
     }
 }
+
+/// The sampling stride and seed of the fit a pipeline decoder draws from (`collisiongen fit`'s
+/// defaults, so its table shows the mixtures the decoder uses).
+pub const FIT_STRIDE_STEPS: usize = 5;
+pub const FIT_SEED: u64 = 7;
 
 /// (length, width) of every car-sized vehicle of the logged scenes, the sizes a decoder draws.
 pub fn real_vehicle_sizes(scenes: &[schemas::SceneRow]) -> Vec<(f64, f64)> {
@@ -226,8 +254,27 @@ fn agent(role: Role, size: (f64, f64), xyh: (Vec<f64>, Vec<f64>, Vec<f64>), star
 
 impl LaneDecoder {
     fn size(&self, draws: &mut Draws) -> (f64, f64) {
+        if let Some(model) = &self.attributes {
+            return model.size_m(&mut || draws.unit());
+        }
         let i = ((draws.unit() * self.sizes.len() as f64) as usize).min(self.sizes.len() - 1);
         self.sizes[i]
+    }
+
+    fn across_lane_offset(&self, draws: &mut Draws) -> f64 {
+        match &self.attributes {
+            Some(model) => model.lateral_offset_m(&mut || draws.unit()),
+            None => draws.range(-0.3, 0.3),
+        }
+    }
+
+    /// A speed in z's bin.
+    fn speed_in_bin(&self, bin: i32, bins: &crate::z::Bins, draws: &mut Draws) -> f64 {
+        let (lo, hi) = (bin as f64 * bins.speed_mps, (bin + 1) as f64 * bins.speed_mps);
+        match &self.attributes {
+            Some(model) => model.speed_within(lo, hi, &mut || draws.unit()),
+            None => (bins.speed_of(bin) + draws.range(-0.5, 0.5) * bins.speed_mps).max(0.0),
+        }
     }
 }
 
@@ -444,8 +491,8 @@ impl SceneDecoder for LaneDecoder {
             let turn = a.actions.iter().flatten().find(|x| matches!(x, Action::TurnLeft | Action::TurnRight)).copied();
             let Some(path) = graph.path_from(lane, turn, 120.0, 0.0) else { continue };
             let (s0, _) = path.project(point);
-            let across = draws.range(-0.3, 0.3);
-            let speed = (bins.speed_of(a.speed_bin) + draws.range(-0.5, 0.5) * bins.speed_mps).max(0.0);
+            let across = self.across_lane_offset(&mut draws);
+            let speed = self.speed_in_bin(a.speed_bin, &bins, &mut draws);
             let (left_offset, right_offset) = (graph.neighbour_offset(lane, true), graph.neighbour_offset(lane, false));
             let actions = a.actions;
             let lateral = move |t: f64| {
