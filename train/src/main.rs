@@ -130,11 +130,21 @@ fn config(path: &Option<PathBuf>, overrides: &[String]) -> Result<TrainConfig> {
 
 fn open(data: &str) -> Result<Output> {
     let location = Location::parse(data).with_context(|| format!("--data {data}"))?;
-    Ok(Output::open(&location)?)
+    let output = Output::open(&location)?;
+    output.read_manifest().with_context(|| {
+        format!("--data {data} is not a collisiongen output: run `collisiongen run SPEC.toml --out {data}` first")
+    })?;
+    Ok(output)
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() {
+    if let Err(error) = run(Cli::parse()) {
+        eprintln!("error: {error:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
     match cli.command {
         Command::Train { data, config: path, run, overrides, init, resume, max_steps } => {

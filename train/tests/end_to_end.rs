@@ -254,5 +254,5 @@ fn a_missing_output_is_a_clear_error() {
         .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("collisiongen run") || stderr.contains("vocabulary"), "{stderr}");
+    assert!(stderr.contains("is not a collisiongen output") && stderr.contains("collisiongen run"), "{stderr}");
 }
