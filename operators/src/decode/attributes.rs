@@ -2,8 +2,9 @@
 //!
 //! The decoder draws each background agent's across-lane offset, its size and its speed within
 //! the speed bin z gives, and the striker's size, from these mixtures. Decisions:
-//! * The lateral offset is clamped to ±1 m: the logs include vehicles mid-lane-change, and an
-//!   agent whose actions hold no lane change stays in its lane.
+//! * The lateral offset is clamped to ±[`MAX_LATERAL_OFFSET_M`]: the logs include vehicles
+//!   mid-lane-change, and an agent whose actions hold no lane change keeps its box inside its
+//!   lane (a 1.9 m car in a 3.5 m lane has 0.8 m to either side).
 //! * The heading offset of `lane_offset` is not applied: a decoded agent's heading follows the
 //!   path it drives, and a constant offset would point its box away from its motion.
 //! * The speed is drawn from the speed mixture restricted to the bin by rejection (16 tries),
@@ -11,6 +12,9 @@
 //! * Sizes are clamped to [2.5, 20] × [1.2, 3.0] m.
 
 use crate::fit::Mixture;
+
+/// The largest across-lane offset a background agent is drawn with, metres.
+pub const MAX_LATERAL_OFFSET_M: f64 = 0.8;
 
 /// The three attribute mixtures a decoder draws from.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,7 +73,7 @@ pub fn sample(mixture: &Mixture, unit: &mut dyn FnMut() -> f64) -> Vec<f64> {
 
 impl AttributeModel {
     pub fn lateral_offset_m(&self, unit: &mut dyn FnMut() -> f64) -> f64 {
-        sample(&self.lane_offset, unit)[0].clamp(-1.0, 1.0)
+        sample(&self.lane_offset, unit)[0].clamp(-MAX_LATERAL_OFFSET_M, MAX_LATERAL_OFFSET_M)
     }
 
     pub fn size_m(&self, unit: &mut dyn FnMut() -> f64) -> (f64, f64) {
@@ -143,7 +147,7 @@ mod tests {
             }
         }
         for _ in 0..200 {
-            assert!(model.lateral_offset_m(&mut unit).abs() <= 1.0);
+            assert!(model.lateral_offset_m(&mut unit).abs() <= MAX_LATERAL_OFFSET_M);
         }
     }
 }
