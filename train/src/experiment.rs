@@ -47,7 +47,10 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
     let location = Location::parse(&options.data)?;
     let output = Output::open(&location)?;
     output.read_manifest().map_err(|e| {
-        anyhow::anyhow!("{e}: --data {} is not a collisiongen output; run `collisiongen run SPEC.toml` first", options.data)
+        anyhow::anyhow!(
+            "{e}: --data {} is not a collisiongen output; run `collisiongen run SPEC.toml` first",
+            options.data
+        )
     })?;
     let data = load(&output, &options.config, &["train"], options.progress)?;
     eprintln!(
