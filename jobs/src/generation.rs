@@ -100,6 +100,11 @@ impl World {
         Self { regions, map_vectors, lanes_by_map, index_by_map, decoder }
     }
 
+    /// The attribute mixtures the decoder draws from (`None` where the logs were too few).
+    pub fn attribute_model(&self) -> Option<&operators::decode::attributes::AttributeModel> {
+        self.decoder.attributes.as_ref()
+    }
+
     /// The key every draw for a prompt derives from.
     pub fn prompt_key(seed: u64, prompt: &Prompt) -> u64 {
         splitmix(seed, prompt.prompt_id.bytes().fold(0u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)))

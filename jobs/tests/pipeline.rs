@@ -17,7 +17,9 @@ fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
     assert!(stdout.contains("run demo: 240 candidates"), "{stdout}");
     small_run(&spec, &two, "2", &[]);
     let digests = part_digests(&one);
-    for table in ["candidates", "step1_verdicts", "pdm_scores", "step2_verdicts", "datasets", "regular_samples"] {
+    for table in
+        ["candidates", "step1_verdicts", "pdm_scores", "step2_verdicts", "datasets", "regular_samples", "generator_fit"]
+    {
         assert!(digests.keys().any(|k| k.starts_with(&format!("{table}/"))), "no {table} part: {digests:?}");
     }
     assert_eq!(digests, part_digests(&two), "1 and 2 workers must write the same parts, byte for byte");

@@ -128,6 +128,24 @@ pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Res
     ])
 }
 
+/// `generator_fit` rows of mixtures: one per component.
+pub fn mixture_rows(mixtures: &[Mixture]) -> Vec<schemas::GeneratorFitRow> {
+    mixtures
+        .iter()
+        .flat_map(|mixture| {
+            (0..mixture.weights.len()).map(move |c| schemas::GeneratorFitRow {
+                model: mixture.attribute.to_string(),
+                component: c as u32,
+                weight: mixture.weights[c],
+                dimensions: mixture.dimensions.iter().map(|s| s.to_string()).collect(),
+                mean: mixture.means[c].clone(),
+                covariance: mixture.covariances[c].clone(),
+                samples: mixture.samples as u64,
+            })
+        })
+        .collect()
+}
+
 /// K′ motion modes: k-means centroids of the logged vehicles' 4 s windows in their own frame.
 pub fn fit_motion_modes(scenes: &[SceneRow], modes: usize, seed: u64) -> Result<Vec<Window>, FitError> {
     let windows: Vec<Window> = real_windows(scenes, 5).into_iter().map(|w| w.window).collect();

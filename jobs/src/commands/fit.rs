@@ -54,7 +54,7 @@ pub fn run(args: FitArgs) -> Result<()> {
     for window in &windows {
         shares[nearest(&modes, window).0] += 1;
     }
-    let mut rows = Vec::new();
+    let mut rows = operators::fit::mixture_rows(&mixtures);
     let mut table = TextTable::new(&["model", "component", "weight", "mean", "std"]);
     for mixture in &mixtures {
         let d = mixture.dimensions.len();
@@ -68,15 +68,6 @@ pub fn run(args: FitArgs) -> Result<()> {
                 mean.join(", "),
                 std.join(", "),
             ]);
-            rows.push(GeneratorFitRow {
-                model: mixture.attribute.to_string(),
-                component: c as u32,
-                weight: *weight,
-                dimensions: mixture.dimensions.iter().map(|s| s.to_string()).collect(),
-                mean: mixture.means[c].clone(),
-                covariance: mixture.covariances[c].clone(),
-                samples: mixture.samples as u64,
-            });
         }
     }
     for (c, mode) in modes.iter().enumerate() {

@@ -23,20 +23,23 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use cluster::{Location, Output};
 use schemas::VocabularyRow;
-use schemas::{CrosswalkRow, DrivableAreaRow, ErrorRow, LaneRow, MapRow, RegionRow, RegularSampleRow, SceneRow};
+use schemas::{
+    CrosswalkRow, DrivableAreaRow, ErrorRow, GeneratorFitRow, LaneRow, MapRow, RegionRow, RegularSampleRow, SceneRow,
+};
 
 use ledger::{Ledger, Progress, commit};
 use prepare::{Prepared, digest};
 use spec::JobSpec;
 
 /// Tables a run owns: after it, each holds exactly the parts this run committed.
-pub const RUN_TABLES: [&str; 16] = [
+pub const RUN_TABLES: [&str; 17] = [
     "maps",
     "lanes",
     "drivable_areas",
     "crosswalks",
     "scenes",
     "regions",
+    "generator_fit",
     "vocabulary",
     "regular_samples",
     "candidates",
@@ -71,6 +74,10 @@ fn commit_inputs(output: &Output, ledger: &Mutex<Ledger>, prepared: &Prepared) -
     commit::<CrosswalkRow>(output, ledger, None, key, &i.crosswalks)?;
     commit::<SceneRow>(output, ledger, None, key, &i.scenes)?;
     commit::<RegionRow>(output, ledger, None, key, &prepared.world.regions)?;
+    if let Some(model) = prepared.world.attribute_model() {
+        let mixtures = [model.lane_offset.clone(), model.size.clone(), model.speed.clone()];
+        commit::<GeneratorFitRow>(output, ledger, None, key, &operators::fit::mixture_rows(&mixtures))?;
+    }
     commit::<VocabularyRow>(output, ledger, None, &prepared.vocabulary_id, &prepared.vocabulary_rows)?;
     let regular = digest(&[key, &serde_json::to_string(&prepared.spec.regular).expect("serialisable")]);
     commit::<RegularSampleRow>(output, ledger, None, &regular, &prepared.regular)?;
