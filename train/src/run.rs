@@ -65,7 +65,7 @@ pub fn read_state(run: &Path) -> Result<CheckpointState> {
 /// The planner of a run's checkpoint, on `device`.
 pub fn load_planner(run: &Path, device: &Device) -> Result<(Planner, CheckpointState)> {
     let state = read_state(run)?;
-    let planner = Planner::new(&state.config.model, device)
+    let planner = Planner::new(&state.config.model, device, state.config.seed)
         .try_load_file(checkpoint_dir(run).join("model.bpk"))
         .map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
     Ok((planner, state))
@@ -111,10 +111,9 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
         schedule(&config.mixing, &regular, &collision, config.optim.batch_size, config.optim.epochs, config.seed)?;
     let total = steps.len();
     let device = device().autodiff();
-    burn::tensor::Device::seed(&device, config.seed);
 
     std::fs::create_dir_all(checkpoint_dir(options.run))?;
-    let mut model = Planner::new(&config.model, &device);
+    let mut model = Planner::new(&config.model, &device, config.seed);
     let mut optimiser = AdamWConfig::new().with_weight_decay(config.optim.weight_decay as f32).init();
     let mut start = 0usize;
     let mut log: Vec<TrainingLogRow> = Vec::new();

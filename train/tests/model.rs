@@ -111,7 +111,7 @@ impl ModuleVisitor for ParamIds {
 fn gradients_reach_every_parameter() {
     let config = small_config();
     let device = Device::flex().autodiff();
-    let model = Planner::new(&config.model, &device);
+    let model = Planner::new(&config.model, &device, config.seed);
     let data = data(&config, 8);
     let refs: Vec<&Example> = data.examples.iter().collect();
     let batch = batch(&refs, K, &config.data, &device);
@@ -130,7 +130,7 @@ fn gradients_reach_every_parameter() {
 fn the_loss_falls_on_a_fixed_batch() {
     let config = small_config();
     let device = Device::flex().autodiff();
-    let mut model = Planner::new(&config.model, &device);
+    let mut model = Planner::new(&config.model, &device, config.seed);
     let mut optimiser = AdamWConfig::new().init();
     let data = data(&config, 8);
     let refs: Vec<&Example> = data.examples.iter().collect();
@@ -160,10 +160,10 @@ fn a_checkpoint_round_trips_to_identical_predictions() {
     let config = small_config();
     let data = data(&config, 12);
     let device = Device::flex();
-    let model = Planner::new(&config.model, &device);
+    let model = Planner::new(&config.model, &device, config.seed);
     let path = dir.path().join("model.bpk");
     model.clone().save_file(&path).unwrap();
-    let loaded = Planner::new(&config.model, &device).load_file(&path);
+    let loaded = Planner::new(&config.model, &device, config.seed).load_file(&path);
     let vocab = vocabulary(&data.vocabulary.poses, &device);
     let refs: Vec<&Example> = data.examples.iter().take(4).collect();
     let inputs = collisiongen_train::batch::inputs(&refs, &config.data, &device);
@@ -232,4 +232,29 @@ fn a_resumed_run_continues_where_it_stopped() {
     for (a, b) in predictions(&p1, &data).iter().zip(predictions(&p2, &data)) {
         assert!((a - b).abs() < 1e-3, "{a} vs {b}");
     }
+}
+
+#[test]
+fn a_seeded_planner_is_the_same_whatever_runs_beside_it() {
+    let config = small_config();
+    let device = Device::flex();
+    let data = data(&config, 4);
+    let vocab = vocabulary(&data.vocabulary.poses, &device);
+    let refs: Vec<&Example> = data.examples.iter().collect();
+    let inputs = collisiongen_train::batch::inputs(&refs, &config.data, &device);
+    let logits = |seed: u64| {
+        let model = Planner::new(&config.model, &device, seed);
+        model.forward(inputs.clone(), vocab.clone()).metric_logits.into_data().try_to_vec::<f32>().unwrap()
+    };
+    // Other threads initialise planners meanwhile; the seeded draws must not interleave with theirs.
+    let noise = std::thread::spawn(move || {
+        for seed in 0..20 {
+            Planner::new(&small_config().model, &Device::flex(), seed);
+        }
+    });
+    let first = logits(7);
+    let again = logits(7);
+    noise.join().unwrap();
+    assert_eq!(first, again);
+    assert_ne!(first, logits(8));
 }
