@@ -4,7 +4,7 @@ use burn::tensor::{Bool, Device, Tensor, TensorData};
 
 use crate::config::DataConfig;
 use crate::data::Example;
-use crate::features::{AGENT_FEATURES, EGO_FEATURES, POINT_FEATURES, VOCABULARY_FEATURES};
+use crate::features::{AGENT_FEATURES, EGO_FEATURES, POINT_FEATURES, Tokens, VOCABULARY_FEATURES};
 use crate::model::Inputs;
 
 /// A batch's inputs and targets.
@@ -20,24 +20,19 @@ pub struct Batch {
     pub has_imitation: bool,
 }
 
-pub fn inputs(examples: &[&Example], data: &DataConfig, device: &Device) -> Inputs {
-    let b = examples.len();
+/// The model inputs of scenes' tokens.
+pub fn inputs(tokens: &[&Tokens], data: &DataConfig, device: &Device) -> Inputs {
+    let b = tokens.len();
     let (a, m, p) = (data.max_agents, data.max_polylines, data.points_per_polyline);
-    let cat = |f: &dyn Fn(&Example) -> &[f32]| examples.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<f32>>();
+    let cat = |f: &dyn Fn(&Tokens) -> &[f32]| tokens.iter().flat_map(|t| f(t).iter().copied()).collect::<Vec<f32>>();
     let cat_bool =
-        |f: &dyn Fn(&Example) -> &[bool]| examples.iter().flat_map(|e| f(e).iter().copied()).collect::<Vec<bool>>();
+        |f: &dyn Fn(&Tokens) -> &[bool]| tokens.iter().flat_map(|t| f(t).iter().copied()).collect::<Vec<bool>>();
     Inputs {
-        agents: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.agents), [b, a, AGENT_FEATURES]), device),
-        agent_padding: Tensor::<2, Bool>::from_data(
-            TensorData::new(cat_bool(&|e| &e.tokens.agent_padding), [b, a]),
-            device,
-        ),
-        lanes: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.lanes), [b, m, p, POINT_FEATURES]), device),
-        lane_padding: Tensor::<2, Bool>::from_data(
-            TensorData::new(cat_bool(&|e| &e.tokens.lane_padding), [b, m]),
-            device,
-        ),
-        ego: Tensor::from_data(TensorData::new(cat(&|e| &e.tokens.ego), [b, EGO_FEATURES]), device),
+        agents: Tensor::from_data(TensorData::new(cat(&|e| &e.agents), [b, a, AGENT_FEATURES]), device),
+        agent_padding: Tensor::<2, Bool>::from_data(TensorData::new(cat_bool(&|e| &e.agent_padding), [b, a]), device),
+        lanes: Tensor::from_data(TensorData::new(cat(&|e| &e.lanes), [b, m, p, POINT_FEATURES]), device),
+        lane_padding: Tensor::<2, Bool>::from_data(TensorData::new(cat_bool(&|e| &e.lane_padding), [b, m]), device),
+        ego: Tensor::from_data(TensorData::new(cat(&|e| &e.ego), [b, EGO_FEATURES]), device),
     }
 }
 
@@ -48,7 +43,7 @@ pub fn batch(examples: &[&Example], k: usize, data: &DataConfig, device: &Device
         examples.iter().flat_map(|e| e.imitation.clone().unwrap_or_else(|| vec![0.0; k])).collect();
     let present: Vec<f32> = examples.iter().map(|e| f32::from(u8::from(e.imitation.is_some()))).collect();
     Batch {
-        inputs: inputs(examples, data, device),
+        inputs: inputs(&examples.iter().map(|e| &e.tokens).collect::<Vec<_>>(), data, device),
         labels: Tensor::from_data(TensorData::new(labels, [b, 6, k]), device),
         imitation: Tensor::from_data(TensorData::new(imitation, [b, k]), device),
         has_imitation: present.iter().any(|&v| v > 0.0),

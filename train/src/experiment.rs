@@ -17,7 +17,7 @@ use anyhow::Result;
 use cluster::{Location, Output};
 
 use crate::config::{MixingStrategy, TrainConfig};
-use crate::data::{TrainingData, Vocabulary, load};
+use crate::data::{TrainingData, load};
 use crate::eval::{evaluate_planners, scorer_config, write_evaluations};
 use crate::planners::{ConstantVelocity, Idm, Learned, PdmClosed, Planner};
 use crate::report::{ReportOptions, report, write};
@@ -223,9 +223,4 @@ fn evaluate_and_report(
     let dir = options.out.join("report");
     write(&dir, &result)?;
     Ok(dir.join("REPORT.md"))
-}
-
-/// The vocabulary a run's planner was trained on, read back from the data.
-pub fn vocabulary_of(output: &Output, config: &TrainConfig) -> Result<Vocabulary> {
-    Vocabulary::load(output, config.data.vocabulary_size)
 }

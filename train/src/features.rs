@@ -122,12 +122,14 @@ fn lane_tokens(scene: &Scene, map: &MapContext, frame: &EgoFrame, config: &DataC
             }
         }
     }
+    let route: std::collections::HashSet<&str> = scene.route_lane_ids.iter().map(String::as_str).collect();
     let points = config.points_per_polyline;
     let mut values = vec![0.0f32; config.max_polylines * points * POINT_FEATURES];
     let mut padding = vec![true; config.max_polylines];
     for (slot, &lane_index) in lanes.iter().enumerate() {
         let lane = &map.lanes[lane_index];
-        let on_route = scene.route_lane_ids.iter().any(|id| *id == format!("lane_{}", lane.lane_id));
+        // `pdm_scene` names route lanes `lane_<id>`.
+        let on_route = route.contains(format!("lane_{}", lane.lane_id).as_str());
         let resampled = resample(&lane.centerline, points);
         for (p, (point, direction)) in resampled.iter().enumerate() {
             let (x, y) = frame.point(point[0], point[1]);

@@ -14,11 +14,10 @@ use pdm::state::idx;
 
 use crate::batch::inputs;
 use crate::config::InferenceConfig;
-use crate::data::{Example, Vocabulary};
-use crate::features::tokens;
+use crate::data::Vocabulary;
+use crate::features::{Tokens, tokens};
 use crate::model::Planner as Model;
 use crate::run::{CheckpointState, load_planner};
-use crate::scenes::{DatasetKind, Member};
 
 /// A scene to plan on, with its map's lanes for the learned planner's tokens.
 pub struct PlanningScene<'a> {
@@ -138,9 +137,9 @@ impl Learned {
         Self { name: name.to_string(), model, state, vocabulary, inference, device, vocabulary_features }
     }
 
-    /// Raw logits for examples: `[B × 6 × k]` and the imitation logits `[B × k]` if any.
-    pub fn logits(&self, examples: &[&Example]) -> (Vec<f32>, Option<Vec<f32>>) {
-        let batch = inputs(examples, &self.state.config.data, &self.device);
+    /// Raw logits for scenes' tokens: `[B × 6 × k]` and the imitation logits `[B × k]` if any.
+    pub fn logits(&self, tokens: &[&Tokens]) -> (Vec<f32>, Option<Vec<f32>>) {
+        let batch = inputs(tokens, &self.state.config.data, &self.device);
         let outputs = self.model.forward(batch, self.vocabulary_features.clone());
         let metric = outputs.metric_logits.into_data().try_to_vec::<f32>().expect("f32 logits");
         let imitation = outputs.imitation_logits.map(|t| t.into_data().try_to_vec::<f32>().expect("f32 logits"));
@@ -179,25 +178,12 @@ impl Planner for Learned {
         format!("learned:{}", self.name)
     }
     fn plan(&self, scenes: &[PlanningScene]) -> Vec<Plan> {
-        let placeholder = Member {
-            scenario_id: String::new(),
-            dataset: DatasetKind::Regular,
-            split: String::new(),
-            origin: String::new(),
-        };
-        let examples: Vec<Example> = scenes
-            .iter()
-            .map(|s| Example {
-                member: placeholder.clone(),
-                tokens: tokens(s.scene, s.map, &self.state.config.data),
-                labels: Vec::new(),
-                imitation: None,
-            })
-            .collect();
+        let scene_tokens: Vec<Tokens> =
+            scenes.iter().map(|s| tokens(s.scene, s.map, &self.state.config.data)).collect();
         let k = self.vocabulary.len();
         let mut plans = Vec::with_capacity(scenes.len());
-        for chunk in examples.chunks(32) {
-            let refs: Vec<&Example> = chunk.iter().collect();
+        for chunk in scene_tokens.chunks(32) {
+            let refs: Vec<&Tokens> = chunk.iter().collect();
             let (metric, imitation) = self.logits(&refs);
             for b in 0..chunk.len() {
                 let m = &metric[b * 6 * k..(b + 1) * 6 * k];
@@ -211,9 +197,4 @@ impl Planner for Learned {
         }
         plans
     }
-}
-
-/// The vocabulary tensor of a planner (for tests that call the model directly).
-pub fn vocabulary_tensor(vocabulary: &Vocabulary, device: &Device) -> burn::tensor::Tensor<2> {
-    crate::batch::vocabulary(&vocabulary.poses, device)
 }

@@ -6,7 +6,7 @@
 //!   (`baseline`) has NC = 0 or TTC = 0.
 //! * Mixing ablations on both test sets (Tables VI and VII): the `ablations` planners.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -192,13 +192,4 @@ fn bar_chart(metric: &str, collision: &[Summary], regular: &[Summary], m: usize)
         draw_text(&mut pixmap, x0, bottom + 22.0, &label, 10.0, ink);
     }
     pixmap.encode_png().map_err(|e| anyhow::anyhow!("encoding the chart: {e}"))
-}
-
-/// Rows by planner, for callers that want per-scene comparisons.
-pub fn by_planner(rows: &[EvaluationRow]) -> HashMap<&str, Vec<&EvaluationRow>> {
-    let mut out: HashMap<&str, Vec<&EvaluationRow>> = HashMap::new();
-    for r in rows {
-        out.entry(r.planner.as_str()).or_default().push(r);
-    }
-    out
 }

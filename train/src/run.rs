@@ -273,8 +273,3 @@ pub fn read_log(run: &Path) -> Result<Vec<TrainingLogRow>> {
     let bytes = std::fs::read(&path)?;
     Ok(schemas::rows_from_parquet(bytes::Bytes::from(bytes))?)
 }
-
-/// The planner without autodiff, for inference.
-pub fn for_inference(model: &Planner) -> Planner {
-    model.valid()
-}

@@ -149,7 +149,7 @@ fn the_loss_falls_on_a_fixed_batch() {
 }
 
 fn predictions(planner: &Learned, data: &TrainingData) -> Vec<f32> {
-    let refs: Vec<&Example> = data.examples.iter().take(4).collect();
+    let refs: Vec<&Tokens> = data.examples.iter().take(4).map(|e| &e.tokens).collect();
     let (metric, imitation) = planner.logits(&refs);
     metric.into_iter().chain(imitation.unwrap_or_default()).collect()
 }
@@ -165,7 +165,7 @@ fn a_checkpoint_round_trips_to_identical_predictions() {
     model.clone().save_file(&path).unwrap();
     let loaded = Planner::new(&config.model, &device, config.seed).load_file(&path);
     let vocab = vocabulary(&data.vocabulary.poses, &device);
-    let refs: Vec<&Example> = data.examples.iter().take(4).collect();
+    let refs: Vec<&Tokens> = data.examples.iter().take(4).map(|e| &e.tokens).collect();
     let inputs = collisiongen_train::batch::inputs(&refs, &config.data, &device);
     let a = model.forward(inputs.clone(), vocab.clone()).metric_logits.into_data().try_to_vec::<f32>().unwrap();
     let b = loaded.forward(inputs, vocab).metric_logits.into_data().try_to_vec::<f32>().unwrap();
@@ -240,7 +240,7 @@ fn a_seeded_planner_is_the_same_whatever_runs_beside_it() {
     let device = Device::flex();
     let data = data(&config, 4);
     let vocab = vocabulary(&data.vocabulary.poses, &device);
-    let refs: Vec<&Example> = data.examples.iter().collect();
+    let refs: Vec<&Tokens> = data.examples.iter().map(|e| &e.tokens).collect();
     let inputs = collisiongen_train::batch::inputs(&refs, &config.data, &device);
     let logits = |seed: u64| {
         let model = Planner::new(&config.model, &device, seed);
