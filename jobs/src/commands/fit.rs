@@ -32,9 +32,9 @@ pub struct FitArgs {
     #[arg(long, default_value_t = MOTION_MODES)]
     pub modes: usize,
     /// Steps between samples along a track.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = operators::decode::FIT_STRIDE_STEPS)]
     pub stride: usize,
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = operators::decode::FIT_SEED)]
     pub seed: u64,
 }
 

@@ -64,10 +64,10 @@ pub fn run(args: GenerateArgs) -> Result<()> {
             .max_by_key(|r| (r.lane_vectors.len(), std::cmp::Reverse(r.region_id.clone())))
             .context("no region matches the prompt's road")?,
     };
-    let lanes: Vec<LaneRow> =
-        output.read_table::<LaneRow>()?.into_iter().filter(|l| l.map_id == region.map_id).collect();
     let scenes = output.read_table::<SceneRow>()?;
-    let decoder = LaneDecoder::fitted_on(&scenes, &super::lanes_by_map(output.read_table::<LaneRow>()?));
+    let lanes_by_map = super::lanes_by_map(output.read_table::<LaneRow>()?);
+    let decoder = LaneDecoder::fitted_on(&scenes, &lanes_by_map);
+    let lanes: Vec<LaneRow> = lanes_by_map.get(&region.map_id).cloned().unwrap_or_default();
     let scenario = decoder.decode(&interpretation, region, &lanes, args.seed)?;
     let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
     let index = LaneIndex::build(&lanes, is_vehicle_lane);
