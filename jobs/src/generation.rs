@@ -89,8 +89,8 @@ impl World {
         Ok(Self::new(regions, &output.read_table::<SceneRow>()?, output.read_table::<LaneRow>()?))
     }
 
-    /// The decoder draws from the attribute mixtures fitted on these logs (logged sizes and
-    /// uniform draws only where they are too few to fit).
+    /// The decoder draws from the attribute mixtures and motion modes fitted on these logs
+    /// (logged sizes, uniform draws and no drift only where they are too few to fit).
     pub fn new(regions: Vec<RegionRow>, scenes: &[SceneRow], lanes: Vec<LaneRow>) -> Self {
         let lanes_by_map = crate::commands::lanes_by_map(lanes);
         let decoder = LaneDecoder::fitted_on(scenes, &lanes_by_map);
@@ -100,9 +100,10 @@ impl World {
         Self { regions, map_vectors, lanes_by_map, index_by_map, decoder }
     }
 
-    /// The attribute mixtures the decoder draws from (`None` where the logs were too few).
-    pub fn attribute_model(&self) -> Option<&operators::decode::attributes::AttributeModel> {
-        self.decoder.attributes.as_ref()
+    /// The mixtures and motion modes the decoder draws from, as `generator_fit` rows (empty
+    /// where the logs were too few to fit them).
+    pub fn decoder_fit_rows(&self) -> Vec<schemas::GeneratorFitRow> {
+        self.decoder.fit_rows()
     }
 
     /// The key every draw for a prompt derives from.

@@ -212,12 +212,15 @@ fn realism_of_the_decoder_beats_the_naive_baseline_on_real_logs() {
             stdout.lines().find(|l| l.starts_with(method)).unwrap_or_else(|| panic!("no {method} row:\n{stdout}"));
         line[method.len()..].split_whitespace().map(|v| v.parse().unwrap()).collect()
     };
-    let (ours, naive) = (row("lane decoder"), row("naive baseline"));
-    // windows, MMD position, heading, velocity, size, mADE, mFDE, matched pairs
+    let (ours, without_modes, naive) = (row("lane decoder"), row("  without motion modes"), row("naive baseline"));
+    // windows, MMD position, heading, velocity, size, mADE, mFDE, matched pairs, MMD lane drift, SCR
     assert!(ours[0] >= 10.0, "{stdout}");
     assert!(ours[1] < naive[1], "position MMD: {stdout}");
     assert!(ours[5] < naive[5] && ours[6] < naive[6], "mADE / mFDE: {stdout}");
     assert!(ours[1..5].iter().all(|v| (0.0..=2.0).contains(v)), "MMD² of a normalised kernel lies in [0, 2]");
+    // The motion modes make the vehicles drift in their lanes as the real ones do.
+    assert!(ours[8] < 0.5 * without_modes[8], "lane drift MMD: {stdout}");
+    assert_eq!(ours[1], without_modes[1], "the modes do not move the start positions: {stdout}");
 }
 
 #[test]

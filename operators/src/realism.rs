@@ -14,6 +14,7 @@ use schemas::{RegionRow, SceneRow};
 
 use crate::decode::{DecodedAgent, STEPS};
 use crate::geom::{Pose2, wrap_angle};
+use crate::lane_index::LaneIndex;
 use crate::z::{Action, AgentVector, Bins, Direction, MAX_AGENTS, MapVector, Quadrant, Z};
 
 /// One agent of a real window, in the ego frame at the window's first step.
@@ -215,6 +216,34 @@ pub fn window_realism(window: &RealWindow, generated: &[DecodedAgent]) -> Window
     let (r, g) = (features(&real_rows), features(&generated_rows));
     let mmd_values = std::array::from_fn(|i| mmd(&r[i], &g[i]));
     WindowRealism { mmd: mmd_values, displacement: matched_displacements(window, generated) }
+}
+
+/// How the moving vehicles besides the ego drift across their lanes over the window's first
+/// 4 s, real and decoded: the feature the motion modes are fitted on ([`crate::fit::motion`]).
+/// Agents whose window leaves its lane are left out, as in the fit.
+pub fn lane_drifts(window: &RealWindow, generated: &[DecodedAgent], index: &LaneIndex) -> [Vec<Vec<f64>>; 2] {
+    use crate::fit::motion::{KNOT_STEPS, KNOTS, MOVING_MPS, lane_drift};
+    let frame = window.ego_pose;
+    let in_map = |x: f64, y: f64, heading: f64| (frame.to_global([x, y]), heading + frame.heading);
+    let real = window
+        .agents
+        .iter()
+        .skip(1)
+        .filter(|a| a.vx0.hypot(a.vy0) >= MOVING_MPS && (0..=KNOTS).all(|i| a.valid[i * KNOT_STEPS]))
+        .filter_map(|a| {
+            lane_drift(index, |i| in_map(a.x[i * KNOT_STEPS], a.y[i * KNOT_STEPS], a.heading[i * KNOT_STEPS]))
+        })
+        .map(|d| d.to_vec())
+        .collect();
+    let decoded = generated
+        .iter()
+        .filter(|a| a.role != crate::decode::Role::Ego && a.vx[0].hypot(a.vy[0]) >= MOVING_MPS)
+        .filter_map(|a| {
+            lane_drift(index, |i| in_map(a.x[i * KNOT_STEPS], a.y[i * KNOT_STEPS], a.heading[i * KNOT_STEPS]))
+        })
+        .map(|d| d.to_vec())
+        .collect();
+    [real, decoded]
 }
 
 /// Hungarian matching on frame-0 distance; ADE over the valid real frames 1..49, FDE at the

@@ -15,9 +15,9 @@ pub struct GeneratorFitRow {
     /// `lane_offset`, `size`, `speed` (Gaussian mixtures) or `motion_mode`.
     pub model: String,
     pub component: u32,
-    /// Mixture weight, or the share of real windows nearest to the motion mode.
+    /// Mixture weight, or the share of the real windows nearest to the motion mode.
     pub weight: f64,
-    /// Names of the mean's dimensions (`x_m`, `y_m`, `heading_rad` repeated for 40 poses of a mode).
+    /// Names of the mean's dimensions (`lateral_residual_m_at_0.5s` … `_at_4.0s` for a mode).
     pub dimensions: Vec<String>,
     pub mean: Vec<f64>,
     /// Row-major covariance (empty for motion modes).

@@ -27,7 +27,7 @@ fn regions() -> &'static Vec<(RegionRow, Vec<LaneRow>)> {
     })
 }
 
-/// The pipeline's decoder: attributes drawn from the mixtures fitted on the shipped logs.
+/// The pipeline's decoder: attributes and motion modes fitted on the shipped logs.
 fn decoder() -> LaneDecoder {
     let mut lanes_by_map: BTreeMap<String, Vec<LaneRow>> = BTreeMap::new();
     for lane in &shipped().lanes {
@@ -35,6 +35,7 @@ fn decoder() -> LaneDecoder {
     }
     let decoder = LaneDecoder::fitted_on(&shipped().scenes, &lanes_by_map);
     assert!(decoder.attributes.is_some(), "the shipped logs are enough to fit the attribute mixtures");
+    assert_eq!(decoder.motion.as_ref().map(|m| m.residuals.len()), Some(12), "and the K′ = 12 motion modes");
     decoder
 }
 
@@ -154,4 +155,58 @@ fn map_vector_retrieval_finds_roads_like_the_prompts() {
     // Real regions differ: the library holds more than a handful of distinct vectors.
     let distinct: std::collections::BTreeSet<[i32; 6]> = library.iter().map(|(_, v)| v.to_ints()).collect();
     assert!(distinct.len() > 20, "only {} distinct map vectors", distinct.len());
+}
+
+#[test]
+fn moving_background_agents_drift_by_their_motion_mode() {
+    use operators::fit::motion::{KNOT_S, KNOTS, MotionModes};
+    // One mode drifting steadily 0.3 m to the left over 4 s, small enough never to reach the
+    // offset clamp from the ±0.3 m uniform across-lane offsets of a decoder without mixtures.
+    let drift_per_s = 0.3 / 4.0;
+    let mode = MotionModes {
+        residuals: vec![std::array::from_fn(|i| drift_per_s * (i + 1) as f64 * KNOT_S)],
+        weights: vec![1.0],
+        samples: 1,
+    };
+    assert_eq!(mode.residuals[0][KNOTS - 1], 0.3);
+    let plain = LaneDecoder::with_sizes(vec![(4.6, 1.9)]);
+    let drifting = plain.clone().with_motion_modes(Some(mode));
+    let (mut moving, mut slow) = (0, 0);
+    for speed in [10, 1] {
+        let prompt = format!(
+            "The ego drives straight at 10 m/s on a four-lane road. A car from behind at 16 m/s rear-ends the ego after about 3 seconds. Another car drives ahead in the same direction at {speed} m/s."
+        );
+        let interpretation = interpret(&prompt).unwrap();
+        assert_eq!(interpretation.z.agents[2].actions, [Some(operators::z::Action::KeepSpeed); 4]);
+        for (n, (region, lanes)) in regions().iter().take(40).enumerate() {
+            let without = plain.decode(&interpretation, region, lanes, n as u64).unwrap();
+            let with = drifting.decode(&interpretation, region, lanes, n as u64).unwrap();
+            assert_eq!(with.agents.len(), without.agents.len());
+            // The ego and the striker follow their paths exactly.
+            assert_eq!(with.agents[..2], without.agents[..2]);
+            for (a, b) in with.agents.iter().zip(&without.agents).skip(2) {
+                let speed = b.vx[0].hypot(b.vy[0]);
+                if (1.9..2.1).contains(&speed) {
+                    continue; // too close to the threshold to tell from the velocity
+                }
+                let expected_per_s = if speed >= 2.0 { drift_per_s } else { 0.0 };
+                moving += (speed >= 2.0) as usize;
+                slow += (speed < 2.0) as usize;
+                for k in 0..operators::decode::STEPS {
+                    // The drift moves the box along the path's normal: its size is exact, and
+                    // it points left of the direction of travel.
+                    let (dx, dy) = (a.x[k] - b.x[k], a.y[k] - b.y[k]);
+                    let expected = expected_per_s * k as f64 * operators::decode::DT_S;
+                    let size = dx.hypot(dy);
+                    assert!(
+                        (size - expected).abs() < 1e-9,
+                        "step {k} at {speed:.1} m/s: {size:.3} m, not {expected:.3}"
+                    );
+                    let (sin, cos) = b.heading[k].sin_cos();
+                    assert!(expected < 0.01 || -dx * sin + dy * cos > 0.0, "step {k}: the drift points right");
+                }
+            }
+        }
+    }
+    assert!(moving > 10 && slow > 3, "{moving} moving and {slow} slow agents checked");
 }

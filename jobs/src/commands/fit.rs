@@ -2,9 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use operators::fit::{ATTRIBUTE_COMPONENTS, MOTION_MODES, attribute_samples, fit_attributes, fit_motion_modes};
-use operators::vocab::{nearest, real_windows};
-use schemas::{GeneratorFitRow, LaneRow, SceneRow};
+use operators::fit::motion::{fit_motion_modes, lateral_residual_windows};
+use operators::fit::{ATTRIBUTE_COMPONENTS, MOTION_MODES, attribute_samples, fit_attributes};
+use schemas::{LaneRow, SceneRow};
 use serde_json::json;
 
 use super::{lanes_by_map, open_output};
@@ -16,11 +16,12 @@ use crate::summary::TextTable;
 /// Reads `scenes` and `lanes` of OUT (an ingest output). For every logged vehicle every
 /// --stride steps near a vehicle lane it takes the signed lateral offset and heading offset from
 /// the nearest lane segment, the box size and the speed, and fits one Gaussian mixture per
-/// attribute (EM, linfa-clustering, seeded); it clusters 4 s windows of the same vehicles (own
-/// frame) into motion modes (k-means). Writes the `generator_fit` table to OUT and prints the
-/// components. `run`, `pool` and `generate` fit the same mixtures (this command's default stride
-/// and seed) and the lane decoder draws offsets, sizes and speeds from them; the motion modes
-/// do not shape its motion yet.
+/// attribute (EM, linfa-clustering, seeded). It clusters the moving vehicles' 4 s windows of
+/// drift across their lane (the offset change every 0.5 s; windows that change lane left out)
+/// into motion modes (k-means). Writes the `generator_fit` table to OUT and prints the
+/// components. `run`, `pool` and `generate` fit the same (this command's default stride and
+/// seed): the lane decoder draws offsets, sizes and speeds from the mixtures, and each moving
+/// background agent drifts by a drawn mode.
 ///
 /// Example: collisiongen fit out/demo
 #[derive(Args)]
@@ -48,13 +49,10 @@ pub fn run(args: FitArgs) -> Result<()> {
     )?;
     let samples = attribute_samples(&scenes, &lanes, args.stride);
     let mixtures = fit_attributes(&samples, args.components, args.seed)?;
-    let modes = fit_motion_modes(&scenes, args.modes, args.seed)?;
-    let windows: Vec<_> = real_windows(&scenes, 5).into_iter().map(|w| w.window).collect();
-    let mut shares = vec![0usize; modes.len()];
-    for window in &windows {
-        shares[nearest(&modes, window).0] += 1;
-    }
+    let windows = lateral_residual_windows(&scenes, &lanes, args.stride);
+    let modes = fit_motion_modes(&windows, args.modes, args.seed)?;
     let mut rows = operators::fit::mixture_rows(&mixtures);
+    rows.extend(modes.rows());
     let mut table = TextTable::new(&["model", "component", "weight", "mean", "std"]);
     for mixture in &mixtures {
         let d = mixture.dimensions.len();
@@ -70,25 +68,15 @@ pub fn run(args: FitArgs) -> Result<()> {
             ]);
         }
     }
-    for (c, mode) in modes.iter().enumerate() {
-        let end = mode[mode.len() - 1];
-        let weight = shares[c] as f64 / windows.len().max(1) as f64;
+    for (c, (residual, weight)) in modes.residuals.iter().zip(&modes.weights).enumerate() {
+        let at = |i: usize| format!("{:+.2}", residual[i]);
         table.row(vec![
             "motion_mode".into(),
             c.to_string(),
             format!("{weight:.3}"),
-            format!("ends at ({:.1}, {:.1}) m, {:.2} rad", end[0], end[1], end[2]),
+            format!("drift {} / {} / {} m at 1 / 2 / 4 s", at(1), at(3), at(7)),
             String::new(),
         ]);
-        rows.push(GeneratorFitRow {
-            model: "motion_mode".into(),
-            component: c as u32,
-            weight,
-            dimensions: (0..mode.len()).flat_map(|_| ["x_m", "y_m", "heading_rad"]).map(str::to_string).collect(),
-            mean: mode.iter().flatten().copied().collect(),
-            covariance: Vec::new(),
-            samples: windows.len() as u64,
-        });
     }
     run.record("generator_fit", output.write_part("part-00000", &rows)?);
     run.finish(&output)?;

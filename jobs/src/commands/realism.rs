@@ -5,7 +5,9 @@ use clap::Args;
 use operators::decode::{LaneDecoder, SceneDecoder, real_vehicle_sizes};
 use operators::interpret::Interpretation;
 use operators::lane_index::LaneIndex;
-use operators::realism::{WindowRealism, encode_window, naive_baseline, real_windows, window_realism};
+use operators::realism::{
+    WindowRealism, encode_window, lane_drifts, mmd, naive_baseline, real_windows, window_realism,
+};
 use operators::regions::{MapVectors, RegionParams, is_vehicle_lane};
 use operators::retrieval::region_map_vector;
 use operators::z::Bins;
@@ -20,11 +22,13 @@ use operators::scr::{AgentBoxes, scenario_collision_rate};
 ///
 /// Reads `scenes` and `lanes` of OUT. Cuts every 10 Hz scene into 5 s windows (ego valid
 /// throughout, vehicles within 50 m), encodes each into z (LCTGen's action labels, 5 m text
-/// bins), decodes it with the lane decoder and with a naive baseline (uniform lane placement,
-/// constant velocity), and prints MMD (position, heading, velocity, size; LCTGen's kernel, mean
+/// bins), decodes it with the lane decoder, with the lane decoder without its motion modes, and
+/// with a naive baseline (uniform lane placement, constant velocity), and prints MMD (position, heading, velocity, size; LCTGen's kernel, mean
 /// over windows) and mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched
-/// pairs), lower is better, and LCTGen's scenario collision rate (SCR: the share of agents
-/// whose padded box overlaps another's with IoU > 0.1 at some frame) beside the real logs'.
+/// pairs), lower is better, MMD of lane drift (how the moving vehicles besides the ego drift
+/// across their lane over 4 s, every 0.5 s: what the motion modes model; pooled over windows),
+/// and LCTGen's scenario collision rate (SCR: the share of agents whose padded box overlaps
+/// another's with IoU > 0.1 at some frame) beside the real logs'.
 /// Writes nothing.
 ///
 /// Example: collisiongen realism out/demo --seed 1
@@ -43,11 +47,16 @@ struct Totals {
     mmd_sums: [f64; 4],
     mmd_counts: [usize; 4],
     displacements: Vec<(f64, f64)>,
+    /// Lane drifts of the real and the decoded moving vehicles, pooled over windows.
+    drifts: [Vec<Vec<f64>>; 2],
 }
 
 impl Totals {
-    fn add(&mut self, realism: WindowRealism, scr: f64) {
+    fn add(&mut self, realism: WindowRealism, scr: f64, drifts: [Vec<Vec<f64>>; 2]) {
         self.windows += 1;
+        for (pool, window) in self.drifts.iter_mut().zip(drifts) {
+            pool.extend(window);
+        }
         self.scr_sum += scr;
         for (i, value) in realism.mmd.iter().enumerate() {
             if value.is_finite() {
@@ -67,6 +76,7 @@ impl Totals {
         row.push(format!("{:.2}", self.displacements.iter().map(|d| d.0).sum::<f64>() / n));
         row.push(format!("{:.2}", self.displacements.iter().map(|d| d.1).sum::<f64>() / n));
         row.push(self.displacements.len().to_string());
+        row.push(format!("{:.4}", mmd(&self.drifts[0], &self.drifts[1])));
         row.push(format!("{:.3}", self.scr_sum / self.windows.max(1) as f64));
         row
     }
@@ -103,8 +113,10 @@ pub fn run(args: RealismArgs) -> Result<()> {
     let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
     let sizes = real_vehicle_sizes(&scenes);
     let decoder = LaneDecoder::fitted_on(&scenes, &lanes_by_map);
+    // The ablation row: the same draws without the motion modes' drift.
+    let without_modes = decoder.clone().with_motion_modes(None);
     let params = RegionParams::default();
-    let (mut ours, mut baseline) = (Totals::default(), Totals::default());
+    let (mut ours, mut ours_without_modes, mut baseline) = (Totals::default(), Totals::default(), Totals::default());
     let mut real = (0usize, 0.0f64);
     let mut skipped = 0usize;
     for scene in &scenes {
@@ -131,14 +143,25 @@ pub fn run(args: RealismArgs) -> Result<()> {
             };
             let seed = operators::prompts::splitmix(args.seed, (w as u64) << 32 | window.start_step as u64);
             match decoder.decode(&interpretation, &region, lanes, seed) {
-                Ok(scenario) => ours.add(window_realism(&window, &scenario.agents), decoded_scr(&scenario.agents)),
+                Ok(scenario) => ours.add(
+                    window_realism(&window, &scenario.agents),
+                    decoded_scr(&scenario.agents),
+                    lane_drifts(&window, &scenario.agents, &index),
+                ),
                 Err(_) => {
                     skipped += 1;
                     continue;
                 }
             }
+            if let Ok(scenario) = without_modes.decode(&interpretation, &region, lanes, seed) {
+                ours_without_modes.add(
+                    window_realism(&window, &scenario.agents),
+                    decoded_scr(&scenario.agents),
+                    lane_drifts(&window, &scenario.agents, &index),
+                );
+            }
             let naive = naive_baseline(&z, &region, &sizes, seed);
-            baseline.add(window_realism(&window, &naive), decoded_scr(&naive));
+            baseline.add(window_realism(&window, &naive), decoded_scr(&naive), lane_drifts(&window, &naive, &index));
             real.0 += 1;
             real.1 += real_scr(&window);
         }
@@ -153,12 +176,14 @@ pub fn run(args: RealismArgs) -> Result<()> {
         "mADE m",
         "mFDE m",
         "matched pairs",
+        "MMD lane drift",
         "SCR",
     ]);
     table.row(ours.row("lane decoder"));
+    table.row(ours_without_modes.row("  without motion modes"));
     table.row(baseline.row("naive baseline"));
     let mut logs = vec!["real logs".to_string(), real.0.to_string()];
-    logs.extend(std::iter::repeat_n("-".to_string(), 7));
+    logs.extend(std::iter::repeat_n("-".to_string(), 8));
     logs.push(format!("{:.3}", real.1 / real.0.max(1) as f64));
     table.row(logs);
     print!("{}", table.render());

@@ -74,9 +74,9 @@ fn commit_inputs(output: &Output, ledger: &Mutex<Ledger>, prepared: &Prepared) -
     commit::<CrosswalkRow>(output, ledger, None, key, &i.crosswalks)?;
     commit::<SceneRow>(output, ledger, None, key, &i.scenes)?;
     commit::<RegionRow>(output, ledger, None, key, &prepared.world.regions)?;
-    if let Some(model) = prepared.world.attribute_model() {
-        let mixtures = [model.lane_offset.clone(), model.size.clone(), model.speed.clone()];
-        commit::<GeneratorFitRow>(output, ledger, None, key, &operators::fit::mixture_rows(&mixtures))?;
+    let fit = prepared.world.decoder_fit_rows();
+    if !fit.is_empty() {
+        commit::<GeneratorFitRow>(output, ledger, None, key, &fit)?;
     }
     commit::<VocabularyRow>(output, ledger, None, &prepared.vocabulary_id, &prepared.vocabulary_rows)?;
     let regular = digest(&[key, &serde_json::to_string(&prepared.spec.regular).expect("serialisable")]);

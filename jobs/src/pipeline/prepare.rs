@@ -81,7 +81,7 @@ pub fn generation_key(spec: &JobSpec, inputs: &[InputDigest]) -> String {
         "seed": spec.seed, "prompts": spec.prompts, "generator": spec.generator,
         "schema": schemas::SCHEMA_VERSION, "version": env!("CARGO_PKG_VERSION"),
         // Bumped whenever the decoder draws differently, so old parts are not reused.
-        "decoder": "lane-attribute-mixtures-2",
+        "decoder": "lane-mixtures-motion-modes-3",
     })
     .to_string();
     digest(&[&inputs_digest(inputs), &generation])

@@ -15,7 +15,10 @@
 //! With an [`attributes::AttributeModel`] (the K = 5 mixtures `fit` learns on the real logs),
 //! background agents draw their across-lane offset, size and in-bin speed from it and the
 //! striker its size; without one, sizes come from the logged vehicles and offsets and speeds
-//! uniformly. The K′ motion modes do not shape the motion yet: it follows the lane path.
+//! uniformly. With [`MotionModes`] (K′ = 12, [`crate::fit::motion`]), each moving background
+//! agent also draws a mode and drifts across its lane by that mode's residual. The ego (its
+//! nominal future is the lane it was given) and the striker (placed by intent) follow their
+//! paths exactly.
 
 pub mod attributes;
 pub mod path;
@@ -23,10 +26,12 @@ pub mod scene;
 
 use schemas::{LaneRow, Point2, RegionRow};
 
+use crate::fit::motion::{MOVING_MPS, MotionModes, residual_at};
 use crate::geom::Pose2;
 use crate::interpret::{ImpactSide, Interpretation};
 use crate::prompts::splitmix;
 use crate::z::{Action, Direction, Quadrant, Z};
+use attributes::MAX_LATERAL_OFFSET_M;
 use path::{LaneGraph, Path, speed_profile};
 
 /// Steps of a scenario (LCTGen's T) and its step length.
@@ -116,18 +121,20 @@ pub struct LaneDecoder {
     pub sizes: Vec<(f64, f64)>,
     /// The fitted attribute mixtures, when the logs were enough to fit them.
     pub attributes: Option<attributes::AttributeModel>,
+    /// The fitted motion modes, when the logs were enough to fit them.
+    pub motion: Option<MotionModes>,
 }
 
 impl Default for LaneDecoder {
     fn default() -> Self {
-        Self { sizes: vec![(4.6, 1.9)], attributes: None }
+        Self { sizes: vec![(4.6, 1.9)], attributes: None, motion: None }
     }
 }
 
 impl LaneDecoder {
     /// A decoder drawing sizes from `sizes`, or the default size where there are none.
     pub fn with_sizes(sizes: Vec<(f64, f64)>) -> Self {
-        if sizes.is_empty() { Self::default() } else { Self { sizes, attributes: None } }
+        if sizes.is_empty() { Self::default() } else { Self { sizes, ..Self::default() } }
     }
 
     /// A decoder drawing attributes from fitted mixtures.
@@ -136,16 +143,36 @@ impl LaneDecoder {
         self
     }
 
-    /// The data-driven decoder for a set of logs: the mixtures fitted on them (seeded, K = 5),
-    /// or logged sizes and uniform draws where the logs are too few to fit.
+    /// A decoder giving moving background agents the drift of fitted motion modes.
+    pub fn with_motion_modes(mut self, motion: Option<MotionModes>) -> Self {
+        self.motion = motion;
+        self
+    }
+
+    /// The data-driven decoder for a set of logs: the mixtures (K = 5) and motion modes
+    /// (K′ = 12) fitted on them, seeded; logged sizes, uniform draws and no drift where the
+    /// logs are too few to fit.
     pub fn fitted_on(
         scenes: &[schemas::SceneRow],
         lanes_by_map: &std::collections::BTreeMap<String, Vec<LaneRow>>,
     ) -> Self {
         let samples = crate::fit::attribute_samples(scenes, lanes_by_map, FIT_STRIDE_STEPS);
         let mixtures = crate::fit::fit_attributes(&samples, crate::fit::ATTRIBUTE_COMPONENTS, FIT_SEED).ok();
+        let windows = crate::fit::motion::lateral_residual_windows(scenes, lanes_by_map, FIT_STRIDE_STEPS);
+        let modes = crate::fit::motion::fit_motion_modes(&windows, crate::fit::MOTION_MODES, FIT_SEED).ok();
         Self::with_sizes(real_vehicle_sizes(scenes))
             .with_attributes(mixtures.as_deref().and_then(attributes::AttributeModel::from_mixtures))
+            .with_motion_modes(modes)
+    }
+
+    /// What the decoder draws from, as `generator_fit` rows: its mixtures and motion modes.
+    pub fn fit_rows(&self) -> Vec<schemas::GeneratorFitRow> {
+        let mut rows = Vec::new();
+        if let Some(model) = &self.attributes {
+            rows = crate::fit::mixture_rows(&[model.lane_offset.clone(), model.size.clone(), model.speed.clone()]);
+        }
+        rows.extend(self.motion.iter().flat_map(MotionModes::rows));
+        rows
     }
 }
 
@@ -493,10 +520,19 @@ impl SceneDecoder for LaneDecoder {
             let (s0, _) = path.project(point);
             let across = self.across_lane_offset(&mut draws);
             let speed = self.speed_in_bin(a.speed_bin, &bins, &mut draws);
+            let size = self.size(&mut draws);
+            // Drawn after the attributes, so a decoder without modes draws them the same.
+            let mode = self.motion.as_ref().filter(|_| speed >= MOVING_MPS).map(|m| *m.pick(draws.unit()));
+            // The mode is followed along the agent's progress: a car that stops stops drifting.
+            let (progress, _) = speed_profile(0.0, speed, &a.actions, STEPS);
             let (left_offset, right_offset) = (graph.neighbour_offset(lane, true), graph.neighbour_offset(lane, false));
             let actions = a.actions;
             let lateral = move |t: f64| {
-                let mut offset = across;
+                let drift = mode.map_or(0.0, |residual| {
+                    let k = ((t / DT_S).round() as usize).min(STEPS - 1);
+                    residual_at(&residual, progress[k] / speed)
+                });
+                let mut offset = (across + drift).clamp(-MAX_LATERAL_OFFSET_M, MAX_LATERAL_OFFSET_M);
                 for (second, action) in actions.iter().enumerate() {
                     let shift = match action {
                         Some(Action::LeftLaneChange) => left_offset,
@@ -508,7 +544,6 @@ impl SceneDecoder for LaneDecoder {
                 }
                 offset
             };
-            let size = self.size(&mut draws);
             let decoded = agent(Role::Other, size, drive(&path, s0, speed, &a.actions, &lateral, false), Some(lane));
             taken.push([decoded.x[0], decoded.y[0]]);
             agents.push(decoded);

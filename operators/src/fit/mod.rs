@@ -1,16 +1,19 @@
 //! The `fit` step: LCTGen's generator draws each agent's attributes from K = 5 Gaussian mixtures
 //! and its motion from K′ = 12 modes (spec `lctgen.md` §1). Here both are fitted on the real
 //! logs: mixtures (linfa-clustering's EM, seeded) over every logged vehicle relative to its
-//! nearest lane segment, and motion modes (k-means, [`crate::vocab::kmeans`]) over 4 s windows
-//! of the same vehicles in their own frame.
+//! nearest lane segment, and motion modes ([`motion`]: k-means over 4 s windows of how the same
+//! vehicles drift across their lane).
 //!
 //! Attributes, one mixture each:
-//! * `lane_offset`: (signed lateral offset from the lane centerline m, heading offset rad);
+//! * `lane_offset`: (signed lateral offset from the lane centerline m, heading offset rad), of
+//!   the vehicles within half a lane (1.75 m) of the centerline;
 //! * `size`: (length m, width m);
 //! * `speed`: speed m/s.
 //!
-//! The lane decoder draws from the mixtures ([`crate::decode::attributes`]); the motion modes
-//! are fitted and written but do not shape the decoded motion yet.
+//! The lane decoder draws from the mixtures ([`crate::decode::attributes`]) and gives moving
+//! background agents the lateral residual of a drawn motion mode.
+
+pub mod motion;
 
 use linfa::DatasetBase;
 use linfa::traits::Fit;
@@ -23,7 +26,6 @@ use schemas::{LaneRow, SceneRow};
 use crate::geom::wrap_angle;
 use crate::lane_index::LaneIndex;
 use crate::regions::is_vehicle_lane;
-use crate::vocab::{Window, kmeans, real_windows};
 
 /// LCTGen's mixture components and motion modes.
 pub const ATTRIBUTE_COMPONENTS: usize = 5;
@@ -79,8 +81,6 @@ pub enum FitError {
     TooFew { attribute: &'static str, samples: usize, components: usize },
     #[error("{attribute}: {message}")]
     Em { attribute: &'static str, message: String },
-    #[error(transparent)]
-    Modes(#[from] crate::vocab::VocabError),
 }
 
 fn fit_mixture(
@@ -121,8 +121,12 @@ fn fit_mixture(
 pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Result<Vec<Mixture>, FitError> {
     let pick =
         |idx: &[usize]| -> Vec<Vec<f64>> { samples.iter().map(|s| idx.iter().map(|&i| s[i]).collect()).collect() };
+    // A decoded agent is placed in a lane, so its offset is fitted on the vehicles within their
+    // lane (half a lane of the centerline): the rest are parked at the kerb or in the next lane.
+    let in_lane: Vec<Vec<f64>> =
+        pick(&[0, 1]).into_iter().filter(|row| row[0].abs() <= motion::MAX_LANE_DISTANCE_M).collect();
     Ok(vec![
-        fit_mixture("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], &pick(&[0, 1]), components, seed)?,
+        fit_mixture("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], &in_lane, components, seed)?,
         fit_mixture("size", vec!["length_m", "width_m"], &pick(&[2, 3]), components, seed)?,
         fit_mixture("speed", vec!["speed_mps"], &pick(&[4]), components, seed)?,
     ])
@@ -144,12 +148,6 @@ pub fn mixture_rows(mixtures: &[Mixture]) -> Vec<schemas::GeneratorFitRow> {
             })
         })
         .collect()
-}
-
-/// K′ motion modes: k-means centroids of the logged vehicles' 4 s windows in their own frame.
-pub fn fit_motion_modes(scenes: &[SceneRow], modes: usize, seed: u64) -> Result<Vec<Window>, FitError> {
-    let windows: Vec<Window> = real_windows(scenes, 5).into_iter().map(|w| w.window).collect();
-    Ok(kmeans(&windows, modes, seed, 300)?)
 }
 
 #[cfg(test)]
