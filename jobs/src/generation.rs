@@ -84,7 +84,7 @@ pub struct World {
 
 impl World {
     /// Reads regions, scenes and lanes from an output that holds them.
-    pub fn load(output: &cluster::Output) -> Result<Self> {
+    pub fn load(output: &schemas::Output) -> Result<Self> {
         let regions = output.read_table::<RegionRow>().context("reading regions (run `collisiongen regions` first)")?;
         Ok(Self::new(regions, &output.read_table::<SceneRow>()?, output.read_table::<LaneRow>()?))
     }

@@ -51,7 +51,7 @@ pub struct LlmConfig {
 pub struct LlmInterpreter {
     config: LlmConfig,
     client: reqwest::blocking::Client,
-    cache_output: cluster::Output,
+    cache_output: schemas::Output,
     /// Answers by prompt hash, and the rows answered in this session (written on drop).
     answers: Mutex<(BTreeMap<String, String>, Vec<LlmAnswerRow>)>,
     examples: Vec<(String, String)>,

@@ -4,8 +4,8 @@ use std::path::Path;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
-use cluster::Output;
 use schemas::Manifest;
+use schemas::Output;
 use schemas::manifest::{InputDigest, TableSummary};
 
 pub fn code_version() -> String {

@@ -162,7 +162,7 @@ fn pool_writes_deterministic_tables_and_step1_rejudges_them() {
     assert_eq!(part("candidates"), candidates_one_worker, "candidates differ between 1 and many workers");
     assert_eq!(part("step1_measures"), measures_one_worker);
 
-    let output = cluster::Output::open(&cluster::Location::parse(out).unwrap()).unwrap();
+    let output = schemas::Output::open(&schemas::Location::parse(out).unwrap()).unwrap();
     let candidates = output.read_table::<schemas::CandidateRow>().unwrap();
     let measures = output.read_table::<schemas::Step1MeasureRow>().unwrap();
     let verdicts = output.read_table::<schemas::Step1VerdictRow>().unwrap();

@@ -9,7 +9,8 @@
 //! metadata entries, [`META_TABLE`] and [`META_SCHEMA_VERSION`], so a reader can tell what a file
 //! holds without this crate.
 //!
-//! This crate knows nothing of object stores or dataflow; `cluster` moves the bytes.
+//! [`store`] reads and writes an output's tables where it lives (a folder, `file://`, `s3://`,
+//! through `object_store`). This crate knows nothing of dataflow or processes: `cluster` does.
 
 pub mod arrays;
 pub mod candidates;
@@ -24,6 +25,7 @@ pub mod parquet_io;
 pub mod regions;
 pub mod scenes;
 pub mod scores;
+pub mod store;
 pub mod training;
 
 pub use arrow::record_batch::RecordBatch;
@@ -39,6 +41,7 @@ pub use parquet_io::{decode_parquet, encode_parquet};
 pub use regions::RegionRow;
 pub use scenes::{SceneRow, TrackRow};
 pub use scores::{Metrics, PdmScoreRow, Step2VerdictRow};
+pub use store::{Location, LocationError, Output, OutputError};
 pub use training::{EvaluationRow, TrainingLogRow};
 
 use arrow::datatypes::SchemaRef;

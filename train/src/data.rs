@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
-use cluster::Output;
+use schemas::Output;
 use schemas::{PdmScoreRow, Table, VocabularyRow};
 
 use crate::config::{DataConfig, TrainConfig};

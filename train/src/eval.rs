@@ -11,12 +11,12 @@ use std::path::Path;
 use std::sync::Mutex;
 
 use anyhow::Result;
-use cluster::Output;
 use pdm::pdm_closed::{PdmClosedConfig, plan};
 use pdm::scene::{Normalisation, Proposal, Scene, evaluate};
 use pdm::scorer::{ScorerConfig, aggregate};
 use rayon::prelude::*;
 use schemas::EvaluationRow;
+use schemas::Output;
 
 use crate::planners::{Plan, Planner, PlanningScene, Trajectory};
 use crate::scenes::{MapLayers, Member, for_each_scene, members};

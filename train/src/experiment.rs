@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use cluster::{Location, Output};
+use schemas::{Location, Output};
 
 use crate::config::{MixingStrategy, TrainConfig};
 use crate::data::{TrainingData, load};

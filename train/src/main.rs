@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use cluster::{Location, Output};
 use collisiongen_train::config::TrainConfig;
 use collisiongen_train::data::{Vocabulary, load};
 use collisiongen_train::eval::{evaluate_planners, read_evaluations, scorer_config, write_evaluations};
@@ -13,6 +12,7 @@ use collisiongen_train::experiment::{ExperimentOptions, run_experiment};
 use collisiongen_train::planners::{ConstantVelocity, Idm, Learned, PdmClosed, Planner};
 use collisiongen_train::report::{ReportOptions, report, write};
 use collisiongen_train::run::{TrainOptions, read_state, train};
+use schemas::{Location, Output};
 
 #[derive(Parser)]
 #[command(

@@ -10,9 +10,9 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use cluster::Output;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use rayon::prelude::*;
+use schemas::Output;
 use schemas::{CandidateRow, DatasetRow, DrivableAreaRow, LaneRow, RegularSampleRow, SceneRow, Table};
 
 /// Which dataset a member belongs to.

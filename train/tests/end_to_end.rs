@@ -8,10 +8,10 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use cluster::{Location, Output};
 use collisiongen_train::eval::read_evaluations;
 use pdm::scorer::{ScorerConfig, SubScores, totals};
 use schemas::{EvaluationRow, PdmScoreRow};
+use schemas::{Location, Output};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()

@@ -17,7 +17,7 @@ pub mod run;
 pub mod vocab;
 
 use anyhow::{Context, Result};
-use cluster::{Location, Output};
+use schemas::{Location, Output};
 
 /// Opens an output location named on the command line.
 pub fn open_output(text: &str) -> Result<Output> {

@@ -153,7 +153,7 @@ fn plan_overlays(scene: &SceneRow, step: usize, planners: &[PlannerArg], tables:
 
 /// A scored scenario's scene, its start step, and the best / worst vocabulary trajectories
 /// (ego frame → map frame through the scoring scene's ego pose) and the nominal ego path.
-fn scenario_overlays(output: &cluster::Output, id: &str) -> Result<(SceneRow, usize, Vec<Overlay>)> {
+fn scenario_overlays(output: &schemas::Output, id: &str) -> Result<(SceneRow, usize, Vec<Overlay>)> {
     use schemas::{CandidateRow, RegularSampleRow, Step2VerdictRow, VocabularyRow};
     let verdicts =
         output.read_table::<Step2VerdictRow>().context("reading step2_verdicts (a `collisiongen run` output)")?;

@@ -97,7 +97,7 @@ pub fn run(args: VocabArgs) -> Result<()> {
         .collect();
     let output = open_output(&args.out)?;
     manifest.record("vocabulary", output.write_part("part-00000", &rows)?);
-    if let cluster::Location::Local(dir) = output.location() {
+    if let schemas::Location::Local(dir) = output.location() {
         let path = dir.join("vocabulary.npy");
         let mut bytes = Vec::new();
         let mut writer = npyz::WriteOptions::<f64>::new()

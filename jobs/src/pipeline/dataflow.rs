@@ -20,10 +20,10 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{Result, anyhow};
-use cluster::{Location, Output};
 use schemas::{
     CandidateRow, DatasetRow, ErrorRow, PdmScoreRow, Step1MeasureRow, Step1VerdictRow, Step2VerdictRow, Table,
 };
+use schemas::{Location, Output};
 use serde::{Deserialize, Serialize};
 use timely::container::CapacityContainerBuilder;
 use timely::dataflow::channels::pact::Pipeline;

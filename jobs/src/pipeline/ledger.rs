@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use cluster::Output;
+use schemas::Output;
 use schemas::manifest::TableSummary;
 use schemas::{ErrorRow, Table};
 

@@ -21,11 +21,11 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use cluster::{Location, Output};
 use schemas::VocabularyRow;
 use schemas::{
     CrosswalkRow, DrivableAreaRow, ErrorRow, GeneratorFitRow, LaneRow, MapRow, RegionRow, RegularSampleRow, SceneRow,
 };
+use schemas::{Location, Output};
 
 use ledger::{Ledger, Progress, commit};
 use prepare::{Prepared, digest};

@@ -106,7 +106,7 @@ fn changed_keys(old: &JobSpec, new: &JobSpec) -> Result<Vec<String>> {
 
 /// What a rescore session holds besides the dataflow.
 struct Session {
-    output: cluster::Output,
+    output: schemas::Output,
     manifest: schemas::Manifest,
     /// The settings the output's current version was written with.
     current: JobSpec,
@@ -124,7 +124,7 @@ struct Session {
 
 /// Every stored score row under the run's simulation context, in the tables and in earlier
 /// versions, by scenario id.
-fn stored_scores(output: &cluster::Output, context: &str) -> Result<Vec<PdmScoreRow>> {
+fn stored_scores(output: &schemas::Output, context: &str) -> Result<Vec<PdmScoreRow>> {
     let mut parts = output.list_parts(PdmScoreRow::NAME)?;
     parts.extend(output.list_parts("versions")?.into_iter().filter(|p| p.contains("/pdm_scores/")));
     let mut rows: BTreeMap<String, PdmScoreRow> = BTreeMap::new();

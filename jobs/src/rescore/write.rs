@@ -31,7 +31,7 @@ struct Parts {
 }
 
 impl Parts {
-    fn put<T: Table>(&mut self, output: &cluster::Output, relative: String, rows: &[T]) -> Result<()> {
+    fn put<T: Table>(&mut self, output: &schemas::Output, relative: String, rows: &[T]) -> Result<()> {
         // Fault injection for the resumption test: stop as a crash would, after N new parts.
         if let Some(limit) = std::env::var("COLLISIONGEN_FAULT_AFTER_PARTS").ok().and_then(|v| v.parse().ok())
             && self.written >= limit

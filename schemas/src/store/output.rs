@@ -1,14 +1,14 @@
 //! Writing and reading the tables of one output location.
 
+use crate::manifest::TableSummary;
+use crate::{Manifest, SchemaError, Table};
 use bytes::Bytes;
 use futures::TryStreamExt;
 use object_store::path::Path as ObjectPath;
 use object_store::{ObjectStore, ObjectStoreExt, PutPayload};
-use schemas::manifest::TableSummary;
-use schemas::{Manifest, SchemaError, Table};
 use std::sync::Arc;
 
-use crate::location::{Location, LocationError};
+use super::location::{Location, LocationError};
 
 /// Name of the provenance file at the root of every output.
 pub const MANIFEST_FILE: &str = "manifest.json";
@@ -121,7 +121,7 @@ impl Output {
     /// Encodes rows as one Parquet part `<table>/<part>.parquet` and commits it.
     pub fn write_part<T: Table>(&self, part: &str, rows: &[T]) -> Result<TableSummary, OutputError> {
         let key = format!("{}/{part}.parquet", T::NAME);
-        let bytes = schemas::rows_to_parquet(rows).map_err(|source| OutputError::Table { key: key.clone(), source })?;
+        let bytes = crate::rows_to_parquet(rows).map_err(|source| OutputError::Table { key: key.clone(), source })?;
         self.put(&key, bytes)?;
         Ok(TableSummary { rows: rows.len() as u64, parts: vec![key] })
     }
@@ -132,7 +132,7 @@ impl Output {
         for key in self.list_parts(T::NAME)? {
             let bytes = self.get(&key)?;
             rows.extend(
-                schemas::rows_from_parquet::<T>(bytes)
+                crate::rows_from_parquet::<T>(bytes)
                     .map_err(|source| OutputError::Table { key: key.clone(), source })?,
             );
         }
@@ -158,7 +158,7 @@ impl Output {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use schemas::ErrorRow;
+    use crate::ErrorRow;
 
     #[test]
     fn parts_round_trip_on_the_local_store() {
