@@ -21,14 +21,19 @@ use operators::scr::{AgentBoxes, scenario_collision_rate};
 /// the region around the real ego, and compare with the real agents.
 ///
 /// Reads `scenes` and `lanes` of OUT. Cuts every 10 Hz scene into 5 s windows (ego valid
-/// throughout, vehicles within 50 m), encodes each into z (LCTGen's action labels, 5 m text
-/// bins), decodes it with the lane decoder, with the lane decoder without its motion modes, and
-/// with a naive baseline (uniform lane placement, constant velocity), and prints MMD (position, heading, velocity, size; LCTGen's kernel, mean
-/// over windows) and mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched
-/// pairs), lower is better, MMD of lane drift (how the moving vehicles besides the ego drift
-/// across their lane over 4 s, every 0.5 s: what the motion modes model; pooled over windows),
-/// and LCTGen's scenario collision rate (SCR: the share of agents whose padded box overlaps
-/// another's with IoU > 0.1 at some frame) beside the real logs'.
+/// throughout, vehicles within 50 m) and encodes each into z (LCTGen's action labels, 5 m text
+/// bins). It decodes z with the lane decoder, with the lane decoder without its motion modes,
+/// and with a naive baseline (uniform lane placement, constant velocity). The lane decoder's
+/// mixtures and modes are held out: a scene's windows are decoded with a fit on the other
+/// scenes (--in-sample fits on all). It prints, lower being better:
+/// * MMD of position, heading, velocity and size at the first frame (LCTGen's kernel, mean over
+///   windows);
+/// * mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched pairs);
+/// * MMD of lane drift: how the moving vehicles besides the ego drift across their lane over
+///   4 s, every 0.5 s (what the motion modes model), pooled over windows;
+/// * LCTGen's scenario collision rate (SCR: the share of agents whose padded box overlaps
+///   another's with IoU > 0.1 at some frame), beside the real logs'.
+///
 /// Writes nothing.
 ///
 /// Example: collisiongen realism out/demo --seed 1
@@ -38,6 +43,10 @@ pub struct RealismArgs {
     pub out: String,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Fit the decoder's mixtures and motion modes on every scene, the evaluated ones included
+    /// (by default each scene's windows are decoded with a fit on the other scenes).
+    #[arg(long)]
+    pub in_sample: bool,
 }
 
 #[derive(Default)]
@@ -112,9 +121,7 @@ pub fn run(args: RealismArgs) -> Result<()> {
     let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
     let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
     let sizes = real_vehicle_sizes(&scenes);
-    let decoder = LaneDecoder::fitted_on(&scenes, &lanes_by_map);
-    // The ablation row: the same draws without the motion modes' drift.
-    let without_modes = decoder.clone().with_motion_modes(None);
+    let in_sample = args.in_sample.then(|| LaneDecoder::fitted_on(&scenes, &lanes_by_map));
     let params = RegionParams::default();
     let (mut ours, mut ours_without_modes, mut baseline) = (Totals::default(), Totals::default(), Totals::default());
     let mut real = (0usize, 0.0f64);
@@ -122,8 +129,22 @@ pub fn run(args: RealismArgs) -> Result<()> {
     for scene in &scenes {
         let Some(lanes) = lanes_by_map.get(&scene.map_id) else { continue };
         let index = LaneIndex::build(lanes, is_vehicle_lane);
+        let windows = real_windows(scene, params.half_size_m);
+        if windows.is_empty() {
+            continue;
+        }
+        // Held out: the windows of a scene are decoded with what the other scenes teach.
+        let decoder = match &in_sample {
+            Some(decoder) => decoder.clone(),
+            None => {
+                let others: Vec<SceneRow> = scenes.iter().filter(|s| s.scene_id != scene.scene_id).cloned().collect();
+                LaneDecoder::fitted_on(&others, &lanes_by_map)
+            }
+        };
+        // The ablation row: the same draws without the motion modes' drift.
+        let without_modes = decoder.clone().with_motion_modes(None);
         let vectors = MapVectors::build(&scene.map_id, lanes, &params);
-        for (w, window) in real_windows(scene, params.half_size_m).into_iter().enumerate() {
+        for (w, window) in windows.into_iter().enumerate() {
             let pose = window.ego_pose;
             let Some(nearest) = index.nearest([pose.x, pose.y]) else { continue };
             let Some(region) = vectors.crop(pose, lanes[nearest.segment.lane].lane_id, &params) else {
