@@ -497,8 +497,27 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             "sideswipes",
             "struck",
             "impacts",
+            // Drifting verbs strike only when they run into the ego itself.
+            "swerves into the ego",
+            "veers into the ego",
+            "drifts into the ego",
+            "cuts into the ego",
+            "merges into the ego",
+            "smashes into",
+            "plows into",
+            "ploughs into",
+            "bumps into",
+            "clips",
+            "side-swipes",
         ];
-        if let Some(v) = contains_any(s, &verbs) {
+        // "veers into the ego's lane" is a lane change, not a collision.
+        let strikes_the_ego = |v: &str| {
+            s.match_indices(v).any(|(at, _)| {
+                let rest = &s[at + v.len()..];
+                !v.ends_with("the ego") || !(rest.starts_with("'s lane") || rest.starts_with("'s path"))
+            })
+        };
+        if let Some(v) = verbs.iter().copied().find(|v| strikes_the_ego(v)).map(str::to_string) {
             used.push(v.clone());
             let after = &s[s.find(&v).unwrap_or(0)..];
             let side = if v == "rear-ends" {
@@ -753,6 +772,24 @@ mod tests {
                 ImpactSide::Left,
             ),
             (
+                "A car in the left lane at 14 m/s swerves into the ego's left side after about 3 seconds.",
+                Quadrant::BackLeft,
+                Direction::Same,
+                ImpactSide::Left,
+            ),
+            (
+                "A car on the right at 9 m/s veers into the ego's lane and then veers into the ego's right side.",
+                Quadrant::BackRight,
+                Direction::Same,
+                ImpactSide::Right,
+            ),
+            (
+                "A pickup on the right at 9 m/s clips the ego's right side.",
+                Quadrant::BackRight,
+                Direction::Same,
+                ImpactSide::Right,
+            ),
+            (
                 "A motorcycle in the rear-right lane accelerates and hits the ego's right side.",
                 Quadrant::BackRight,
                 Direction::Same,
@@ -767,6 +804,13 @@ mod tests {
                 "{text}"
             );
         }
+    }
+
+    #[test]
+    fn drifting_into_the_ego_lane_is_no_collision() {
+        let i =
+            interpret("The ego drives at 10 m/s. A car on the left at 10 m/s drifts into the ego's lane ahead of it.");
+        assert_eq!(i.unwrap().striker, None, "a lane change read as a strike");
     }
 
     #[test]
