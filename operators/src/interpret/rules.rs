@@ -64,7 +64,7 @@ fn patterns() -> &'static Patterns {
         ego: Regex::new(r"\b(the ego( vehicle| car)?|ego|v1|vehicle 1|vehicle one|unit #?1|our (car|vehicle)|the av)\b").unwrap(),
         vehicle: Regex::new(r"\b(v[2-9]|vehicle [2-9]|unit #?[2-9]|another (car|vehicle|truck|bus|van|suv|motorcycle)|(a|an) (second|third|other) (car|vehicle|truck)|(a|an|the)( [a-z-]+){0,2}? (car|vehicle|truck|bus|van|suv|pickup( truck)?|sedan|motorcycle|motorbike|taxi|lorry|minivan|police car|striker)|it)\b").unwrap(),
         numbered: Regex::new(r"\b(?:v|vehicle |unit #?)([2-9])\b").unwrap(),
-        lanes: Regex::new(r"\b(one|two|three|four|five|single|\d)[- ]lanes?\b").unwrap(),
+        lanes: Regex::new(r"\b(one|two|three|four|five|six|seven|eight|single|\d)[- ]lanes?\b").unwrap(),
     })
 }
 
@@ -75,6 +75,9 @@ fn word_number(w: &str) -> Option<i32> {
         "three" => 3,
         "four" => 4,
         "five" => 5,
+        "six" => 6,
+        "seven" => 7,
+        "eight" => 8,
         d => d.parse().ok()?,
     })
 }
@@ -336,16 +339,28 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             used.push(w);
         }
         if let Some(c) = p.time.captures(&rest) {
-            if s.contains("strike")
-                || s.contains("struck")
-                || s.contains("hit")
-                || s.contains("collid")
-                || s.contains("crash")
-                || s.contains("impact")
-                || s.contains("ram")
-                || s.contains("slam")
-                || s.contains("contact")
-            {
+            let impact_words = [
+                "strike",
+                "struck",
+                "hit",
+                "collid",
+                "crash",
+                "impact",
+                "ram",
+                "slam",
+                "contact",
+                "sideswipe",
+                "side-swipe",
+                "rear-end",
+                "t-bone",
+                "clip",
+                "smash",
+                "plow",
+                "plough",
+                "bump",
+                "into the ego",
+            ];
+            if impact_words.iter().any(|w| s.contains(w)) {
                 impact_time = c[1].parse().ok();
                 used.push(c[0].to_string());
             }
@@ -415,9 +430,18 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             (&["ahead", "in front", "directly in front", "leading"], 1.0, Side::Centre),
             (&["behind", "following", "from behind", "from the rear"], -1.0, Side::Centre),
         ];
+        // Where a vehicle moves to is not where it is: "changes lanes to the left" says nothing
+        // of its position.
+        let mut position_text = s.to_string();
+        for motion in ["lanes to the", "lane to the", "change to the", "moves to the", "merges to the"] {
+            for side in ["left", "right"] {
+                position_text = position_text.replace(&format!("{motion} {side}"), " ");
+            }
+        }
+        let s_position = position_text.as_str();
         if !subject_is_ego {
             for (phrases, lon, side) in positions {
-                if let Some(w) = contains_any(s, phrases) {
+                if let Some(w) = contains_any(s_position, phrases) {
                     if actor.longitudinal.is_none() {
                         actor.longitudinal = Some(lon);
                         actor.side = Some(side);
@@ -428,14 +452,14 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             }
             if actor.side.is_none() || actor.side == Some(Side::Centre) {
                 if let Some(w) = contains_any(
-                    s,
+                    s_position,
                     &["on the left", "to the left", "left lane", "left of the ego", "alongside on the left"],
                 ) {
                     actor.side = Some(Side::Left);
                     actor.longitudinal.get_or_insert(0.0);
                     used.push(w);
                 } else if let Some(w) = contains_any(
-                    s,
+                    s_position,
                     &["on the right", "to the right", "right lane", "right of the ego", "alongside on the right"],
                 ) {
                     actor.side = Some(Side::Right);
@@ -804,6 +828,17 @@ mod tests {
                 "{text}"
             );
         }
+    }
+
+    #[test]
+    fn a_lane_change_to_the_left_is_no_position_on_the_left() {
+        let i = z(
+            "The ego vehicle drives straight at 25 km/h on a six-lane road, an open road. A van on the right in the same direction at 7 m/s changes lanes to the left and sideswipes the ego's right side after about 4 seconds.",
+        );
+        assert_eq!(i.z.agents[1].quadrant, Some(Quadrant::BackRight));
+        assert_eq!(i.z.agents[1].actions[0], Some(Action::LeftLaneChange));
+        assert_eq!(i.impact_time_s, Some(4.0), "a sideswipe is an impact, and so is its time");
+        assert_eq!((i.z.map.same_direction_lanes, i.z.map.opposite_direction_lanes), (3, 3));
     }
 
     #[test]
