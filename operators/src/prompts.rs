@@ -155,6 +155,15 @@ fn ours(d: &mut Draw, direction: StrikeDirection, intersection: bool) -> String 
             "A {vehicle} ahead on the right at {} swerves left and strikes the ego's right front after about {t} seconds.",
             speed_text(d, v2)
         ),
+        // Half the open-road front strikes are cut-ins: a head-on must leave its lane for the
+        // ego's and can never pass step 1's lane direction alignment, a cut-in can.
+        (StrikeDirection::Front, false) if d.next().is_multiple_of(2) => {
+            let (from, towards) = *d.pick(&[("left", "right"), ("right", "left")]);
+            format!(
+                "A {vehicle} ahead on the {from} in the same direction at {} changes lanes to the {towards} and strikes the ego's front after about {t} seconds.",
+                speed_text(d, ego_v)
+            )
+        }
         (StrikeDirection::Front, _) => format!(
             "An oncoming {vehicle} in the opposite direction at {} drifts into the ego's lane and crashes head-on into the ego's front after about {t} seconds.",
             speed_text(d, v2)
@@ -300,6 +309,10 @@ mod tests {
                 assert!(prompts.iter().any(|p| p.direction == d && p.intersection == i));
             }
         }
+        let open_front: Vec<&Prompt> =
+            prompts.iter().filter(|p| p.direction == StrikeDirection::Front && !p.intersection).collect();
+        assert!(open_front.iter().any(|p| p.text.contains("head-on")), "head-on strikes");
+        assert!(open_front.iter().any(|p| p.text.contains("changes lanes")), "cut-ins");
         assert_eq!(library(PromptSet::Ours, 240, 7), prompts, "reproducible");
         assert_ne!(library(PromptSet::Ours, 10, 8), library(PromptSet::Ours, 10, 7));
     }

@@ -13,10 +13,11 @@
 //! it is where its speed puts it at the impact time. Phrases it cannot use are reported; it
 //! never invents an agent.
 
-use regex::Regex;
-
 use super::{ImpactSide, InterpretError, Interpretation, Interpreter};
 use crate::z::{Action, AgentVector, Bins, Direction, MapVector, Quadrant, Z};
+
+mod lexicon;
+use lexicon::{actions_in, compass, contains_any, four, patterns, sentences, word_number};
 
 /// Seconds from the first frame to the impact when the text does not say.
 pub const DEFAULT_IMPACT_TIME_S: f64 = 3.0;
@@ -45,70 +46,6 @@ struct Actor {
     strikes: bool,
 }
 
-struct Patterns {
-    speed: Regex,
-    distance: Regex,
-    time: Regex,
-    ego: Regex,
-    vehicle: Regex,
-    numbered: Regex,
-    lanes: Regex,
-}
-
-fn patterns() -> &'static Patterns {
-    static P: std::sync::OnceLock<Patterns> = std::sync::OnceLock::new();
-    P.get_or_init(|| Patterns {
-        speed: Regex::new(r"(\d+(?:\.\d+)?)\s*(m/s|mps|meters per second|metres per second|km/h|kph|kmh|km per hour|mph|miles per hour)").unwrap(),
-        distance: Regex::new(r"(\d+(?:\.\d+)?)\s*(m|meters|metres|meter|metre|ft|feet)\b").unwrap(),
-        time: Regex::new(r"(?:after|in|within|about|around|roughly|approximately)\s+(?:about |around |roughly |approximately )?(\d+(?:\.\d+)?)\s*(?:s|sec|secs|seconds|second)\b").unwrap(),
-        ego: Regex::new(r"\b(the ego( vehicle| car)?|ego|v1|vehicle 1|vehicle one|unit #?1|our (car|vehicle)|the av)\b").unwrap(),
-        vehicle: Regex::new(r"\b(v[2-9]|vehicle [2-9]|unit #?[2-9]|another (car|vehicle|truck|bus|van|suv|motorcycle)|(a|an) (second|third|other) (car|vehicle|truck)|(a|an|the)( [a-z-]+){0,2}? (car|vehicle|truck|bus|van|suv|pickup( truck)?|sedan|motorcycle|motorbike|taxi|lorry|minivan|police car|striker)|it)\b").unwrap(),
-        numbered: Regex::new(r"\b(?:v|vehicle |unit #?)([2-9])\b").unwrap(),
-        lanes: Regex::new(r"\b(one|two|three|four|five|six|seven|eight|single|\d)[- ]lanes?\b").unwrap(),
-    })
-}
-
-fn word_number(w: &str) -> Option<i32> {
-    Some(match w {
-        "one" | "single" => 1,
-        "two" => 2,
-        "three" => 3,
-        "four" => 4,
-        "five" => 5,
-        "six" => 6,
-        "seven" => 7,
-        "eight" => 8,
-        d => d.parse().ok()?,
-    })
-}
-
-/// Splits into sentences at `.`, `;`, `!`, `?` (a `.` between digits is a decimal point).
-fn sentences(text: &str) -> Vec<String> {
-    let chars: Vec<char> = text.chars().collect();
-    let mut out = Vec::new();
-    let mut current = String::new();
-    for (i, &c) in chars.iter().enumerate() {
-        let decimal =
-            c == '.' && i > 0 && i + 1 < chars.len() && chars[i - 1].is_ascii_digit() && chars[i + 1].is_ascii_digit();
-        if matches!(c, '.' | ';' | '!' | '?' | '\n') && !decimal {
-            if !current.trim().is_empty() {
-                out.push(current.trim().to_string());
-            }
-            current.clear();
-        } else {
-            current.push(c);
-        }
-    }
-    if !current.trim().is_empty() {
-        out.push(current.trim().to_string());
-    }
-    out
-}
-
-fn contains_any(s: &str, words: &[&str]) -> Option<String> {
-    words.iter().find(|w| s.contains(*w)).map(|w| w.to_string())
-}
-
 /// The rules interpreter.
 #[derive(Debug, Clone, Default)]
 pub struct Rules;
@@ -120,97 +57,6 @@ impl Interpreter for Rules {
 
     fn interpret(&self, prompt: &str) -> Result<Interpretation, InterpretError> {
         interpret(prompt)
-    }
-}
-
-fn compass(s: &str) -> Option<(f64, String)> {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    let table = [
-        ("northbound", FRAC_PI_2),
-        ("southbound", -FRAC_PI_2),
-        ("eastbound", 0.0),
-        ("westbound", PI),
-        ("heading north", FRAC_PI_2),
-        ("heading south", -FRAC_PI_2),
-        ("heading east", 0.0),
-        ("heading west", PI),
-    ];
-    table.iter().find(|(w, _)| s.contains(w)).map(|(w, a)| (*a, w.to_string()))
-}
-
-fn actions_in(s: &str, used: &mut Vec<String>) -> Vec<Action> {
-    let table: [(&[&str], Action); 8] = [
-        (&["turns left", "turning left", "left turn", "turn left"], Action::TurnLeft),
-        (&["turns right", "turning right", "right turn", "turn right"], Action::TurnRight),
-        (
-            &[
-                "changes lanes to the left",
-                "changes lane to the left",
-                "merges left",
-                "moves left",
-                "cuts in from the right",
-                "swerves left",
-                "lane change to the left",
-            ],
-            Action::LeftLaneChange,
-        ),
-        (
-            &[
-                "changes lanes to the right",
-                "changes lane to the right",
-                "merges right",
-                "moves right",
-                "cuts in from the left",
-                "swerves right",
-                "lane change to the right",
-            ],
-            Action::RightLaneChange,
-        ),
-        (&["accelerat", "speeds up", "speeding up"], Action::Accelerate),
-        (&["decelerat", "slows down", "slowing down", "brakes", "braking"], Action::Decelerate),
-        (&["comes to a stop", "stops", "stopped", "halts", "stationary", "standing still", "parked"], Action::Stop),
-        (
-            &[
-                "keeps its speed",
-                "keeps speed",
-                "constant speed",
-                "steady speed",
-                "maintains",
-                "drives straight",
-                "driving straight",
-                "goes straight",
-                "going straight",
-                "continues straight",
-                "driving normally",
-                "drives normally",
-                "proceeds",
-            ],
-            Action::KeepSpeed,
-        ),
-    ];
-    let mut found: Vec<(usize, Action)> = Vec::new();
-    for (phrases, action) in table {
-        for p in phrases {
-            if let Some(at) = s.find(p) {
-                found.push((at, action));
-                used.push(p.to_string());
-                break;
-            }
-        }
-    }
-    found.sort();
-    found.dedup_by_key(|f| f.1);
-    found.into_iter().map(|f| f.1).collect()
-}
-
-/// Four one-second actions from the actions named, in order.
-fn four(actions: &[Action], default: Action) -> [Option<Action>; 4] {
-    match actions.len() {
-        0 => [Some(default); 4],
-        1 => [Some(actions[0]); 4],
-        2 => [Some(actions[0]), Some(actions[0]), Some(actions[1]), Some(actions[1])],
-        3 => [Some(actions[0]), Some(actions[1]), Some(actions[2]), Some(actions[2])],
-        _ => [Some(actions[0]), Some(actions[1]), Some(actions[2]), Some(actions[3])],
     }
 }
 
@@ -690,11 +536,33 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
         (None, true) => (1, 0),
         (None, false) => (1, 1),
     };
-    let ego_lane = match ego_lane {
+    let ego_lane_stated = ego_lane.is_some();
+    let mut ego_lane = match ego_lane {
         Some("left") => same,
         Some("middle") => (same + 1) / 2,
         _ => 1,
     };
+    // A striker beside the ego in the same direction drives in the lane next to it, so the map
+    // must have that lane: the default ego lane, the rightmost, has none on its right. A lane
+    // the text gives the ego is kept.
+    let mut same = same;
+    let striker_vector = agents.get(1).filter(|_| others.first().is_some_and(|a| a.strikes));
+    if let Some(v2) = striker_vector.filter(|v| v.direction == Direction::Same && !ego_lane_stated) {
+        let on_the_right = match impact_side {
+            Some(ImpactSide::Right) => Some(true),
+            Some(ImpactSide::Left) => Some(false),
+            Some(ImpactSide::Front) => v2.quadrant.map(|q| matches!(q, Quadrant::FrontRight | Quadrant::BackRight)),
+            _ => None,
+        };
+        match on_the_right {
+            Some(true) => {
+                same = same.max(2);
+                ego_lane = ego_lane.max(2);
+            }
+            Some(false) if same >= 2 => ego_lane = ego_lane.min(same - 1),
+            _ => {}
+        }
+    }
     let (perpendicular, intersection_bin) = if intersection {
         // LCTGen's rule for crashes at intersections: the ego reaches it at the impact.
         (same.max(1), bins.distance_bin(ego_speed * time).min(14))
@@ -839,6 +707,28 @@ mod tests {
         assert_eq!(i.z.agents[1].actions[0], Some(Action::LeftLaneChange));
         assert_eq!(i.impact_time_s, Some(4.0), "a sideswipe is an impact, and so is its time");
         assert_eq!((i.z.map.same_direction_lanes, i.z.map.opposite_direction_lanes), (3, 3));
+    }
+
+    #[test]
+    fn a_striker_beside_the_ego_gets_its_lane() {
+        let right = z(
+            "The ego drives at 10 m/s on a two-lane road. A car on the right in the same direction at 10 m/s changes lanes to the left and sideswipes the ego's right side.",
+        );
+        assert_eq!((right.z.map.same_direction_lanes, right.z.map.ego_lane), (2, 2), "a lane on the ego's right");
+        let left = z(
+            "The ego drives at 10 m/s on a six-lane road. A car on the left in the same direction at 10 m/s changes lanes to the right and sideswipes the ego's left side.",
+        );
+        assert_eq!(
+            (left.z.map.same_direction_lanes, left.z.map.ego_lane),
+            (3, 1),
+            "the rightmost lane has one on its left"
+        );
+        let stated = z(
+            "The ego drives at 10 m/s in the right lane of a four-lane road. A car on the right in the same direction at 10 m/s sideswipes the ego's right side.",
+        );
+        assert_eq!(stated.z.map.ego_lane, 1, "the lane the text gives is kept");
+        let rear = z("The ego drives at 10 m/s on a two-lane road. A car from behind at 16 m/s rear-ends the ego.");
+        assert_eq!((rear.z.map.same_direction_lanes, rear.z.map.ego_lane), (1, 1), "no neighbour needed");
     }
 
     #[test]

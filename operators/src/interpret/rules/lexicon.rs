@@ -1,0 +1,162 @@
+//! The words the rules interpreter knows: regular expressions for speeds, distances, times,
+//! vehicles and lane counts, number words, sentence splitting, compass headings and the phrases
+//! of the one-second actions.
+
+use regex::Regex;
+
+use crate::z::Action;
+
+pub(super) struct Patterns {
+    pub(super) speed: Regex,
+    pub(super) distance: Regex,
+    pub(super) time: Regex,
+    pub(super) ego: Regex,
+    pub(super) vehicle: Regex,
+    pub(super) numbered: Regex,
+    pub(super) lanes: Regex,
+}
+
+pub(super) fn patterns() -> &'static Patterns {
+    static P: std::sync::OnceLock<Patterns> = std::sync::OnceLock::new();
+    P.get_or_init(|| Patterns {
+        speed: Regex::new(r"(\d+(?:\.\d+)?)\s*(m/s|mps|meters per second|metres per second|km/h|kph|kmh|km per hour|mph|miles per hour)").unwrap(),
+        distance: Regex::new(r"(\d+(?:\.\d+)?)\s*(m|meters|metres|meter|metre|ft|feet)\b").unwrap(),
+        time: Regex::new(r"(?:after|in|within|about|around|roughly|approximately)\s+(?:about |around |roughly |approximately )?(\d+(?:\.\d+)?)\s*(?:s|sec|secs|seconds|second)\b").unwrap(),
+        ego: Regex::new(r"\b(the ego( vehicle| car)?|ego|v1|vehicle 1|vehicle one|unit #?1|our (car|vehicle)|the av)\b").unwrap(),
+        vehicle: Regex::new(r"\b(v[2-9]|vehicle [2-9]|unit #?[2-9]|another (car|vehicle|truck|bus|van|suv|motorcycle)|(a|an) (second|third|other) (car|vehicle|truck)|(a|an|the)( [a-z-]+){0,2}? (car|vehicle|truck|bus|van|suv|pickup( truck)?|sedan|motorcycle|motorbike|taxi|lorry|minivan|police car|striker)|it)\b").unwrap(),
+        numbered: Regex::new(r"\b(?:v|vehicle |unit #?)([2-9])\b").unwrap(),
+        lanes: Regex::new(r"\b(one|two|three|four|five|six|seven|eight|single|\d)[- ]lanes?\b").unwrap(),
+    })
+}
+
+pub(super) fn word_number(w: &str) -> Option<i32> {
+    Some(match w {
+        "one" | "single" => 1,
+        "two" => 2,
+        "three" => 3,
+        "four" => 4,
+        "five" => 5,
+        "six" => 6,
+        "seven" => 7,
+        "eight" => 8,
+        d => d.parse().ok()?,
+    })
+}
+
+/// Splits into sentences at `.`, `;`, `!`, `?` (a `.` between digits is a decimal point).
+pub(super) fn sentences(text: &str) -> Vec<String> {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = Vec::new();
+    let mut current = String::new();
+    for (i, &c) in chars.iter().enumerate() {
+        let decimal =
+            c == '.' && i > 0 && i + 1 < chars.len() && chars[i - 1].is_ascii_digit() && chars[i + 1].is_ascii_digit();
+        if matches!(c, '.' | ';' | '!' | '?' | '\n') && !decimal {
+            if !current.trim().is_empty() {
+                out.push(current.trim().to_string());
+            }
+            current.clear();
+        } else {
+            current.push(c);
+        }
+    }
+    if !current.trim().is_empty() {
+        out.push(current.trim().to_string());
+    }
+    out
+}
+
+pub(super) fn contains_any(s: &str, words: &[&str]) -> Option<String> {
+    words.iter().find(|w| s.contains(*w)).map(|w| w.to_string())
+}
+
+pub(super) fn compass(s: &str) -> Option<(f64, String)> {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let table = [
+        ("northbound", FRAC_PI_2),
+        ("southbound", -FRAC_PI_2),
+        ("eastbound", 0.0),
+        ("westbound", PI),
+        ("heading north", FRAC_PI_2),
+        ("heading south", -FRAC_PI_2),
+        ("heading east", 0.0),
+        ("heading west", PI),
+    ];
+    table.iter().find(|(w, _)| s.contains(w)).map(|(w, a)| (*a, w.to_string()))
+}
+
+pub(super) fn actions_in(s: &str, used: &mut Vec<String>) -> Vec<Action> {
+    let table: [(&[&str], Action); 8] = [
+        (&["turns left", "turning left", "left turn", "turn left"], Action::TurnLeft),
+        (&["turns right", "turning right", "right turn", "turn right"], Action::TurnRight),
+        (
+            &[
+                "changes lanes to the left",
+                "changes lane to the left",
+                "merges left",
+                "moves left",
+                "cuts in from the right",
+                "swerves left",
+                "lane change to the left",
+            ],
+            Action::LeftLaneChange,
+        ),
+        (
+            &[
+                "changes lanes to the right",
+                "changes lane to the right",
+                "merges right",
+                "moves right",
+                "cuts in from the left",
+                "swerves right",
+                "lane change to the right",
+            ],
+            Action::RightLaneChange,
+        ),
+        (&["accelerat", "speeds up", "speeding up"], Action::Accelerate),
+        (&["decelerat", "slows down", "slowing down", "brakes", "braking"], Action::Decelerate),
+        (&["comes to a stop", "stops", "stopped", "halts", "stationary", "standing still", "parked"], Action::Stop),
+        (
+            &[
+                "keeps its speed",
+                "keeps speed",
+                "constant speed",
+                "steady speed",
+                "maintains",
+                "drives straight",
+                "driving straight",
+                "goes straight",
+                "going straight",
+                "continues straight",
+                "driving normally",
+                "drives normally",
+                "proceeds",
+            ],
+            Action::KeepSpeed,
+        ),
+    ];
+    let mut found: Vec<(usize, Action)> = Vec::new();
+    for (phrases, action) in table {
+        for p in phrases {
+            if let Some(at) = s.find(p) {
+                found.push((at, action));
+                used.push(p.to_string());
+                break;
+            }
+        }
+    }
+    found.sort();
+    found.dedup_by_key(|f| f.1);
+    found.into_iter().map(|f| f.1).collect()
+}
+
+/// Four one-second actions from the actions named, in order.
+pub(super) fn four(actions: &[Action], default: Action) -> [Option<Action>; 4] {
+    match actions.len() {
+        0 => [Some(default); 4],
+        1 => [Some(actions[0]); 4],
+        2 => [Some(actions[0]), Some(actions[0]), Some(actions[1]), Some(actions[1])],
+        3 => [Some(actions[0]), Some(actions[1]), Some(actions[2]), Some(actions[2])],
+        _ => [Some(actions[0]), Some(actions[1]), Some(actions[2]), Some(actions[3])],
+    }
+}
