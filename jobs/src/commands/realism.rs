@@ -1,5 +1,7 @@
 //! `collisiongen realism`: LCTGen's reconstruction test of the decoder on real logs.
 
+use std::collections::BTreeMap;
+
 use anyhow::{Context, Result};
 use clap::Args;
 use operators::decode::{LaneDecoder, SceneDecoder, real_vehicle_sizes};
@@ -24,8 +26,10 @@ use operators::scr::{AgentBoxes, scenario_collision_rate};
 /// throughout, vehicles within 50 m) and encodes each into z (LCTGen's action labels, 5 m text
 /// bins). It decodes z with the lane decoder, with the lane decoder without its motion modes,
 /// and with a naive baseline (uniform lane placement, constant velocity). The lane decoder's
-/// mixtures and modes are held out: a scene's windows are decoded with a fit on the other
-/// scenes (--in-sample fits on all). It prints, lower being better:
+/// mixtures and modes are held out: scenes are dealt into --folds folds and a scene's windows
+/// are decoded with a fit on the other folds (--in-sample fits on all).
+///
+/// It prints, lower being better:
 /// * MMD of position, heading, velocity and size at the first frame (LCTGen's kernel, mean over
 ///   windows);
 /// * mADE / mFDE (Hungarian matching of frame-0 positions, mean over matched pairs);
@@ -43,10 +47,33 @@ pub struct RealismArgs {
     pub out: String,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Scenes are dealt into this many folds by a hash of their id; a scene's windows are
+    /// decoded with the mixtures and motion modes fitted on the other folds.
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(2..))]
+    pub folds: u64,
     /// Fit the decoder's mixtures and motion modes on every scene, the evaluated ones included
-    /// (by default each scene's windows are decoded with a fit on the other scenes).
+    /// (--folds is then ignored).
     #[arg(long)]
     pub in_sample: bool,
+}
+
+/// The fold a scene's windows are held out in.
+fn fold_of(scene: &SceneRow, folds: u64) -> u64 {
+    let digest = crate::pipeline::prepare::digest(&[&scene.scene_id]);
+    u64::from_str_radix(&digest, 16).expect("hex digest") % folds
+}
+
+/// The decoder a fold's windows are decoded with, and the same without its motion modes.
+fn fold_decoders(
+    scenes: &[SceneRow],
+    lanes_by_map: &BTreeMap<String, Vec<LaneRow>>,
+    held_out: impl Fn(&SceneRow) -> bool,
+) -> (LaneDecoder, LaneDecoder) {
+    let fitted_on: Vec<SceneRow> = scenes.iter().filter(|s| !held_out(s)).cloned().collect();
+    let decoder = LaneDecoder::fitted_on(&fitted_on, lanes_by_map);
+    // The ablation row: the same draws without the motion modes' drift.
+    let without_modes = decoder.clone().with_motion_modes(None);
+    (decoder, without_modes)
 }
 
 #[derive(Default)]
@@ -121,7 +148,8 @@ pub fn run(args: RealismArgs) -> Result<()> {
     let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
     let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
     let sizes = real_vehicle_sizes(&scenes);
-    let in_sample = args.in_sample.then(|| LaneDecoder::fitted_on(&scenes, &lanes_by_map));
+    // Built once per fold, on first use.
+    let mut decoders: BTreeMap<u64, (LaneDecoder, LaneDecoder)> = BTreeMap::new();
     let params = RegionParams::default();
     let (mut ours, mut ours_without_modes, mut baseline) = (Totals::default(), Totals::default(), Totals::default());
     let mut real = (0usize, 0.0f64);
@@ -133,16 +161,11 @@ pub fn run(args: RealismArgs) -> Result<()> {
         if windows.is_empty() {
             continue;
         }
-        // Held out: the windows of a scene are decoded with what the other scenes teach.
-        let decoder = match &in_sample {
-            Some(decoder) => decoder.clone(),
-            None => {
-                let others: Vec<SceneRow> = scenes.iter().filter(|s| s.scene_id != scene.scene_id).cloned().collect();
-                LaneDecoder::fitted_on(&others, &lanes_by_map)
-            }
-        };
-        // The ablation row: the same draws without the motion modes' drift.
-        let without_modes = decoder.clone().with_motion_modes(None);
+        // Held out: a scene's windows are decoded with what the other folds teach.
+        let fold = if args.in_sample { 0 } else { fold_of(scene, args.folds) };
+        let (decoder, without_modes) = decoders.entry(fold).or_insert_with(|| {
+            fold_decoders(&scenes, &lanes_by_map, |s| !args.in_sample && fold_of(s, args.folds) == fold)
+        });
         let vectors = MapVectors::build(&scene.map_id, lanes, &params);
         for (w, window) in windows.into_iter().enumerate() {
             let pose = window.ego_pose;
