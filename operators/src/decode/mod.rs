@@ -223,13 +223,14 @@ fn smoothstep(x: f64) -> f64 {
 }
 
 /// Lays an agent out along a path from arc length `s0` with speed `v0`, its actions, and a
-/// lateral offset profile `lateral(t)` (left positive).
+/// lateral offset profile `lateral(t, travelled)` of the time and the arc length travelled
+/// since `s0` (left positive).
 fn drive(
     path: &Path,
     s0: f64,
     v0: f64,
     actions: &[Option<Action>; 4],
-    lateral: &dyn Fn(f64) -> f64,
+    lateral: &dyn Fn(f64, f64) -> f64,
     backwards: bool,
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let (s, _) = speed_profile(0.0, v0, actions, STEPS);
@@ -240,7 +241,7 @@ fn drive(
         let arc = if backwards { s0 - ds } else { s0 + ds };
         let (p, h) = path.pose_at(arc);
         let h = if backwards { h + std::f64::consts::PI } else { h };
-        let offset = lateral(k as f64 * DT_S);
+        let offset = lateral(k as f64 * DT_S, *ds);
         // The offset is to the left of the direction of travel.
         x.push(p[0] - offset * h.sin());
         y.push(p[1] + offset * h.cos());
@@ -332,7 +333,7 @@ impl SceneDecoder for LaneDecoder {
             .ok_or_else(|| DecodeError::NoCentreLane(region.region_id.clone(), region.center_lane_id))?;
         let (ego_s0, _) = ego_path.project([0.0, 0.0]);
         let ego_size = (4.9, 2.0);
-        let ego_lateral = |_t: f64| 0.0;
+        let ego_lateral = |_t: f64, _travelled: f64| 0.0;
         let ego = agent(
             Role::Ego,
             ego_size,
@@ -420,7 +421,7 @@ impl SceneDecoder for LaneDecoder {
                     };
                     let s0 = centre_at_impact - speed * impact_time;
                     let keep = [Some(Action::KeepSpeed); 4];
-                    agent(Role::Striker, size, drive(&path, s0, speed, &keep, &|_| 0.0, false), lane)
+                    agent(Role::Striker, size, drive(&path, s0, speed, &keep, &|_, _| 0.0, false), lane)
                 }
                 (Direction::Opposite, _) => {
                     // Head-on: from the opposite lane, drifting into the ego's lane.
@@ -434,7 +435,7 @@ impl SceneDecoder for LaneDecoder {
                     let start = (impact_time - 2.0).max(0.0);
                     // Driving backwards along the ego path, left of travel is the ego path's right.
                     let lateral =
-                        move |t: f64| -offset * (1.0 - smoothstep((t - start) / (impact_time - start).max(0.5)));
+                        move |t: f64, _| -offset * (1.0 - smoothstep((t - start) / (impact_time - start).max(0.5)));
                     let keep = [Some(Action::KeepSpeed); 4];
                     agent(Role::Striker, size, drive(&ego_path, s0, speed, &keep, &lateral, true), None)
                 }
@@ -444,7 +445,7 @@ impl SceneDecoder for LaneDecoder {
                     // Closer behind (it then strikes earlier) rather than off the lane graph.
                     let s0 = (centre_at_impact - v * impact_time).max(0.0);
                     let keep = [Some(Action::KeepSpeed); 4];
-                    agent(Role::Striker, size, drive(&ego_path, s0, v, &keep, &|_| 0.0, false), Some(ego_lane))
+                    agent(Role::Striker, size, drive(&ego_path, s0, v, &keep, &|_, _| 0.0, false), Some(ego_lane))
                 }
                 (Direction::Same, _) => {
                     // Swiping in from the neighbour lane on the struck side.
@@ -465,7 +466,7 @@ impl SceneDecoder for LaneDecoder {
                     let centre_at_impact = ego_track_s[impact_step] + along;
                     let s0 = (centre_at_impact - v * impact_time).max(0.0);
                     let start = (impact_time - 2.5).max(0.0);
-                    let lateral = move |t: f64| {
+                    let lateral = move |t: f64, _| {
                         offset + (contact - offset) * smoothstep((t - start) / (impact_time - start).max(0.5))
                     };
                     let keep = [Some(Action::KeepSpeed); 4];
@@ -523,15 +524,11 @@ impl SceneDecoder for LaneDecoder {
             let size = self.size(&mut draws);
             // Drawn after the attributes, so a decoder without modes draws them the same.
             let mode = self.motion.as_ref().filter(|_| speed >= MOVING_MPS).map(|m| *m.pick(draws.unit()));
-            // The mode is followed along the agent's progress: a car that stops stops drifting.
-            let (progress, _) = speed_profile(0.0, speed, &a.actions, STEPS);
             let (left_offset, right_offset) = (graph.neighbour_offset(lane, true), graph.neighbour_offset(lane, false));
             let actions = a.actions;
-            let lateral = move |t: f64| {
-                let drift = mode.map_or(0.0, |residual| {
-                    let k = ((t / DT_S).round() as usize).min(STEPS - 1);
-                    residual_at(&residual, progress[k] / speed)
-                });
+            let lateral = move |t: f64, travelled_m: f64| {
+                // The mode is followed along the agent's progress: a car that stops stops drifting.
+                let drift = mode.map_or(0.0, |residual| residual_at(&residual, travelled_m / speed));
                 let mut offset = (across + drift).clamp(-MAX_LATERAL_OFFSET_M, MAX_LATERAL_OFFSET_M);
                 for (second, action) in actions.iter().enumerate() {
                     let shift = match action {
