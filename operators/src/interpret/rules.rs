@@ -17,7 +17,9 @@ use super::{ImpactSide, InterpretError, Interpretation, Interpreter};
 use crate::z::{Action, AgentVector, Bins, Direction, MapVector, Quadrant, Z};
 
 mod lexicon;
-use lexicon::{actions_in, compass, contains_any, four, patterns, sentences, word_number};
+use lexicon::{
+    IMPACT_VERBS, actions_in, compass, contains_any, four, mentions_impact, patterns, sentences, word_number,
+};
 
 /// Seconds from the first frame to the impact when the text does not say.
 pub const DEFAULT_IMPACT_TIME_S: f64 = 3.0;
@@ -185,28 +187,7 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
             used.push(w);
         }
         if let Some(c) = p.time.captures(&rest) {
-            let impact_words = [
-                "strike",
-                "struck",
-                "hit",
-                "collid",
-                "crash",
-                "impact",
-                "ram",
-                "slam",
-                "contact",
-                "sideswipe",
-                "side-swipe",
-                "rear-end",
-                "t-bone",
-                "clip",
-                "smash",
-                "plow",
-                "plough",
-                "bump",
-                "into the ego",
-            ];
-            if impact_words.iter().any(|w| s.contains(w)) {
+            if mentions_impact(s) {
                 impact_time = c[1].parse().ok();
                 used.push(c[0].to_string());
             }
@@ -354,32 +335,6 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
         let actions = actions_in(s, &mut used);
         actor.actions.extend(actions);
         // The impact.
-        let verbs = [
-            "strikes",
-            "hits",
-            "collides",
-            "crashes",
-            "rams",
-            "slams",
-            "runs into",
-            "rear-ends",
-            "t-bones",
-            "sideswipes",
-            "struck",
-            "impacts",
-            // Drifting verbs strike only when they run into the ego itself.
-            "swerves into the ego",
-            "veers into the ego",
-            "drifts into the ego",
-            "cuts into the ego",
-            "merges into the ego",
-            "smashes into",
-            "plows into",
-            "ploughs into",
-            "bumps into",
-            "clips",
-            "side-swipes",
-        ];
         // "veers into the ego's lane" is a lane change, not a collision.
         let strikes_the_ego = |v: &str| {
             s.match_indices(v).any(|(at, _)| {
@@ -387,7 +342,7 @@ pub fn interpret(prompt: &str) -> Result<Interpretation, InterpretError> {
                 !v.ends_with("the ego") || !(rest.starts_with("'s lane") || rest.starts_with("'s path"))
             })
         };
-        if let Some(v) = verbs.iter().copied().find(|v| strikes_the_ego(v)).map(str::to_string) {
+        if let Some(v) = IMPACT_VERBS.iter().copied().find(|v| strikes_the_ego(v)).map(str::to_string) {
             used.push(v.clone());
             let after = &s[s.find(&v).unwrap_or(0)..];
             let side = if v == "rear-ends" {

@@ -160,3 +160,58 @@ pub(super) fn four(actions: &[Action], default: Action) -> [Option<Action>; 4] {
         _ => [Some(actions[0]), Some(actions[1]), Some(actions[2]), Some(actions[3])],
     }
 }
+
+/// Verbs by which another vehicle strikes the ego (or the ego another). The drifting ones count
+/// only when they run into the ego itself, not into its lane.
+pub(super) const IMPACT_VERBS: [&str; 23] = [
+    "strikes",
+    "hits",
+    "collides",
+    "crashes",
+    "rams",
+    "slams",
+    "runs into",
+    "rear-ends",
+    "t-bones",
+    "sideswipes",
+    "struck",
+    "impacts",
+    "swerves into the ego",
+    "veers into the ego",
+    "drifts into the ego",
+    "cuts into the ego",
+    "merges into the ego",
+    "smashes into",
+    "plows into",
+    "ploughs into",
+    "bumps into",
+    "clips",
+    "side-swipes",
+];
+
+/// Whether a sentence speaks of the impact, so that a time in it is the impact's: the stems of
+/// [`IMPACT_VERBS`] (past tenses and nouns included: "sideswiped", "the collision", "contact").
+pub(super) fn mentions_impact(s: &str) -> bool {
+    const STEMS: [&str; 19] = [
+        "strike",
+        "struck",
+        "hit",
+        "collid",
+        "crash",
+        "impact",
+        "ram",
+        "slam",
+        "contact",
+        "sideswipe",
+        "side-swipe",
+        "rear-end",
+        "t-bone",
+        "clip",
+        "smash",
+        "plow",
+        "plough",
+        "bump",
+        "into the ego",
+    ];
+    STEMS.iter().any(|stem| s.contains(stem))
+}
