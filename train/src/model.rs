@@ -85,8 +85,8 @@ pub struct Planner {
 /// burn's initialisers draw from a generator the seed does not reach on every backend (and that
 /// other threads share), so the same seed gave different planners. Here a weight matrix
 /// `[fan_in, fan_out]` is drawn from U(−1/√fan_in, 1/√fan_in) (PyTorch's `Linear` default) and
-/// every vector (a bias) is set to zero, except LayerNorm's gains of one. The values are then a function of the seed and of the parameter's
-/// place in the module only.
+/// every vector (a bias) is set to zero, except LayerNorm's gains of one. The values are then a
+/// function of the seed and of the parameter's place in the module only.
 struct SeededInitialisation {
     rng: Xoshiro256PlusPlus,
 }
@@ -125,6 +125,12 @@ impl Planner {
     pub fn new(config: &ModelConfig, device: &Device, seed: u64) -> Self {
         let planner = Self::initialise(config, device);
         planner.map(&mut SeededInitialisation { rng: Xoshiro256PlusPlus::seed_from_u64(seed) })
+    }
+
+    /// A planner whose parameters are about to be loaded from a checkpoint: burn's
+    /// initialisation only, since every value is overwritten.
+    pub fn for_loading(config: &ModelConfig, device: &Device) -> Self {
+        Self::initialise(config, device)
     }
 
     fn initialise(config: &ModelConfig, device: &Device) -> Self {

@@ -65,7 +65,7 @@ pub fn read_state(run: &Path) -> Result<CheckpointState> {
 /// The planner of a run's checkpoint, on `device`.
 pub fn load_planner(run: &Path, device: &Device) -> Result<(Planner, CheckpointState)> {
     let state = read_state(run)?;
-    let planner = Planner::new(&state.config.model, device, state.config.seed)
+    let planner = Planner::for_loading(&state.config.model, device)
         .try_load_file(checkpoint_dir(run).join("model.bpk"))
         .map_err(|e| anyhow::anyhow!("{}: {e}", run.display()))?;
     Ok((planner, state))

@@ -169,7 +169,7 @@ impl LaneDecoder {
     pub fn fit_rows(&self) -> Vec<schemas::GeneratorFitRow> {
         let mut rows = Vec::new();
         if let Some(model) = &self.attributes {
-            rows = crate::fit::mixture_rows(&[model.lane_offset.clone(), model.size.clone(), model.speed.clone()]);
+            rows = crate::fit::mixture_rows([&model.lane_offset, &model.size, &model.speed]);
         }
         rows.extend(self.motion.iter().flat_map(MotionModes::rows));
         rows

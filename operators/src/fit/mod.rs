@@ -133,9 +133,9 @@ pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Res
 }
 
 /// `generator_fit` rows of mixtures: one per component.
-pub fn mixture_rows(mixtures: &[Mixture]) -> Vec<schemas::GeneratorFitRow> {
+pub fn mixture_rows<'a>(mixtures: impl IntoIterator<Item = &'a Mixture>) -> Vec<schemas::GeneratorFitRow> {
     mixtures
-        .iter()
+        .into_iter()
         .flat_map(|mixture| {
             (0..mixture.weights.len()).map(move |c| schemas::GeneratorFitRow {
                 model: mixture.attribute.to_string(),
