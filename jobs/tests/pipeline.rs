@@ -128,3 +128,29 @@ fn a_kmeans_vocabulary_covers_held_out_windows_and_drives_a_run() {
 fn toml_string(text: &str) -> String {
     format!("\"{}\"", text.replace('\\', "\\\\").replace('"', "\\\""))
 }
+
+#[test]
+fn a_run_logs_plain_progress_lines_when_stderr_is_not_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let out = dir.path().join("out");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_collisiongen"))
+        .current_dir(root())
+        .args(["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "-w", "2"])
+        .args(["--set", "generator.candidates=240", "--set", "prompts.per_set=40", "--set", "vocabulary.subset=256"])
+        .env("COLLISIONGEN_PROGRESS_SECONDS", "0.2")
+        .env_remove("COLLISIONGEN_PROGRESS")
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    let lines: Vec<&str> = stderr.lines().filter(|l| l.starts_with("collisiongen run ")).collect();
+    assert!(lines.iter().any(|l| l.contains("preparing inputs")), "{stderr}");
+    assert!(lines.iter().any(|l| l.starts_with("collisiongen run step 1: 0/240 slots")), "{stderr}");
+    assert!(lines.iter().any(|l| l.starts_with("collisiongen run step 1: done, 240 slots in")), "{stderr}");
+    // Step 2 in the middle: counts, a rate and an ETA, then its end.
+    let middle = lines.iter().find(|l| l.starts_with("collisiongen run step 2:") && l.contains("ETA"));
+    assert!(middle.is_some_and(|l| l.contains("/s") && l.contains("trajectories scored")), "{stderr}");
+    assert!(lines.last().is_some_and(|l| l.starts_with("collisiongen run step 2: done")), "{stderr}");
+    assert!(!stderr.contains('\r') && !stderr.contains('\u{1b}'), "no bar drawing in a log: {stderr:?}");
+}

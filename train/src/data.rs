@@ -114,7 +114,13 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
     let chosen: Vec<&Member> = all.iter().filter(|m| splits.contains(&m.split.as_str())).collect();
     let wanted: HashMap<&str, &Member> = chosen.iter().map(|m| (m.scenario_id.as_str(), *m)).collect();
 
-    let bar = crate::progress::bar(progress, chosen.len() as u64 * 2, "reading scenes and scores");
+    let bar = progress::Progress::started(
+        "safefusion",
+        progress,
+        "reading scenes and scores",
+        chosen.len() as u64 * 2,
+        "items",
+    );
     let layers = MapLayers::load(output)?;
     let contexts = layers.contexts();
     let built: Mutex<HashMap<String, BuiltScene>> = Mutex::new(HashMap::new());
@@ -152,7 +158,7 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
             }
         }
     }
-    bar.finish_and_clear();
+    bar.finish();
 
     let mut examples = Vec::with_capacity(chosen.len());
     let mut skipped: Vec<(String, String)> =

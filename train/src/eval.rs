@@ -53,13 +53,13 @@ pub fn evaluate_planners(
     let wanted: HashMap<&str, &Member> = chosen.iter().map(|m| (m.scenario_id.as_str(), *m)).collect();
     let layers = MapLayers::load(output)?;
     let contexts = layers.contexts();
-    let bar = crate::progress::bar(progress, chosen.len() as u64, "building scenes");
+    let bar = progress::Progress::started("safefusion", progress, "building scenes", chosen.len() as u64, "scenes");
     let built: Mutex<Vec<(Member, String, Scene)>> = Mutex::new(Vec::new());
     let errors = for_each_scene(output, &contexts, &wanted, |s| {
         built.lock().unwrap().push((s.member.clone(), s.map_id.clone(), s.scene));
         bar.inc(1);
     })?;
-    bar.finish_and_clear();
+    bar.finish();
     let mut built = built.into_inner().unwrap();
     // Scenes arrive in parallel: order them as `datasets` lists them.
     let order: HashMap<&str, usize> = chosen.iter().enumerate().map(|(i, m)| (m.scenario_id.as_str(), i)).collect();
@@ -70,7 +70,8 @@ pub fn evaluate_planners(
     let plans: Vec<Vec<Plan>> = planners.iter().map(|p| p.plan(&planning)).collect();
     let names: Vec<String> = planners.iter().map(|p| p.name()).collect();
 
-    let bar = crate::progress::bar(progress, built.len() as u64, "simulating and scoring");
+    let bar =
+        progress::Progress::started("safefusion", progress, "simulating and scoring", built.len() as u64, "scenes");
     let per_scene: Vec<Vec<EvaluationRow>> = built
         .par_iter()
         .enumerate()
@@ -122,7 +123,7 @@ pub fn evaluate_planners(
             rows
         })
         .collect();
-    bar.finish_and_clear();
+    bar.finish();
     let mut rows: Vec<EvaluationRow> = Vec::new();
     for p in 0..planners.len() {
         rows.extend(per_scene.iter().map(|r| r[p].clone()));

@@ -20,7 +20,6 @@ pub mod loss;
 pub mod mixing;
 pub mod model;
 pub mod planners;
-pub mod progress;
 pub mod report;
 pub mod run;
 pub mod scenes;

@@ -147,7 +147,8 @@ fn main() {
 }
 
 fn run(cli: Cli) -> Result<()> {
-    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    // Shown as COLLISIONGEN_PROGRESS asks: a bar on a terminal, plain lines in a log, or off.
+    let progress = true;
     match cli.command {
         Command::Train { data, config: path, run, overrides, init, resume, max_steps } => {
             let config = if resume && path.is_none() && overrides.is_empty() {

@@ -159,8 +159,8 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
 
     let vocabulary = vocabulary(&data.vocabulary.poses, &device);
     let k = data.vocabulary.len();
-    let bar = crate::progress::bar(options.progress, total as u64, "training");
-    bar.set_position(start as u64);
+    let bar = if options.progress { progress::Progress::new("safefusion", None) } else { progress::Progress::off() };
+    bar.stage_from("training", start as u64, total as u64, "steps");
     let started = Instant::now();
     let save = |model: &Planner, optimiser: &burn::optim::ModuleOptimizer, step: usize| -> Result<()> {
         let dir = checkpoint_dir(options.run);
@@ -190,7 +190,7 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
         let (next, row) = train_step(model, &mut optimiser, step, data, &vocabulary, k, config, learning_rate, &device);
         model = next;
         let row = TrainingLogRow { step: index as u32, elapsed_s: started.elapsed().as_secs_f64(), ..row };
-        bar.set_message(format!("training · loss {:.3}", row.loss));
+        bar.note(format!("loss {:.3}", row.loss));
         bar.inc(1);
         log.push(row);
         if (index + 1) % config.optim.checkpoint_every.max(1) == 0 && index + 1 < end {
@@ -198,7 +198,7 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
             write_log(options.run, &log)?;
         }
     }
-    bar.finish_and_clear();
+    bar.finish();
     save(&model, &optimiser, end)?;
     write_log(options.run, &log)?;
     let seconds = started.elapsed().as_secs_f64();

@@ -33,7 +33,7 @@ fn run(program: &Path, args: &[&str]) -> String {
     let output = Command::new(program)
         .current_dir(root())
         .env("COLLISIONGEN_PROGRESS", "off")
-        .env("SAFEFUSION_PROGRESS", "off")
+        .env("COLLISIONGEN_PROGRESS", "off")
         .args(args)
         .output()
         .unwrap();

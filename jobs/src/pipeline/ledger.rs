@@ -171,41 +171,35 @@ pub fn commit<T: Table>(
     Ok(part)
 }
 
-/// A live display on stderr (hidden when stderr is not a terminal), until `finished` is set.
-pub fn display(progress: &Progress, finished: &std::sync::atomic::AtomicBool) {
-    let started = Instant::now();
-    let bar = if std::env::var("COLLISIONGEN_PROGRESS").is_ok_and(|v| v == "off") {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(0)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} (eta {eta}) {msg}")
-            .expect("a valid template"),
-    );
-    while !finished.load(Ordering::Relaxed) {
-        let g = |c: &AtomicU64| Progress::get(c);
+/// Shows the run's progress (a bar on a terminal, plain lines in a log) until `finished` is set:
+/// step 1 over this process's slots, then step 2 over the scenarios handed to it.
+pub fn display(progress: &Progress, shown: &progress::Progress, finished: &std::sync::atomic::AtomicBool) {
+    let g = |c: &AtomicU64| Progress::get(c);
+    shown.stage("step 1", g(&progress.slots), "slots");
+    let mut in_step2 = false;
+    loop {
+        // Read `finished` first: the counts read after it are final when it is set.
+        let last = finished.load(Ordering::Relaxed);
         let (slots, generated) = (g(&progress.slots), g(&progress.generated));
         let (queued, done) = (g(&progress.queued), g(&progress.scored) + g(&progress.reused) + g(&progress.failed));
-        let seconds = started.elapsed().as_secs_f64().max(1e-3);
-        if generated < slots {
-            bar.set_length(slots);
-            bar.set_position(generated);
-            bar.set_message(format!(
-                "step 1: {generated} generated ({:.0}/s), {} passed",
-                generated as f64 / seconds,
-                g(&progress.passed_step1)
-            ));
-        } else {
-            bar.set_length(queued);
-            bar.set_position(done);
-            bar.set_message(format!(
-                "step 2: {done} of {queued} scored ({:.0} trajectories/s), {} kept",
-                g(&progress.trajectories) as f64 / seconds,
-                g(&progress.kept)
-            ));
+        if !in_step2 {
+            shown.note(format!("{} passed step 1", g(&progress.passed_step1)));
+            shown.set(generated);
+            if generated >= slots && (queued > 0 || last) {
+                shown.finish();
+                shown.stage("step 2", queued, "scenarios");
+                in_step2 = true;
+            }
+        }
+        if in_step2 {
+            shown.set_total(queued);
+            shown.note(format!("{} trajectories scored, {} kept", g(&progress.trajectories), g(&progress.kept)));
+            shown.set(done);
+        }
+        if last {
+            break;
         }
         std::thread::sleep(Duration::from_millis(200));
     }
-    bar.finish_and_clear();
+    shown.finish();
 }

@@ -107,9 +107,12 @@ fn sweep(output: &Output, ledger: &Ledger) -> Result<usize> {
 pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunReport>> {
     let started = Instant::now();
     let mut run = crate::provenance::Run::start(serde_json::to_value(&spec).expect("serialisable"));
+    let shown = progress::Progress::new("collisiongen run", Some((topology.process, topology.processes)));
+    shown.stage("preparing inputs (ingest, regions, prompts, vocabulary)", 0, "");
     let location = Location::parse(&spec.output.location)?;
     let output = Output::open(&location).with_context(|| format!("opening output location {location}"))?;
     let prepared = Arc::new(Prepared::new(spec)?);
+    shown.finish();
     run.manifest.inputs = prepared.inputs.clone();
     let inputs_ledger = Mutex::new(Ledger::default());
     if topology.is_leader() {
@@ -118,11 +121,15 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
     let prepare_s = started.elapsed().as_secs_f64();
 
     let progress = Arc::new(Progress::default());
-    Progress::add(&progress.slots, prepared.slots.len() as u64);
+    // Shard s is step 1's work of worker s mod peers (dataflow::execute); this process counts its
+    // own workers' slots.
+    let peers = topology.peers();
+    let own_slots = prepared.slots.iter().filter(|s| s.shard as usize % peers / topology.workers == topology.process);
+    Progress::add(&progress.slots, own_slots.count() as u64);
     let finished = Arc::new(AtomicBool::new(false));
     let display = {
         let (progress, finished) = (progress.clone(), finished.clone());
-        std::thread::spawn(move || ledger::display(&progress, &finished))
+        std::thread::spawn(move || ledger::display(&progress, &shown, &finished))
     };
     let dataflow_started = Instant::now();
     let result = dataflow::execute(prepared.clone(), location, topology, progress.clone());

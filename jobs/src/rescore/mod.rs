@@ -120,6 +120,8 @@ struct Session {
     /// Built on first need: the scorer for newly admitted scenarios.
     prepared: Option<Prepared>,
     simulated: u64,
+    /// Progress of the long stages (loading, simulating newcomers): a bar or log lines.
+    shown: progress::Progress,
 }
 
 /// Every stored score row under the run's simulation context, in the tables and in earlier
@@ -141,6 +143,8 @@ fn stored_scores(output: &schemas::Output, context: &str) -> Result<Vec<PdmScore
 
 impl Session {
     fn open(out: &str) -> Result<(Self, Vec<Step1MeasureRow>, Vec<PdmScoreRow>)> {
+        let shown = progress::Progress::new("collisiongen rescore", None);
+        shown.stage("loading the run's tables", 0, "");
         let output = schemas::Output::open_text(out)?;
         let manifest = output.read_manifest()?;
         let current = JobSpec::from_manifest(&manifest.config)?;
@@ -169,8 +173,19 @@ impl Session {
             .filter(|e| e.stage == "step2")
             .map(|e| (e.record_key.clone(), e))
             .collect();
-        let session =
-            Self { output, manifest, current, candidates, shards, regular, failed, prepared: None, simulated: 0 };
+        shown.finish();
+        let session = Self {
+            output,
+            manifest,
+            current,
+            candidates,
+            shards,
+            regular,
+            failed,
+            prepared: None,
+            simulated: 0,
+            shown,
+        };
         Ok((session, measures, scores))
     }
 
@@ -181,14 +196,17 @@ impl Session {
             return Ok(Vec::new());
         }
         if self.prepared.is_none() {
-            // The maps and the vocabulary, as the run prepared them (under a second).
+            // The maps and the vocabulary, as the run prepared them.
+            self.shown.stage("preparing the run's inputs to score new survivors", 0, "");
             self.prepared =
                 Some(Prepared::new(spec.clone()).context("preparing the run's inputs to score new survivors")?);
+            self.shown.finish();
         }
         let prepared = self.prepared.as_ref().expect("just built");
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let scorer = Scorer::with_threads(prepared, spec.scorer.config()?, cores);
         let mut rows = Vec::new();
+        self.shown.stage("simulating newly admitted scenarios", todo.len() as u64, "scenarios");
         for id in todo {
             let scene = match self.candidates.get(id.as_str()) {
                 Some(candidate) => scorer.candidate(candidate),
@@ -206,7 +224,9 @@ impl Session {
                     self.failed.insert(id.clone(), error);
                 }
             }
+            self.shown.inc(1);
         }
+        self.shown.finish();
         Ok(rows)
     }
 
