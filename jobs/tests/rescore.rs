@@ -220,18 +220,24 @@ fn watch_mode_answers_each_save_and_refuses_what_needs_a_new_run() {
     std::fs::write(&thresholds, "[filter]\nlane_deviation_m = 2.5\n").unwrap();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_collisiongen"))
         .current_dir(common::root())
-        .args(["rescore", out.to_str().unwrap(), "--watch", thresholds.to_str().unwrap(), "--max-updates", "2"])
+        .args(["rescore", out.to_str().unwrap(), "--watch", thresholds.to_str().unwrap(), "--max-updates", "3"])
+        .env("COLLISIONGEN_PROGRESS", "off")
         .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
+    // stdout and stderr on one channel, line by line.
     let (lines_tx, lines) = std::sync::mpsc::channel();
-    let stdout = child.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stdout).lines() {
-            let _ = lines_tx.send(line.unwrap());
-        }
-    });
+    let forward = |stream: Box<dyn std::io::Read + Send>, tx: std::sync::mpsc::Sender<String>| {
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(stream).lines() {
+                let _ = tx.send(line.unwrap());
+            }
+        });
+    };
+    forward(Box::new(child.stdout.take().unwrap()), lines_tx.clone());
+    forward(Box::new(child.stderr.take().unwrap()), lines_tx);
     let wait_for = |needle: &str| -> Vec<String> {
         let mut seen = Vec::new();
         while let Ok(line) = lines.recv_timeout(std::time::Duration::from_secs(60)) {
@@ -246,11 +252,16 @@ fn watch_mode_answers_each_save_and_refuses_what_needs_a_new_run() {
     wait_for("version 1:");
     // A later modification time than the first read, on any file system's clock resolution.
     std::thread::sleep(std::time::Duration::from_millis(1100));
+    // A value no run can mean is refused with its key and range; the watch goes on.
+    std::fs::write(&thresholds, "[filter]\nlane_deviation_m = -2.5\n").unwrap();
+    let refusal = wait_for("error: ");
+    assert!(refusal.last().unwrap().contains("filter.lane_deviation_m = -2.5: a finite distance"), "{refusal:#?}");
+    std::thread::sleep(std::time::Duration::from_millis(1100));
     std::fs::write(&thresholds, "[filter]\nlane_deviation_m = 2.5\nheading_deviation_deg = 20\n").unwrap();
     let answer = wait_for("version 2:");
     assert!(answer.iter().any(|l| l.contains("filter.heading_deviation_deg: 10.0 → 20.0")), "{answer:#?}");
     assert!(child.wait().unwrap().success());
-    assert_eq!(rescore_stats(&out)["version"], 2);
+    assert_eq!(rescore_stats(&out)["version"], 2, "the refused file wrote no version");
 
     let refused = run_with_env(&["rescore", out.to_str().unwrap(), "--set", "generator.candidates=10"], &[]);
     assert!(!refused.status.success());

@@ -273,6 +273,41 @@ impl Default for Thresholds {
     }
 }
 
+/// A threshold outside the values it can take.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThresholdOutOfRange {
+    /// The field's name (`lane_deviation_m`, `heading_deviation_deg`).
+    pub field: &'static str,
+    pub value: f64,
+    /// The allowed values, in words.
+    pub allowed: &'static str,
+}
+
+impl Thresholds {
+    /// The first threshold outside its range: a deviation bound must be a finite positive
+    /// number (a negative or NaN one silently rejects, or keeps, everything), a heading bound
+    /// at most 180°.
+    pub fn out_of_range(&self) -> Option<ThresholdOutOfRange> {
+        let lane = self.lane_deviation_m;
+        let heading = self.heading_deviation_deg;
+        if !(lane.is_finite() && lane > 0.0) {
+            return Some(ThresholdOutOfRange {
+                field: "lane_deviation_m",
+                value: lane,
+                allowed: "a finite distance in metres, > 0 (the paper: 3)",
+            });
+        }
+        if !(heading.is_finite() && heading > 0.0 && heading <= 180.0) {
+            return Some(ThresholdOutOfRange {
+                field: "heading_deviation_deg",
+                value: heading,
+                allowed: "an angle in degrees, > 0 and ≤ 180 (the paper: 10)",
+            });
+        }
+        None
+    }
+}
+
 /// The verdict of one scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Verdict {

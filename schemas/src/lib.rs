@@ -59,10 +59,11 @@ pub type Point2 = [f64; 2];
 /// Why a batch could not be turned into rows, or rows into a batch.
 #[derive(Debug, thiserror::Error)]
 pub enum SchemaError {
+    // No `#[from]`: it would make the inner error a `source` as well, printed twice in a chain.
     #[error("arrow: {0}")]
-    Arrow(#[from] arrow::error::ArrowError),
-    #[error("parquet: {0}")]
-    Parquet(#[from] parquet::errors::ParquetError),
+    Arrow(arrow::error::ArrowError),
+    #[error("not a readable Parquet file: {0}")]
+    Parquet(parquet::errors::ParquetError),
     #[error("table {table}: column `{column}` is missing or has an unexpected type")]
     Column { table: &'static str, column: String },
     #[error("table {table}: {message}")]
@@ -73,6 +74,18 @@ pub enum SchemaError {
         "table {table}: schema version {found} is not the supported version {SCHEMA_VERSION}; re-run the job that wrote it with this build"
     )]
     Version { table: &'static str, found: String },
+}
+
+impl From<arrow::error::ArrowError> for SchemaError {
+    fn from(error: arrow::error::ArrowError) -> Self {
+        SchemaError::Arrow(error)
+    }
+}
+
+impl From<parquet::errors::ParquetError> for SchemaError {
+    fn from(error: parquet::errors::ParquetError) -> Self {
+        SchemaError::Parquet(error)
+    }
 }
 
 /// A table with a fixed Arrow schema and a typed row.

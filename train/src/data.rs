@@ -140,8 +140,7 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
 
     let mut labels: HashMap<String, Vec<f32>> = HashMap::new();
     for key in output.list_parts(PdmScoreRow::NAME)? {
-        let bytes = output.get(&key)?;
-        for batch in schemas::decode_parquet::<PdmScoreRow>(bytes).with_context(|| format!("reading {key}"))? {
+        for batch in output.read_part_batches::<PdmScoreRow>(&key)? {
             for row in PdmScoreRow::from_batch(&batch).with_context(|| format!("reading {key}"))? {
                 if !wanted.contains_key(row.scenario_id.as_str()) {
                     continue;

@@ -144,9 +144,7 @@ where
     let wants_collision = wanted.values().any(|m| m.dataset == DatasetKind::Collision);
     if wants_collision {
         for key in output.list_parts(CandidateRow::NAME)? {
-            let bytes = output.get(&key)?;
-            let rows: Vec<CandidateRow> =
-                schemas::rows_from_parquet(bytes).with_context(|| format!("reading {key}"))?;
+            let rows: Vec<CandidateRow> = output.read_part(&key)?;
             let chosen: Vec<(&Member, &CandidateRow)> = rows
                 .iter()
                 .filter_map(|r| {

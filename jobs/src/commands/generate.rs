@@ -118,7 +118,7 @@ pub fn run(args: GenerateArgs) -> Result<()> {
         ]);
     }
     print!("{}", table.render());
-    let judged = verdict(&generated.measures, &args.thresholds.thresholds());
+    let judged = verdict(&generated.measures, &args.thresholds.thresholds()?);
     if judged.passed {
         println!("step 1: passed");
     } else {

@@ -23,6 +23,21 @@ pub struct InspectArgs {
     pub out: String,
 }
 
+/// The parts the manifest lists that are not whole on the store (two 4-byte reads each).
+fn unwhole_parts(output: &schemas::Output, manifest: &schemas::manifest::Manifest) -> Result<Vec<(String, String)>> {
+    let mut unwhole = Vec::new();
+    for summary in manifest.tables.values() {
+        for part in &summary.parts {
+            match output.part_state(part)? {
+                schemas::store::PartState::Whole => {}
+                schemas::store::PartState::Missing => unwhole.push((part.clone(), "missing".to_string())),
+                schemas::store::PartState::Damaged(why) => unwhole.push((part.clone(), why)),
+            }
+        }
+    }
+    Ok(unwhole)
+}
+
 fn megabytes(bytes: u64) -> String {
     format!("{:.2}", bytes as f64 / 1e6)
 }
@@ -49,6 +64,22 @@ pub fn run(args: InspectArgs) -> Result<()> {
         ]);
     }
     print!("{}", tables.render());
+    let unwhole = unwhole_parts(&output, &manifest)?;
+    if !unwhole.is_empty() {
+        println!("\n{} of the parts the manifest lists are missing or damaged:", unwhole.len());
+        for (part, why) in unwhole.iter().take(20) {
+            println!("  {part}: {why}");
+        }
+        if unwhole.len() > 20 {
+            println!("  … and {} more", unwhole.len() - 20);
+        }
+        anyhow::bail!(
+            "{}: {} parts are missing or damaged (listed above). Run the job again with the same spec and \
+             output: it writes them again and keeps the whole ones",
+            output.location(),
+            unwhole.len()
+        );
+    }
 
     if manifest.tables.contains_key("step1_verdicts") {
         let verdicts = output.read_table::<Step1VerdictRow>()?;

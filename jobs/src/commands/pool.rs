@@ -18,7 +18,7 @@ use operators::step1::{
 };
 use rayon::prelude::*;
 use schemas::manifest::TableSummary;
-use schemas::{CandidateRow, Step1MeasureRow};
+use schemas::{CandidateRow, Step1MeasureRow, Table};
 use serde_json::json;
 
 use crate::generation::{Generated, Retrieval, World, agent_measures, measure_rows, verdict_row};
@@ -29,10 +29,10 @@ use crate::summary::TextTable;
 #[derive(Args, Debug, Clone)]
 pub struct ThresholdArgs {
     /// Lane deviation threshold D_thres, metres.
-    #[arg(long, default_value_t = DEFAULT_LANE_DEVIATION_M)]
+    #[arg(long, default_value_t = DEFAULT_LANE_DEVIATION_M, allow_negative_numbers = true)]
     pub lane_deviation: f64,
     /// Heading deviation threshold Θ_thres, degrees.
-    #[arg(long, default_value_t = DEFAULT_HEADING_DEVIATION_DEG)]
+    #[arg(long, default_value_t = DEFAULT_HEADING_DEVIATION_DEG, allow_negative_numbers = true)]
     pub heading_deviation: f64,
     /// Which touch counts: `striker` (the intended striker must touch the ego, the paper's
     /// rule) or `any_agent`.
@@ -58,14 +58,23 @@ fn involvement_arg(text: &str) -> Result<Involvement, String> {
 }
 
 impl ThresholdArgs {
-    pub fn thresholds(&self) -> Thresholds {
-        Thresholds {
+    /// The thresholds, refused with the flag's name when one is out of range.
+    pub fn thresholds(&self) -> anyhow::Result<Thresholds> {
+        let thresholds = Thresholds {
             lane_deviation_m: self.lane_deviation,
             heading_deviation_deg: self.heading_deviation,
             involvement: self.involvement,
             alignment: self.alignment,
             z_consistency: self.z_consistency,
+        };
+        if let Some(bad) = thresholds.out_of_range() {
+            let flag = match bad.field {
+                "lane_deviation_m" => "--lane-deviation",
+                _ => "--heading-deviation",
+            };
+            anyhow::bail!("{flag} {}: {}", bad.value, bad.allowed);
         }
+        Ok(thresholds)
     }
 }
 
@@ -133,9 +142,9 @@ fn samples(world: &World, prompt: &Prompt, args: &PoolArgs) -> (Vec<Generated>, 
 const REGION_TRIES: usize = 8;
 
 pub fn pool(args: PoolArgs) -> Result<()> {
+    let thresholds = args.thresholds.thresholds()?;
     let output = schemas::Output::open_text(&args.out)?;
     let world = World::load(&output)?;
-    let thresholds = args.thresholds.thresholds();
     let started = std::time::Instant::now();
     let mut summary = TextTable::new(&[
         "prompt set",
@@ -224,10 +233,15 @@ pub fn pool(args: PoolArgs) -> Result<()> {
 }
 
 pub fn step1(args: Step1Args) -> Result<()> {
+    let thresholds = args.thresholds.thresholds()?;
     let output = schemas::Output::open_text(&args.out)?;
-    let thresholds = args.thresholds.thresholds();
-    let measures =
-        output.read_table::<Step1MeasureRow>().context("reading step1_measures (run `collisiongen pool` first)")?;
+    if output.list_parts(Step1MeasureRow::NAME)?.is_empty() {
+        anyhow::bail!(
+            "{}: no step1_measures; run `collisiongen pool` (or `collisiongen run`) first",
+            output.location()
+        );
+    }
+    let measures = output.read_table::<Step1MeasureRow>()?;
     let candidates = output.read_table::<CandidateRow>().context("reading candidates")?;
     let mut run = Run::extend(
         &output,

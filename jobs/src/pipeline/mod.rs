@@ -20,7 +20,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use schemas::VocabularyRow;
 use schemas::{
     CrosswalkRow, DrivableAreaRow, ErrorRow, GeneratorFitRow, LaneRow, MapRow, RegionRow, RegularSampleRow, SceneRow,
@@ -110,7 +110,7 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
     let shown = progress::Progress::new("collisiongen run", Some((topology.process, topology.processes)));
     shown.stage("preparing inputs (ingest, regions, prompts, vocabulary)", 0, "");
     let location = Location::parse(&spec.output.location)?;
-    let output = Output::open(&location).with_context(|| format!("opening output location {location}"))?;
+    let output = Output::open(&location)?;
     let prepared = Arc::new(Prepared::new(spec)?);
     shown.finish();
     run.manifest.inputs = prepared.inputs.clone();

@@ -16,6 +16,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::generation::Retrieval;
 
+/// The largest pool one run takes: slot indices are `u32`, and each region shard's candidates
+/// are held in memory until the shard commits (187 × the paper's pool).
+pub const MAX_CANDIDATES: usize = 10_000_000;
+
+/// The most prompts drawn from one set's templates.
+pub const MAX_PROMPTS_PER_SET: usize = 1_000_000;
+
 /// The whole job.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -442,8 +449,45 @@ impl JobSpec {
         Ok(spec)
     }
 
+    /// Refuses values a run cannot mean, naming the key and what it may be. NaN, infinite and
+    /// negative numbers are refused here, before any work: a negative D_thres once ran and kept
+    /// nothing, a NaN Θ_thres kept a few scenes at random.
     pub fn validate(&self) -> Result<()> {
         self.scorer.config()?;
+        if let Some(bad) = self.filter.thresholds().out_of_range() {
+            bail!("filter.{} = {}: {}", bad.field, bad.value, bad.allowed);
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        let share = |v: f64| (0.0..=1.0).contains(&v);
+        let numbers: [(&str, f64, fn(f64) -> bool, &str); 5] = [
+            (
+                "generator.region_half_size_m",
+                self.generator.region_half_size_m,
+                positive,
+                "a finite distance in metres, > 0",
+            ),
+            ("regular.min_travel_m", self.regular.min_travel_m, non_negative, "a finite distance in metres, ≥ 0"),
+            ("feasibility.min_score", self.feasibility.min_score, share, "a score between 0 and 1"),
+            ("split.collision_test_fraction", self.split.collision_test_fraction, share, "a share between 0 and 1"),
+            ("split.regular_test_fraction", self.split.regular_test_fraction, share, "a share between 0 and 1"),
+        ];
+        for (key, value, allowed, words) in numbers {
+            if !allowed(value) {
+                bail!("{key} = {value}: {words}");
+            }
+        }
+        if self.generator.candidates > MAX_CANDIDATES {
+            bail!(
+                "generator.candidates = {}: at most {MAX_CANDIDATES} slots in one run (the paper's pool is 53,510). \
+                 Every slot's candidate is decoded, measured and held with its region shard until the shard \
+                 commits; split a larger pool into runs with different `seed`s",
+                self.generator.candidates
+            );
+        }
+        if self.prompts.per_set > MAX_PROMPTS_PER_SET {
+            bail!("prompts.per_set = {}: at most {MAX_PROMPTS_PER_SET} distinct prompts per set", self.prompts.per_set);
+        }
         if self.prompts.per_set == 0 || self.prompts.sets.is_empty() {
             bail!("prompts: at least one set and prompts.per_set ≥ 1 are needed");
         }
@@ -461,14 +505,6 @@ impl JobSpec {
         }
         if self.output.parts == 0 {
             bail!("output.parts must be ≥ 1");
-        }
-        for (key, value) in [
-            ("split.collision_test_fraction", self.split.collision_test_fraction),
-            ("split.regular_test_fraction", self.split.regular_test_fraction),
-        ] {
-            if !(0.0..=1.0).contains(&value) {
-                bail!("{key} = {value}: a share between 0 and 1");
-            }
         }
         if self.regular.stride_steps == 0 {
             bail!("regular.stride_steps must be ≥ 1");

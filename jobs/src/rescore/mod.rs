@@ -134,7 +134,7 @@ fn stored_scores(output: &schemas::Output, context: &str) -> Result<Vec<PdmScore
         if !is_score_part_of(&part, context) {
             continue;
         }
-        for row in schemas::rows_from_parquet::<PdmScoreRow>(output.get(&part)?)? {
+        for row in output.read_part::<PdmScoreRow>(&part)? {
             rows.entry(row.scenario_id.clone()).or_insert(row);
         }
     }
@@ -154,7 +154,7 @@ impl Session {
         for part in output.list_parts(CandidateRow::NAME)? {
             let shard = write::shard_of(&part).with_context(|| format!("{part}: not in a shard=NNNN folder"))?;
             shards.entry(shard).or_default();
-            for candidate in schemas::rows_from_parquet::<CandidateRow>(output.get(&part)?)? {
+            for candidate in output.read_part::<CandidateRow>(&part)? {
                 shards.entry(shard).or_default().push(candidate.scenario_id.clone());
                 candidates.insert(candidate.scenario_id.clone(), candidate);
             }

@@ -12,12 +12,20 @@ use object_store::path::Path as ObjectPath;
 pub enum LocationError {
     #[error("output location `{0}`: an s3 location needs a bucket, as in s3://bucket/prefix")]
     MissingBucket(String),
-    #[error("output location `{location}`: cannot create the folder: {source}")]
-    CreateDir { location: String, source: std::io::Error },
-    #[error("output location `{location}`: {source}")]
-    Store { location: String, source: object_store::Error },
+    // The underlying errors are named `error`, not `source`: the message already says them,
+    // and a `source` would print twice in an error chain.
+    #[error("output location `{location}`: cannot create the folder: {error}")]
+    CreateDir { location: String, error: std::io::Error },
+    #[error("output location `{location}`: {error}")]
+    Store { location: String, error: object_store::Error },
     #[error("output location `{0}`: unsupported scheme; use a path, file:///path or s3://bucket/prefix")]
     Scheme(String),
+    #[error(
+        "output location `{location}`: {endpoint_variable} = {endpoint} names an S3-compatible server, but {missing} \
+         not set; set AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY to that server's keys (with an explicit \
+         endpoint, credentials never come from the cloud's instance-metadata service)"
+    )]
+    MissingCredentials { location: String, endpoint_variable: &'static str, endpoint: String, missing: String },
 }
 
 /// A parsed output location.
@@ -53,23 +61,54 @@ impl Location {
         match self {
             Location::Local(dir) => {
                 std::fs::create_dir_all(dir)
-                    .map_err(|source| LocationError::CreateDir { location: dir.display().to_string(), source })?;
+                    .map_err(|error| LocationError::CreateDir { location: dir.display().to_string(), error })?;
                 let store = LocalFileSystem::new_with_prefix(dir)
-                    .map_err(|source| LocationError::Store { location: dir.display().to_string(), source })?;
+                    .map_err(|error| LocationError::Store { location: dir.display().to_string(), error })?;
                 Ok((Arc::new(store), ObjectPath::default()))
             }
             Location::S3 { bucket, prefix } => {
                 // from_env reads AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION,
                 // AWS_ENDPOINT (for S3-compatible servers) and AWS_ALLOW_HTTP.
                 let mut builder = AmazonS3Builder::from_env().with_bucket_name(bucket);
-                if let Ok(endpoint) = std::env::var("AWS_ENDPOINT_URL").or_else(|_| std::env::var("AWS_ENDPOINT")) {
+                if let Some((endpoint_variable, endpoint)) = explicit_endpoint() {
+                    // Without keys the client would ask the instance-metadata address for them
+                    // and report a confusing error about it (or hang where it is filtered).
+                    if let Some(missing) = missing_keys() {
+                        return Err(LocationError::MissingCredentials {
+                            location: self.to_string(),
+                            endpoint_variable,
+                            endpoint,
+                            missing,
+                        });
+                    }
                     builder = builder.with_allow_http(endpoint.starts_with("http://")).with_endpoint(endpoint);
                 }
                 let store =
-                    builder.build().map_err(|source| LocationError::Store { location: self.to_string(), source })?;
+                    builder.build().map_err(|error| LocationError::Store { location: self.to_string(), error })?;
                 Ok((Arc::new(store), ObjectPath::from(prefix.as_str())))
             }
         }
+    }
+}
+
+/// The S3-compatible endpoint the environment names, with the variable that named it.
+fn explicit_endpoint() -> Option<(&'static str, String)> {
+    ["AWS_ENDPOINT_URL", "AWS_ENDPOINT"]
+        .into_iter()
+        .find_map(|name| std::env::var(name).ok().filter(|v| !v.is_empty()).map(|v| (name, v)))
+}
+
+/// Which of the static keys are unset (`AWS_SECRET_ACCESS_KEY is`, `AWS_ACCESS_KEY_ID and
+/// AWS_SECRET_ACCESS_KEY are`), or none when both are there.
+fn missing_keys() -> Option<String> {
+    let unset: Vec<&str> = ["AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY"]
+        .into_iter()
+        .filter(|name| std::env::var(name).map_or(true, |v| v.is_empty()))
+        .collect();
+    match unset.as_slice() {
+        [] => None,
+        [one] => Some(format!("{one} is")),
+        _ => Some(format!("{} are", unset.join(" and "))),
     }
 }
 

@@ -16,5 +16,5 @@ mod output;
 mod part;
 
 pub use location::{Location, LocationError};
-pub use output::{MANIFEST_FILE, Output, OutputError};
+pub use output::{MANIFEST_FILE, Output, OutputError, PartState};
 pub use part::{CommittedPart, IfPresent, part_key, part_path};

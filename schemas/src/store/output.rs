@@ -16,16 +16,33 @@ pub const MANIFEST_FILE: &str = "manifest.json";
 pub enum OutputError {
     #[error(transparent)]
     Location(#[from] LocationError),
-    #[error("{location}: {source}")]
-    Store { location: String, source: object_store::Error },
-    #[error("{key}: {source}")]
-    Table { key: String, source: SchemaError },
+    // Underlying errors are fields named `error`, not `source`: the message says them, and a
+    // `source` would print twice in an error chain.
+    #[error("{location}: {error}")]
+    Store { location: String, error: object_store::Error },
+    #[error("{key}: {error}")]
+    Table { key: String, error: SchemaError },
     #[error("{location}: no {MANIFEST_FILE}; is this the output folder of a finished collisiongen run?")]
     NoManifest { location: String },
-    #[error("{location}/{MANIFEST_FILE}: {source}")]
-    Manifest { location: String, source: serde_json::Error },
+    #[error("{location}/{MANIFEST_FILE}: not a readable manifest: {error}")]
+    Manifest { location: String, error: serde_json::Error },
+    #[error(
+        "{location}/{MANIFEST_FILE}: written with table schema version {found}; this collisiongen reads version \
+         {}. Read it with the collisiongen that wrote it ({code}), or run the job again into a new output location",
+        crate::SCHEMA_VERSION
+    )]
+    ManifestVersion { location: String, found: String, code: String },
     #[error("cannot start the I/O runtime: {0}")]
     Runtime(std::io::Error),
+}
+
+/// What a part looks like on the store.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PartState {
+    Whole,
+    Missing,
+    /// Present but not a whole Parquet file, and why.
+    Damaged(String),
 }
 
 /// One output location, opened. Blocking API over `object_store`'s async one.
@@ -67,8 +84,8 @@ impl Output {
         full.strip_prefix(prefix).unwrap_or(full).trim_start_matches('/').to_string()
     }
 
-    fn store_error(&self, source: object_store::Error) -> OutputError {
-        OutputError::Store { location: self.location.to_string(), source }
+    fn store_error(&self, error: object_store::Error) -> OutputError {
+        OutputError::Store { location: self.location.to_string(), error }
     }
 
     /// Puts one object, atomically: a reader sees all of it or nothing.
@@ -90,6 +107,29 @@ impl Output {
             Err(object_store::Error::NotFound { .. }) => Ok(false),
             Err(e) => Err(self.store_error(e)),
         }
+    }
+
+    /// The state of a committed part, from two 4-byte reads (never its rows): a part put
+    /// atomically and then truncated or overwritten by something else lacks Parquet's magic
+    /// number at one of its ends.
+    pub fn part_state(&self, relative: &str) -> Result<PartState, OutputError> {
+        let key = self.key(relative);
+        let size = match self.runtime.block_on(self.store.head(&key)) {
+            Ok(meta) => meta.size,
+            Err(object_store::Error::NotFound { .. }) => return Ok(PartState::Missing),
+            Err(e) => return Err(self.store_error(e)),
+        };
+        const MAGIC: &[u8] = b"PAR1";
+        // Header magic, footer length (4 bytes) and footer magic at the least.
+        if size < 12 {
+            return Ok(PartState::Damaged(format!("{size} bytes, too short for a Parquet file")));
+        }
+        let ends = self.runtime.block_on(self.store.get_ranges(&key, &[0..4, size - 4..size]));
+        let ends = ends.map_err(|e| self.store_error(e))?;
+        if ends[0].as_ref() != MAGIC || ends[1].as_ref() != MAGIC {
+            return Ok(PartState::Damaged(format!("{size} bytes without Parquet's magic number at both ends")));
+        }
+        Ok(PartState::Whole)
     }
 
     /// Removes one object; removing one that is not there is not an error.
@@ -126,18 +166,26 @@ impl Output {
     pub fn read_table<T: Table>(&self) -> Result<Vec<T>, OutputError> {
         let mut rows = Vec::new();
         for key in self.list_parts(T::NAME)? {
-            let bytes = self.get(&key)?;
-            rows.extend(
-                crate::rows_from_parquet::<T>(bytes)
-                    .map_err(|source| OutputError::Table { key: key.clone(), source })?,
-            );
+            rows.extend(self.read_part::<T>(&key)?);
         }
         Ok(rows)
     }
 
+    /// Reads the rows of one part of table `T`; a damaged part is an error naming its key.
+    pub fn read_part<T: Table>(&self, key: &str) -> Result<Vec<T>, OutputError> {
+        let bytes = self.get(key)?;
+        crate::rows_from_parquet::<T>(bytes).map_err(|error| OutputError::Table { key: key.to_string(), error })
+    }
+
+    /// Decodes one part of table `T` into record batches; a damaged part is an error naming its key.
+    pub fn read_part_batches<T: Table>(&self, key: &str) -> Result<Vec<crate::RecordBatch>, OutputError> {
+        let bytes = self.get(key)?;
+        crate::decode_parquet::<T>(bytes).map_err(|error| OutputError::Table { key: key.to_string(), error })
+    }
+
     pub fn write_manifest(&self, manifest: &Manifest) -> Result<(), OutputError> {
         let text = serde_json::to_vec_pretty(manifest)
-            .map_err(|source| OutputError::Manifest { location: self.location.to_string(), source })?;
+            .map_err(|error| OutputError::Manifest { location: self.location.to_string(), error })?;
         self.put(MANIFEST_FILE, Bytes::from(text))
     }
 
@@ -146,8 +194,18 @@ impl Output {
             return Err(OutputError::NoManifest { location: self.location.to_string() });
         }
         let bytes = self.get(MANIFEST_FILE)?;
-        serde_json::from_slice(&bytes)
-            .map_err(|source| OutputError::Manifest { location: self.location.to_string(), source })
+        let location = || self.location.to_string();
+        let value: serde_json::Value =
+            serde_json::from_slice(&bytes).map_err(|error| OutputError::Manifest { location: location(), error })?;
+        // The version first: another version's manifest may not even parse as this one's.
+        let field = |name: &str| value.get(name).and_then(|v| v.as_str()).map(str::to_string);
+        if let Some(found) = field("schema_version")
+            && found != crate::SCHEMA_VERSION
+        {
+            let code = field("code_version").unwrap_or_else(|| "version unknown".into());
+            return Err(OutputError::ManifestVersion { location: location(), found, code });
+        }
+        serde_json::from_value(value).map_err(|error| OutputError::Manifest { location: location(), error })
     }
 }
 

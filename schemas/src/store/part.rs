@@ -7,7 +7,7 @@
 use crate::Table;
 use crate::manifest::TableSummary;
 
-use super::output::{Output, OutputError};
+use super::output::{Output, OutputError, PartState};
 
 /// Where part `key` of table `table` lives, relative to the output root.
 pub fn part_path(table: &str, partition: Option<&str>, key: &str) -> String {
@@ -60,10 +60,12 @@ impl Output {
         if_present: IfPresent,
     ) -> Result<CommittedPart, OutputError> {
         let path = part_path(T::NAME, partition, key);
-        let present = if_present == IfPresent::Keep && self.exists(&path)?;
+        // A damaged part (truncated by hand, a full disk outside an atomic put) is written
+        // again rather than kept, so that re-running the job repairs it.
+        let present = if_present == IfPresent::Keep && self.part_state(&path)? == PartState::Whole;
         if !present {
             let bytes =
-                crate::rows_to_parquet(rows).map_err(|source| OutputError::Table { key: path.clone(), source })?;
+                crate::rows_to_parquet(rows).map_err(|error| OutputError::Table { key: path.clone(), error })?;
             self.put(&path, bytes)?;
         }
         Ok(CommittedPart { path, rows: rows.len() as u64, written: !present })
