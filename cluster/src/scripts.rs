@@ -15,12 +15,14 @@ pub struct Launch<'a> {
 }
 
 /// An sbatch script: one task per node; the hostfile from the allocation's node list
-/// (`scontrol show hostnames`), the process index from the task rank (`SLURM_PROCID`).
+/// (`scontrol show hostnames`, each node at its `NodeAddr`), the process index from the task
+/// rank (`SLURM_PROCID`). `scancel` stops every task with a line saying so (see the binary's
+/// `interrupt` module); submitting the script again resumes from the committed parts.
 pub fn slurm(launch: &Launch, time: &str, partition: Option<&str>) -> String {
     let partition = partition.map(|p| format!("#SBATCH --partition={p}\n")).unwrap_or_default();
     format!(
         r#"#!/bin/bash
-# collisiongen run of {spec} on {n} nodes × {w} workers. Submit with: sbatch <this file>
+# collisiongen run of {spec} on {n} nodes × {w} workers. Submit with: sbatch <this file> [--set KEY=VALUE ...]
 #SBATCH --job-name=collisiongen-{name}
 #SBATCH --nodes={n}
 #SBATCH --ntasks-per-node=1
@@ -30,12 +32,17 @@ pub fn slurm(launch: &Launch, time: &str, partition: Option<&str>) -> String {
 {partition}set -euo pipefail
 COLLISIONGEN="${{COLLISIONGEN:-collisiongen}}"
 HOSTFILE="${{SLURM_SUBMIT_DIR:-$PWD}}/collisiongen-hosts-${{SLURM_JOB_ID:-local}}.txt"
-# Process i listens on the i-th node of the allocation.
-scontrol show hostnames "$SLURM_JOB_NODELIST" | awk '{{print $1":{port}"}}' > "$HOSTFILE"
+# Process i listens on the i-th node of the allocation, at the node's address (its NodeAddr;
+# the node name where slurm.conf gives none).
+for node in $(scontrol show hostnames "$SLURM_JOB_NODELIST"); do
+  address=$(scontrol show node -o "$node" | sed -n 's/.*NodeAddr=\([^ ]*\).*/\1/p')
+  echo "${{address:-$node}}:{port}"
+done > "$HOSTFILE"
 export COLLISIONGEN HOSTFILE
+# Arguments after the script's name (sbatch FILE --set key=value ...) go to every process.
 srun --ntasks={n} --ntasks-per-node=1 bash -c '
   exec "$COLLISIONGEN" run {spec} --out {out} -w {w} \
-    --process "$SLURM_PROCID" --processes "$SLURM_NTASKS" --hostfile "$HOSTFILE"'
+    --process "$SLURM_PROCID" --processes "$SLURM_NTASKS" --hostfile "$HOSTFILE" "$@"' collisiongen "$@"
 "#,
         spec = launch.spec,
         name = launch.name,

@@ -6,6 +6,7 @@
 
 mod commands;
 mod generation;
+mod interrupt;
 mod llm;
 mod pipeline;
 mod provenance;

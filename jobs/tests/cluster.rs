@@ -1,6 +1,7 @@
 //! Multi-process runs on loopback: the same rows as one process, a killed process stops the
 //! others and a re-run finishes, S3 output on a real S3-compatible server (moto), and the
-//! SLURM and Kubernetes launch files.
+//! SLURM and Kubernetes launch files: the sbatch script under a real SLURM on this host, the
+//! manifests against Kubernetes' schema.
 
 mod common;
 
@@ -283,70 +284,174 @@ fn runs_write_to_s3_and_others_read_them_back() {
     assert_eq!(two, listing);
 }
 
+/// A private SLURM cluster of two nodes on this host (tests/slurm/local-cluster.sh), stopped on
+/// drop.
+struct LocalSlurm {
+    dir: tempfile::TempDir,
+    conf: PathBuf,
+}
+
+impl LocalSlurm {
+    fn start() -> Self {
+        let script = root().join("tests/slurm/local-cluster.sh");
+        assert!(
+            Command::new("sh")
+                .args(["-c", "command -v sbatch slurmd slurmctld munged"])
+                .output()
+                .unwrap()
+                .status
+                .success(),
+            "SLURM is not installed: apt-get install slurmctld slurmd munge slurm-client (.ci/run does)"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let output = Command::new(&script).arg("start").arg(dir.path().join("slurm")).arg("2").output().unwrap();
+        assert!(
+            output.status.success(),
+            "the local SLURM did not start:\n{}{}",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let conf = PathBuf::from(String::from_utf8_lossy(&output.stdout).trim());
+        Self { dir, conf }
+    }
+
+    fn command(&self, program: &str) -> Command {
+        let mut command = Command::new(program);
+        command.env("SLURM_CONF", &self.conf);
+        command
+    }
+
+    /// Submits `script` (with arguments for collisiongen run) from `cwd`; returns the job id.
+    fn submit(&self, script: &Path, cwd: &Path, args: &[&str]) -> String {
+        let output = self
+            .command("sbatch")
+            .args(["--parsable", "--output"])
+            .arg(cwd.join("job-%j.log"))
+            .arg(script)
+            .args(args)
+            .current_dir(cwd)
+            .env("COLLISIONGEN", env!("CARGO_BIN_EXE_collisiongen"))
+            .env("COLLISIONGEN_PROGRESS_SECONDS", "1")
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "sbatch: {}", String::from_utf8_lossy(&output.stderr));
+        String::from_utf8_lossy(&output.stdout).trim().split(';').next().unwrap().to_string()
+    }
+
+    /// The job's state as scontrol reports it (PENDING, RUNNING, COMPLETED, CANCELLED, ...).
+    fn state(&self, job: &str) -> String {
+        let output = self.command("scontrol").args(["show", "job", "-o", job]).output().unwrap();
+        let text = String::from_utf8_lossy(&output.stdout);
+        text.split_whitespace().find_map(|f| f.strip_prefix("JobState=")).unwrap_or("UNKNOWN").to_string()
+    }
+
+    /// Waits for the job to end; returns its final state.
+    fn wait(&self, job: &str) -> String {
+        let started = Instant::now();
+        loop {
+            let state = self.state(job);
+            if !matches!(state.as_str(), "PENDING" | "CONFIGURING" | "RUNNING" | "COMPLETING" | "UNKNOWN") {
+                return state;
+            }
+            assert!(started.elapsed() < Duration::from_secs(600), "job {job} still {state}");
+            std::thread::sleep(Duration::from_millis(300));
+        }
+    }
+}
+
+impl Drop for LocalSlurm {
+    fn drop(&mut self) {
+        let _ = Command::new(root().join("tests/slurm/local-cluster.sh"))
+            .arg("stop")
+            .arg(self.dir.path().join("slurm"))
+            .status();
+    }
+}
+
+fn job_log(dir: &Path, job: &str) -> String {
+    std::fs::read_to_string(dir.join(format!("job-{job}.log"))).unwrap_or_default()
+}
+
 #[test]
-fn the_slurm_script_runs_under_the_scheduler_environment() {
+fn a_real_slurm_runs_the_script_scancel_stops_it_and_a_resubmission_resumes() {
+    let slurm = LocalSlurm::start();
     let dir = tempfile::tempdir().unwrap();
     let spec = small_spec_file(dir.path());
-    let out = dir.path().join("out");
-    let script = dir.path().join("job.sbatch");
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port().to_string();
-    ok(&[
-        "cluster",
-        "slurm",
-        spec.to_str().unwrap(),
-        "--nodes",
-        "2",
-        "--workers",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-        "--port",
-        &port,
-        "--to",
-        script.to_str().unwrap(),
-    ]);
-    let text = std::fs::read_to_string(&script).unwrap();
-    assert!(text.contains("#SBATCH --nodes=2") && text.contains("srun") && text.contains("SLURM_PROCID"), "{text}");
-    // What SLURM provides: scontrol expands the node list (two loopback "nodes"), srun starts
-    // one task per node with its rank.
-    let shims = dir.path().join("shims");
-    std::fs::create_dir(&shims).unwrap();
-    let write_shim = |name: &str, body: &str| {
-        let path = shims.join(name);
-        std::fs::write(&path, format!("#!/bin/bash\n{body}\n")).unwrap();
-        Command::new("chmod").arg("+x").arg(&path).status().unwrap();
+    let script_for = |out: &Path, name: &str| {
+        let script = dir.path().join(name);
+        ok(&["cluster", "slurm", spec.to_str().unwrap(), "--nodes", "2", "--workers", "1", "--out"]
+            .into_iter()
+            .chain([out.to_str().unwrap(), "--port", &port, "--time", "00:15:00", "--to", script.to_str().unwrap()])
+            .collect::<Vec<_>>());
+        script
     };
-    write_shim("scontrol", "printf '127.0.0.1\\n127.0.0.2\\n'");
-    write_shim(
-        "srun",
-        "n=1; while [[ $1 == --* ]]; do case $1 in --ntasks=*) n=${1#--ntasks=};; esac; shift; done\n\
-         pids=(); for ((i = 0; i < n; i++)); do SLURM_PROCID=$i SLURM_NTASKS=$n \"$@\" & pids+=($!); done\n\
-         status=0; for p in \"${pids[@]}\"; do wait $p || status=1; done; exit $status",
-    );
-    let path = format!("{}:{}", shims.display(), std::env::var("PATH").unwrap());
-    let output = Command::new("bash")
-        .arg(&script)
-        .current_dir(dir.path())
-        .env("PATH", path)
-        .env("COLLISIONGEN", env!("CARGO_BIN_EXE_collisiongen"))
-        .env("SLURM_JOB_NODELIST", "node[1-2]")
-        .env("SLURM_JOB_ID", "4242")
-        .env("SLURM_SUBMIT_DIR", dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    assert_eq!(
-        std::fs::read_to_string(dir.path().join("collisiongen-hosts-4242.txt")).unwrap(),
-        format!("127.0.0.1:{port}\n127.0.0.2:{port}\n")
-    );
+
+    // Submitted as a user would: two nodes, one process each, the same rows as one process.
+    let out = dir.path().join("out");
+    let job = slurm.submit(&script_for(&out, "run.sbatch"), dir.path(), &[]);
+    let state = slurm.wait(&job);
+    let log = job_log(dir.path(), &job);
+    assert_eq!(state, "COMPLETED", "{log}");
+    for process in ["[process 0 of 2] step 2:", "[process 1 of 2] step 2: done"] {
+        assert!(log.contains(process), "progress lines of every process in the job's log: {log}");
+    }
     let single = dir.path().join("single");
     ok(&["run", spec.to_str().unwrap(), "--out", single.to_str().unwrap(), "-w", "2"]);
     assert_eq!(current_tables(&out), current_tables(&single));
+
+    // scancel in the middle of step 2: every task says it was stopped, the job is CANCELLED.
+    let longer = ["--set", "vocabulary.subset=2048"];
+    let resumed = dir.path().join("resumed");
+    let script = script_for(&resumed, "resumed.sbatch");
+    let job = slurm.submit(&script, dir.path(), &longer);
+    let started = Instant::now();
+    while !(job_log(dir.path(), &job).contains("[process 0 of 2] step 2:")
+        && job_log(dir.path(), &job).contains("[process 1 of 2] step 2:"))
+    {
+        assert!(started.elapsed() < Duration::from_secs(300), "{}", job_log(dir.path(), &job));
+        let state = slurm.state(&job);
+        assert!(
+            matches!(state.as_str(), "PENDING" | "CONFIGURING" | "RUNNING"),
+            "{state}: {}",
+            job_log(dir.path(), &job)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    assert!(slurm.command("scancel").arg(&job).status().unwrap().success());
+    assert_eq!(slurm.wait(&job), "CANCELLED");
+    let said: Vec<String> = ["[process 0 of 2]", "[process 1 of 2]"]
+        .iter()
+        .map(|process| format!("collisiongen run {process}: stopped by SIGTERM"))
+        .collect();
+    // The job is CANCELLED at once; its tasks end within SLURM's KillWait.
+    let cancelled = Instant::now();
+    while !(said.iter().all(|s| job_log(dir.path(), &job).contains(s.as_str()))
+        && pids_with(&["run", resumed.to_str().unwrap()]).is_empty())
+    {
+        assert!(
+            cancelled.elapsed() < Duration::from_secs(30),
+            "{said:?}, no task left, in {}",
+            job_log(dir.path(), &job)
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    assert!(!job_log(dir.path(), &job).contains("panicked"), "{}", job_log(dir.path(), &job));
+
+    // Submitted again: it resumes from the committed parts and ends with the same bytes.
+    let job = slurm.submit(&script, dir.path(), &longer);
+    let state = slurm.wait(&job);
+    let log = job_log(dir.path(), &job);
+    assert_eq!(state, "COMPLETED", "{log}");
+    let reused = log.split(" reused;").next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse::<u64>().ok());
+    assert!(reused.is_some_and(|n| n > 0), "the resubmission reuses committed parts: {log}");
+    let whole = dir.path().join("whole");
+    ok(&["run", spec.to_str().unwrap(), "--out", whole.to_str().unwrap(), "-w", "2", longer[0], longer[1]]);
+    assert_eq!(
+        current_tables(&resumed),
+        current_tables(&whole),
+        "the resumed run has the rows of an uninterrupted one"
+    );
 }
 
 #[test]
@@ -385,4 +490,29 @@ fn the_kubernetes_manifests_describe_one_pod_per_process() {
     assert_eq!(set["replicas"], 3);
     let args = set["template"]["spec"]["containers"][0]["args"][0].as_str().unwrap();
     assert!(args.contains("--processes 3") && args.contains("-w 4") && args.contains("${HOSTNAME##*-}"), "{args}");
+
+    // Kubernetes' own schema, strictly (no unknown fields), for an old and a new release; the
+    // validator is real: a misspelt field and a string count fail it.
+    let validate = |file: &Path, version: &str| {
+        Command::new("kubernetes-validate")
+            .args(["--strict", "--quiet", "-k", version])
+            .arg(file)
+            .output()
+            .expect("kubernetes-validate is installed (tests/requirements.txt)")
+    };
+    for version in ["1.29.0", "1.37.0"] {
+        let checked = validate(&yaml, version);
+        assert!(checked.status.success(), "{version}: {}", String::from_utf8_lossy(&checked.stdout));
+    }
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    for (from, to, complaint) in [
+        ("podManagementPolicy", "podManagmentPolicy", "'podManagmentPolicy' was unexpected"),
+        ("replicas: 3", "replicas: three", "'three' is not of type 'integer'"),
+    ] {
+        let broken = dir.path().join("broken.yaml");
+        std::fs::write(&broken, text.replace(from, to)).unwrap();
+        let checked = validate(&broken, "1.37.0");
+        let said = String::from_utf8_lossy(&checked.stdout).to_string() + &String::from_utf8_lossy(&checked.stderr);
+        assert!(!checked.status.success() && said.contains(complaint), "{said}");
+    }
 }

@@ -97,10 +97,7 @@ impl Progress {
         interval: Duration,
         lines: Box<dyn Write + Send>,
     ) -> Self {
-        let who = match process {
-            Some((index, count)) if count > 1 => format!("{program} [process {index} of {count}]"),
-            _ => program.to_string(),
-        };
+        let who = who(program, process);
         let bar = if mode == Mode::Bar { ProgressBar::new(0) } else { ProgressBar::hidden() };
         bar.set_style(
             ProgressStyle::with_template(
@@ -263,6 +260,15 @@ impl Progress {
         // Progress is advisory: a closed log must not stop the work.
         let _ = writeln!(lines, "{line}");
         let _ = lines.flush();
+    }
+}
+
+/// How a program names itself in lines: `collisiongen run`, or `collisiongen run [process 1 of
+/// 2]` for process 1 (0-based, as `--process` counts) of a multi-process run.
+pub fn who(program: &str, process: Option<(usize, usize)>) -> String {
+    match process {
+        Some((index, count)) if count > 1 => format!("{program} [process {index} of {count}]"),
+        _ => program.to_string(),
     }
 }
 

@@ -36,14 +36,18 @@ pub enum ClusterCommand {
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct LocalArgs {
+    /// The job spec.
     pub spec: PathBuf,
+    /// Processes to start on this machine.
     #[arg(long, default_value_t = 2)]
     pub processes: usize,
     /// Worker threads per process.
     #[arg(long, short = 'w', default_value_t = 1)]
     pub workers: usize,
+    /// Output location (the spec's output.location when absent).
     #[arg(long)]
     pub out: Option<String>,
+    /// Override a spec key, as for `collisiongen run`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
 }
@@ -53,23 +57,35 @@ pub struct LocalArgs {
 /// One task per node: the script builds the hostfile from the allocation's node list
 /// (scontrol show hostnames) and srun starts `collisiongen run` on each node with its task
 /// rank (SLURM_PROCID) as the process index. The output should be shared by all nodes
-/// (s3://… or a shared file system).
+/// (s3://… or a shared file system). Submit it from the folder the spec path is relative to,
+/// with collisiongen on PATH or named by COLLISIONGEN. The log (collisiongen-NAME-JOBID.log)
+/// gets a progress line from every process every few seconds. `scancel JOBID` stops every task
+/// with a line saying so; submitting the script again resumes from the committed parts and
+/// ends with the rows of an uninterrupted run. tests/slurm/local-cluster.sh starts a private
+/// SLURM on this host to try it.
 ///
 /// Example: collisiongen cluster slurm jobs/specs/collision2k.toml --nodes 8 --workers 32 --out s3://bucket/c2k --to c2k.sbatch
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct SlurmArgs {
+    /// The job spec (its path as the nodes see it).
     pub spec: PathBuf,
+    /// Nodes to allocate: one collisiongen process on each.
     #[arg(long)]
     pub nodes: usize,
+    /// Worker threads per process (also the CPUs asked per task).
     #[arg(long, short = 'w', default_value_t = 1)]
     pub workers: usize,
+    /// Output location every node can reach: s3://bucket/prefix or a shared folder.
     #[arg(long)]
     pub out: String,
+    /// The allocation's time limit (SLURM's --time).
     #[arg(long, default_value = "04:00:00")]
     pub time: String,
+    /// The partition to submit to (the cluster's default when absent).
     #[arg(long)]
     pub partition: Option<String>,
+    /// The port each process listens on for its peers.
     #[arg(long, default_value_t = 2101)]
     pub port: u16,
     /// Where to write the script (default: stdout).
@@ -84,17 +100,25 @@ pub struct SlurmArgs {
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct K8sArgs {
+    /// The job spec; its text goes into the ConfigMap.
     pub spec: PathBuf,
+    /// Pods: one collisiongen process in each.
     #[arg(long)]
     pub replicas: usize,
+    /// Worker threads per pod (also its CPU request).
     #[arg(long, short = 'w', default_value_t = 1)]
     pub workers: usize,
+    /// A container image with collisiongen on its PATH.
     #[arg(long)]
     pub image: String,
+    /// Output location every pod can reach, usually s3://bucket/prefix (keys from the
+    /// collisiongen-s3 Secret).
     #[arg(long)]
     pub out: String,
+    /// The port each pod listens on for its peers.
     #[arg(long, default_value_t = 2101)]
     pub port: u16,
+    /// Where to write the manifests (default: stdout).
     #[arg(long)]
     pub to: Option<PathBuf>,
 }

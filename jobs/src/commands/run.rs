@@ -65,6 +65,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     let spec = JobSpec::load(&args.spec, &overrides)?;
     let workers = args.workers.unwrap_or(spec.run.workers);
     let topology = cluster::Topology::cluster(workers, args.process, args.processes, args.hostfile.as_deref())?;
+    crate::interrupt::report_termination(&progress::who("collisiongen run", Some((args.process, args.processes))));
     let name = spec.name.clone();
     let location = spec.output.location.clone();
     match run_pipeline(spec, &topology)? {

@@ -457,24 +457,16 @@ impl JobSpec {
         if let Some(bad) = self.filter.thresholds().out_of_range() {
             bail!("filter.{} = {}: {}", bad.field, bad.value, bad.allowed);
         }
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
-        let share = |v: f64| (0.0..=1.0).contains(&v);
-        let numbers: [(&str, f64, fn(f64) -> bool, &str); 5] = [
-            (
-                "generator.region_half_size_m",
-                self.generator.region_half_size_m,
-                positive,
-                "a finite distance in metres, > 0",
-            ),
-            ("regular.min_travel_m", self.regular.min_travel_m, non_negative, "a finite distance in metres, ≥ 0"),
-            ("feasibility.min_score", self.feasibility.min_score, share, "a score between 0 and 1"),
-            ("split.collision_test_fraction", self.split.collision_test_fraction, share, "a share between 0 and 1"),
-            ("split.regular_test_fraction", self.split.regular_test_fraction, share, "a share between 0 and 1"),
+        let numbers = [
+            ("generator.region_half_size_m", self.generator.region_half_size_m, Allowed::PositiveMetres),
+            ("regular.min_travel_m", self.regular.min_travel_m, Allowed::NonNegativeMetres),
+            ("feasibility.min_score", self.feasibility.min_score, Allowed::Score),
+            ("split.collision_test_fraction", self.split.collision_test_fraction, Allowed::Share),
+            ("split.regular_test_fraction", self.split.regular_test_fraction, Allowed::Share),
         ];
-        for (key, value, allowed, words) in numbers {
-            if !allowed(value) {
-                bail!("{key} = {value}: {words}");
+        for (key, value, allowed) in numbers {
+            if !allowed.admits(value) {
+                bail!("{key} = {value}: {}", allowed.words());
             }
         }
         if self.generator.candidates > MAX_CANDIDATES {
@@ -510,6 +502,34 @@ impl JobSpec {
             bail!("regular.stride_steps must be ≥ 1");
         }
         Ok(())
+    }
+}
+
+/// The values a numeric spec key may take.
+#[derive(Clone, Copy)]
+enum Allowed {
+    PositiveMetres,
+    NonNegativeMetres,
+    Score,
+    Share,
+}
+
+impl Allowed {
+    fn admits(self, value: f64) -> bool {
+        match self {
+            Allowed::PositiveMetres => value.is_finite() && value > 0.0,
+            Allowed::NonNegativeMetres => value.is_finite() && value >= 0.0,
+            Allowed::Score | Allowed::Share => (0.0..=1.0).contains(&value),
+        }
+    }
+
+    fn words(self) -> &'static str {
+        match self {
+            Allowed::PositiveMetres => "a finite distance in metres, > 0",
+            Allowed::NonNegativeMetres => "a finite distance in metres, ≥ 0",
+            Allowed::Score => "a score between 0 and 1",
+            Allowed::Share => "a share between 0 and 1",
+        }
     }
 }
 
