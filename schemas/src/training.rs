@@ -34,6 +34,10 @@ pub struct EvaluationRow {
     pub ego_progress: f64,
     pub comfort: f64,
     pub score: f64,
+    /// The planner's progress along the route, metres, before any mask (NAVSIM's raw EP).
+    /// With the `pdm_closed` row of the same scene it gives EP and the total under any formula
+    /// (`pdm::scorer::totals` on the pair). `None` in evaluations written before it existed.
+    pub progress_m: Option<f64>,
 }
 
 impl Table for EvaluationRow {
@@ -48,6 +52,7 @@ impl Table for EvaluationRow {
             Field::new("vocabulary_entry", DataType::UInt32, true),
         ];
         fields.extend(EVALUATION_METRICS.iter().map(|m| Field::new(*m, DataType::Float64, false)));
+        fields.push(Field::new("progress_m", DataType::Float64, true));
         Arc::new(Schema::new(fields))
     }
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError> {
@@ -65,6 +70,7 @@ impl Table for EvaluationRow {
                 .iter()
                 .map(|m| Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.metric(m)))) as ArrayRef),
         );
+        columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.progress_m))) as ArrayRef);
         Ok(RecordBatch::try_new(Self::schema(), columns)?)
     }
     fn from_batch(batch: &RecordBatch) -> Result<Vec<Self>, SchemaError> {
@@ -73,6 +79,9 @@ impl Table for EvaluationRow {
             (c.str("planner")?, c.str("scenario_id")?, c.str("dataset")?, c.str("split")?, c.str("origin")?);
         let entry = c.u32("vocabulary_entry")?;
         let metrics: Vec<&Float64Array> = EVALUATION_METRICS.iter().map(|m| c.f64(m)).collect::<Result<_, _>>()?;
+        // Added later as a nullable column: older evaluations read without it.
+        let progress =
+            if batch.schema().column_with_name("progress_m").is_some() { Some(c.f64("progress_m")?) } else { None };
         Ok((0..batch.num_rows())
             .map(|i| EvaluationRow {
                 planner: planner.value(i).to_string(),
@@ -88,6 +97,7 @@ impl Table for EvaluationRow {
                 ego_progress: metrics[4].value(i),
                 comfort: metrics[5].value(i),
                 score: metrics[6].value(i),
+                progress_m: progress.filter(|p| !arrow::array::Array::is_null(*p, i)).map(|p| p.value(i)),
             })
             .collect())
     }
@@ -209,6 +219,7 @@ mod tests {
                 ego_progress: 0.75,
                 comfort: 1.0,
                 score: 0.48,
+                progress_m: Some(12.5),
             },
             EvaluationRow { planner: "idm".into(), vocabulary_entry: None, ..Default::default() },
         ];

@@ -115,6 +115,9 @@ fn every_broken_file_is_reported_and_the_rest_lands() {
     let mut files = Vec::new();
     for entry in walk(&corpus_dir()) {
         let rel = entry.strip_prefix(corpus_dir()).unwrap().to_string_lossy().to_string();
+        if rel.starts_with("specs/") || rel.starts_with("outputs/") {
+            continue; // bad input for the binary (jobs/tests/bad_input.rs), not for ingest
+        }
         if rel.contains("/map/")
             || rel.ends_with("city_SE3_egovehicle.feather")
             || rel.starts_with("forecasting_garbage/log_map")

@@ -78,6 +78,9 @@ pub struct OptimConfig {
     pub imitation_sigma: f64,
     /// Write a checkpoint every this many steps (and at the end).
     pub checkpoint_every: usize,
+    /// Train exactly this many optimiser steps (the schedule's epochs repeated and cut); 0: as
+    /// many as `epochs` make. The matched baselines use it to take SafeFusion's step count.
+    pub steps: usize,
 }
 
 impl Default for OptimConfig {
@@ -92,6 +95,7 @@ impl Default for OptimConfig {
             imitation_weight: 1.0,
             imitation_sigma: 0.5,
             checkpoint_every: 200,
+            steps: 0,
         }
     }
 }
@@ -141,11 +145,31 @@ pub struct DataConfig {
     pub points_per_polyline: usize,
     /// Lanes and agents farther than this from the ego are left out, metres.
     pub radius_m: f64,
+    /// How DDC's 0.5 level (a little driving in oncoming lanes) is labelled.
+    pub ddc_half_level: HalfLevel,
+}
+
+/// The label of a sub-score's 0.5 level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HalfLevel {
+    /// 0.5 stays 0.5, a soft BCE target: the paper's total multiplies by DDC, so a 0.5 halves
+    /// the score and σ(DDC) should learn to say so (the default).
+    Keep,
+    /// 0.5 becomes 0, as Hydra binarises NC and DDC (NAVSIM v1.1's total does not charge DDC).
+    Zero,
 }
 
 impl Default for DataConfig {
     fn default() -> Self {
-        Self { vocabulary_size: 256, max_agents: 16, max_polylines: 32, points_per_polyline: 10, radius_m: 60.0 }
+        Self {
+            vocabulary_size: 256,
+            max_agents: 16,
+            max_polylines: 32,
+            points_per_polyline: 10,
+            radius_m: 60.0,
+            ddc_half_level: HalfLevel::Keep,
+        }
     }
 }
 
@@ -167,7 +191,9 @@ pub struct InferenceConfig {
 
 impl Default for InferenceConfig {
     fn default() -> Self {
-        Self { w_nc: 1.0, w_dac: 1.0, w_ddc: 0.5, w_agg: 3.0, w_imitation: 0.1, c_ttc: 5.0, c_ep: 5.0, c_c: 2.0 }
+        // DDC weighs as NC and DAC do: the paper's total multiplies all three, so driving into
+        // oncoming lanes costs as much as leaving the road.
+        Self { w_nc: 1.0, w_dac: 1.0, w_ddc: 1.0, w_agg: 3.0, w_imitation: 0.1, c_ttc: 5.0, c_ep: 5.0, c_c: 2.0 }
     }
 }
 

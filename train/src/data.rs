@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use schemas::Output;
 use schemas::{PdmScoreRow, Table, VocabularyRow};
 
-use crate::config::{DataConfig, TrainConfig};
+use crate::config::{DataConfig, HalfLevel, TrainConfig};
 use crate::features::{Tokens, imitation_target, tokens};
 use crate::scenes::{DatasetKind, MapLayers, Member, for_each_scene, members, read};
 
@@ -24,8 +24,8 @@ pub const HEADS: [&str; 6] = ["NC", "DAC", "DDC", "TTC", "EP", "C"];
 pub struct Example {
     pub member: Member,
     pub tokens: Tokens,
-    /// `[6 × k]`, head-major. NC and DDC map 0.5 → 0 ("three2two", `docs/spec/hydra.md` §4); EP is a soft
-    /// target in [0, 1].
+    /// `[6 × k]`, head-major. NC maps 0.5 → 0 ("three2two", `docs/spec/hydra.md` §4); DDC keeps its
+    /// 0.5 as a soft target unless `data.ddc_half_level = "zero"`; EP is a soft target in [0, 1].
     pub labels: Vec<f32>,
     /// The imitation soft target over the k entries (D_R only).
     pub imitation: Option<Vec<f32>>,
@@ -152,7 +152,8 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
                     row.vocabulary_id,
                     vocabulary.vocabulary_id
                 );
-                labels.insert(row.scenario_id.clone(), label_row(&row, &vocabulary.entries));
+                labels
+                    .insert(row.scenario_id.clone(), label_row(&row, &vocabulary.entries, config.data.ddc_half_level));
                 bar.inc(1);
             }
         }
@@ -179,13 +180,13 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
 }
 
 /// The six label rows of the chosen entries.
-fn label_row(row: &PdmScoreRow, entries: &[u32]) -> Vec<f32> {
+fn label_row(row: &PdmScoreRow, entries: &[u32], ddc_half: HalfLevel) -> Vec<f32> {
     let t = &row.trajectories;
     let three2two = |v: f64| if v < 1.0 { 0.0 } else { 1.0 };
     let columns: [(&Vec<f64>, bool); 6] = [
         (&t.no_at_fault_collisions, true),
         (&t.drivable_area_compliance, false),
-        (&t.driving_direction_compliance, true),
+        (&t.driving_direction_compliance, ddc_half == HalfLevel::Zero),
         (&t.time_to_collision_within_bound, false),
         (&t.ego_progress, false),
         (&t.comfort, false),

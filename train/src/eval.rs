@@ -116,6 +116,7 @@ pub fn evaluate_planners(
                         ego_progress: pair.ego_progress[1],
                         comfort: own.comfort,
                         score: pair.score[1],
+                        progress_m: Some(own.progress_raw_m),
                     }
                 })
                 .collect();

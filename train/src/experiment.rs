@@ -3,11 +3,12 @@
 //! velocity, and write the report.
 //!
 //! ```text
-//! OUT/runs/regular_imitation       (1) D_R, imitation + distillation
-//! OUT/runs/regular_distillation    (2) D_R, distillation only (the paper's Hydra-GT)
-//! OUT/runs/safefusion              (3) (2) fine-tuned on D_R + D_C, random 10:1
-//! OUT/runs/ablation_*              (4) random 5:1 and 15:1, concatenate, accumulate
-//! OUT/evaluations/                 one part per planner
+//! OUT/runs/seedS/regular_imitation       (1) D_R, imitation + distillation
+//! OUT/runs/seedS/regular_distillation    (2) D_R, distillation only (the paper's Hydra-GT)
+//! OUT/runs/seedS/safefusion              (3) (2) fine-tuned on D_R + D_C, random 10:1
+//! OUT/runs/seedS/*_matched               (1), (2) continued on D_R for (3)'s number of steps
+//! OUT/runs/seedS/ablation_*              (4) random 5:1 and 15:1, concatenate, accumulate
+//! OUT/evaluations/                       one part per planner and seed
 //! OUT/report/REPORT.md, bars_*.png
 //! ```
 
@@ -26,9 +27,15 @@ use crate::run::{TrainOptions, TrainSummary, train};
 pub struct ExperimentOptions {
     pub data: String,
     pub out: PathBuf,
+    /// The regular-only planners' configuration (model, data, inference, their optimiser).
     pub config: TrainConfig,
-    /// Epochs of the fine-tuning runs (SafeFusion and the ablations).
-    pub finetune_epochs: usize,
+    /// The fine-tuning's `[optim]` and `[mixing]` (SafeFusion, its ablations and the matched
+    /// regular-only continuations); `configs/finetune_cpu.toml` by default.
+    pub finetune: TrainConfig,
+    /// Seeds: every planner is trained once per seed, starting at `config.seed`.
+    pub seeds: usize,
+    /// Seeds the mixing ablations are trained with (the first ones).
+    pub ablation_seeds: usize,
     pub ablations: bool,
     pub scorer: pdm::scorer::Formula,
     /// Evaluate at most this many test scenes per dataset.
@@ -37,11 +44,18 @@ pub struct ExperimentOptions {
 }
 
 struct Trained {
-    name: &'static str,
+    /// `NAME@seedS`.
+    name: String,
     run: PathBuf,
     summary: TrainSummary,
     what: String,
 }
+
+/// The names of the planners in the tables, without seeds.
+const REGULAR_IMITATION: &str = "regular_imitation";
+const REGULAR_DISTILLATION: &str = "regular_distillation";
+const SAFEFUSION: &str = "safefusion";
+const MATCHED: &str = "_matched";
 
 pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
     let location = Location::parse(&options.data)?;
@@ -52,6 +66,7 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
             options.data
         )
     })?;
+    anyhow::ensure!(options.seeds >= 1, "--seeds must be at least 1");
     let data = load(&output, &options.config, &["train"], options.progress)?;
     eprintln!(
         "training data: {} regular and {} collision scenes ({} skipped), {}-entry vocabulary",
@@ -60,14 +75,25 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
         data.skipped.len(),
         data.vocabulary.len()
     );
-    let runs = options.out.join("runs");
     let mut trained: Vec<Trained> = Vec::new();
-    let mut fit = |name: &'static str, config: &TrainConfig, init: Option<&Path>, what: String| -> Result<()> {
+    for s in 0..options.seeds {
+        let seed = options.config.seed + s as u64;
+        let with_ablations = options.ablations && s < options.ablation_seeds;
+        trained.extend(train_seed(options, &data, seed, with_ablations)?);
+    }
+    evaluate_and_report(&output, &data, &trained, options)
+}
+
+/// Trains every planner of one seed under `OUT/runs/seedS/`.
+fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablations: bool) -> Result<Vec<Trained>> {
+    let runs = options.out.join("runs").join(format!("seed{seed}"));
+    let mut trained: Vec<Trained> = Vec::new();
+    let mut fit = |name: &str, config: &TrainConfig, init: Option<&Path>, what: String| -> Result<usize> {
         let run = runs.join(name);
-        eprintln!("training {name}: {what}");
+        eprintln!("training {name} (seed {seed}): {what}");
         let summary = train(
             config,
-            &data,
+            data,
             &TrainOptions {
                 run: &run,
                 data_location: options.data.clone(),
@@ -81,61 +107,66 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
             "  {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",
             summary.steps, summary.seconds, summary.steps_per_second, summary.first_loss, summary.last_loss
         );
-        trained.push(Trained { name, run, summary, what });
-        Ok(())
+        let steps = summary.steps;
+        trained.push(Trained { name: format!("{name}@seed{seed}"), run, summary, what });
+        Ok(steps)
     };
 
-    let mut imitation = options.config.clone();
-    imitation.model.imitation_head = true;
-    imitation.mixing.strategy = MixingStrategy::RegularOnly;
-    fit("regular_imitation", &imitation, None, "D_R only, imitation + distillation".into())?;
-    let mut distillation = options.config.clone();
-    distillation.model.imitation_head = false;
-    distillation.mixing.strategy = MixingStrategy::RegularOnly;
-    fit("regular_distillation", &distillation, None, "D_R only, distillation (Hydra-GT)".into())?;
-    let base = runs.join("regular_distillation");
-    let finetune = |strategy: MixingStrategy, ratio: f64| {
-        let mut c = distillation.clone();
-        c.mixing.strategy = strategy;
-        c.mixing.ratio = ratio;
-        c.optim.epochs = options.finetune_epochs;
+    let regular_only = |imitation: bool| {
+        let mut c = options.config.clone();
+        c.seed = seed;
+        c.model.imitation_head = imitation;
+        c.mixing.strategy = MixingStrategy::RegularOnly;
         c
     };
-    let e = options.finetune_epochs;
-    fit(
-        "safefusion",
-        &finetune(MixingStrategy::Random, 10.0),
+    fit(REGULAR_IMITATION, &regular_only(true), None, "D_R only, imitation + distillation".into())?;
+    fit(REGULAR_DISTILLATION, &regular_only(false), None, "D_R only, distillation (Hydra-GT)".into())?;
+    // The fine-tunes keep their planner's model and data settings and take the fine-tune
+    // configuration's optimiser and mixing.
+    let finetune = |base: TrainConfig, strategy: MixingStrategy, ratio: f64, steps: usize| {
+        let mut c = base;
+        c.optim = options.finetune.optim.clone();
+        c.optim.steps = steps;
+        c.mixing = options.finetune.mixing.clone();
+        c.mixing.strategy = strategy;
+        c.mixing.ratio = ratio;
+        c
+    };
+    let (mixing, ratio) = (options.finetune.mixing.strategy, options.finetune.mixing.ratio);
+    let base = runs.join(REGULAR_DISTILLATION);
+    let epochs = options.finetune.optim.epochs;
+    let fused = fit(
+        SAFEFUSION,
+        &finetune(regular_only(false), mixing, ratio, options.finetune.optim.steps),
         Some(&base),
-        format!("fine-tune of (2) on D_R + D_C, random 10:1, {e} epochs"),
+        format!("(2) fine-tuned on D_R + D_C, {mixing:?} {ratio}:1, {epochs} epochs"),
     )?;
-    if options.ablations {
+    // Matched baselines: each regular-only planner continued on D_R alone for as many optimiser
+    // steps as SafeFusion's fine-tune took, so that a gain cannot come from training longer.
+    for (name, imitation) in [(REGULAR_IMITATION, true), (REGULAR_DISTILLATION, false)] {
         fit(
-            "ablation_random_5",
-            &finetune(MixingStrategy::Random, 5.0),
-            Some(&base),
-            format!("random 5:1, {e} epochs"),
-        )?;
-        fit(
-            "ablation_random_15",
-            &finetune(MixingStrategy::Random, 15.0),
-            Some(&base),
-            format!("random 15:1, {e} epochs"),
-        )?;
-        fit(
-            "ablation_concatenate",
-            &finetune(MixingStrategy::Concatenate, 10.0),
-            Some(&base),
-            format!("concatenate, {e} epochs"),
-        )?;
-        fit(
-            "ablation_accumulate",
-            &finetune(MixingStrategy::Accumulate, 10.0),
-            Some(&base),
-            format!("accumulate 10 + 1 batches, {e} epochs"),
+            &format!("{name}{MATCHED}"),
+            &finetune(regular_only(imitation), MixingStrategy::RegularOnly, ratio, fused),
+            Some(&runs.join(name)),
+            format!(
+                "({}) continued on D_R only for SafeFusion's {fused} fine-tune steps",
+                if imitation { 1 } else { 2 }
+            ),
         )?;
     }
-
-    evaluate_and_report(&output, &data, &trained, options)
+    if ablations {
+        let steps = options.finetune.optim.steps;
+        for (name, strategy, ratio, what) in [
+            ("ablation_random_5", MixingStrategy::Random, 5.0, "random 5:1"),
+            ("ablation_random_15", MixingStrategy::Random, 15.0, "random 15:1"),
+            ("ablation_concatenate", MixingStrategy::Concatenate, ratio, "concatenate"),
+            ("ablation_accumulate", MixingStrategy::Accumulate, ratio, "accumulate 10 + 1 batches"),
+        ] {
+            let config = finetune(regular_only(false), strategy, ratio, steps);
+            fit(name, &config, Some(&base), format!("{what}, {epochs} epochs"))?;
+        }
+    }
+    Ok(trained)
 }
 
 fn evaluate_and_report(
@@ -145,7 +176,7 @@ fn evaluate_and_report(
     options: &ExperimentOptions,
 ) -> Result<PathBuf> {
     let learned: Vec<Learned> =
-        trained.iter().map(|t| Learned::load(&t.run, t.name, data.vocabulary.clone())).collect::<Result<_>>()?;
+        trained.iter().map(|t| Learned::load(&t.run, &t.name, data.vocabulary.clone())).collect::<Result<_>>()?;
     let mut planners: Vec<&dyn Planner> = learned.iter().map(|l| l as &dyn Planner).collect();
     planners.extend([&PdmClosed as &dyn Planner, &Idm, &ConstantVelocity]);
     eprintln!("evaluating {} planners on the test splits", planners.len());
@@ -154,47 +185,79 @@ fn evaluate_and_report(
     eprintln!("  {} scenes in {:.1} s ({} skipped)", summary.scenes, summary.seconds, summary.skipped.len());
     write_evaluations(&options.out, &summary.rows)?;
 
-    let names: Vec<String> = planners.iter().map(|p| p.name()).collect();
-    let main: Vec<String> = names.iter().filter(|n| !n.contains("ablation")).cloned().collect();
-    let ablations: Vec<String> = names
-        .iter()
-        .filter(|n| {
-            n.contains("ablation") || n.as_str() == "learned:safefusion" || n.as_str() == "learned:regular_distillation"
-        })
-        .cloned()
-        .collect();
-    let c = &options.config;
+    let learned_name = |name: &str| format!("learned:{name}");
+    let matched = |name: &str| learned_name(&format!("{name}{MATCHED}"));
+    let mut main: Vec<String> = vec![
+        learned_name(REGULAR_IMITATION),
+        matched(REGULAR_IMITATION),
+        learned_name(REGULAR_DISTILLATION),
+        matched(REGULAR_DISTILLATION),
+        learned_name(SAFEFUSION),
+    ];
+    main.extend(["pdm_closed", "idm", "constant_velocity"].map(String::from));
+    let mut ablations: Vec<String> = vec![matched(REGULAR_DISTILLATION), learned_name(SAFEFUSION)];
+    for t in trained {
+        let planner = crate::report::planner_of(&t.name);
+        if planner.starts_with("ablation") && !ablations.contains(&learned_name(planner)) {
+            ablations.push(learned_name(planner));
+        }
+    }
+    let run_formula = output
+        .read_manifest()?
+        .config
+        .pointer("/scorer/formula")
+        .and_then(|v| v.as_str())
+        .unwrap_or("navsim_v1_1")
+        .to_string();
+    let (c, f) = (&options.config, &options.finetune);
     let mut settings = vec![
         format!(
-            "data: `{}` (digest {}); the planners score {} entries of vocabulary {}",
+            "data: `{}` (digest {}); the planners score {} entries of vocabulary {}; the run's `scorer.formula` \
+             is `{run_formula}` (the labels are its sub-scores)",
             options.data,
             data.digest,
             data.vocabulary.len(),
             data.vocabulary.vocabulary_id
         ),
         format!(
-            "model: d_model {}, FFN {}, {} heads, {} decoder layer(s); {} agents, {} lanes × {} points",
+            "model: d_model {}, FFN {}, {} heads, {} decoder layer(s); {} agents, {} lanes × {} points; DDC's 0.5 \
+             level labelled {:?}; selection weights NC {}, DAC {}, DDC {}",
             c.model.d_model,
             c.model.d_ffn,
             c.model.heads,
             c.model.decoder_layers,
             c.data.max_agents,
             c.data.max_polylines,
-            c.data.points_per_polyline
+            c.data.points_per_polyline,
+            c.data.ddc_half_level,
+            c.inference.w_nc,
+            c.inference.w_dac,
+            c.inference.w_ddc
         ),
         format!(
-            "optimiser: AdamW lr {} → {} cosine, weight decay {}, batch {}, {} epochs (fine-tuning {}), seed {}",
-            c.optim.learning_rate,
-            c.optim.min_learning_rate,
-            c.optim.weight_decay,
-            c.optim.batch_size,
-            c.optim.epochs,
-            options.finetune_epochs,
-            c.seed
+            "regular-only training: AdamW lr {} → {} cosine, weight decay {}, batch {}, {} epochs",
+            c.optim.learning_rate, c.optim.min_learning_rate, c.optim.weight_decay, c.optim.batch_size, c.optim.epochs
         ),
         format!(
-            "evaluation: {} test scenes, scorer {}, pairwise with PDM-Closed, in {:.1} s",
-            summary.scenes, options.scorer, summary.seconds
+            "fine-tuning: AdamW lr {} → {} cosine, weight decay {}, batch {}, {} epochs, {:?} {}:1; the `_matched` \
+             planners continue their regular-only planner on D_R for as many steps as SafeFusion's fine-tune",
+            f.optim.learning_rate,
+            f.optim.min_learning_rate,
+            f.optim.weight_decay,
+            f.optim.batch_size,
+            f.optim.epochs,
+            f.mixing.strategy,
+            f.mixing.ratio
+        ),
+        format!(
+            "seeds: {} per planner from {} (ablations: {}); evaluation: {} test scenes, `safefusion eval --scorer {}`, \
+             in {:.1} s",
+            options.seeds,
+            c.seed,
+            if options.ablations { options.ablation_seeds.min(options.seeds) } else { 0 },
+            summary.scenes,
+            options.scorer,
+            summary.seconds
         ),
     ];
     for t in trained {
@@ -204,12 +267,18 @@ fn evaluate_and_report(
             t.summary.steps_per_second, t.summary.first_loss, t.summary.last_loss
         ));
     }
+    let safefusion = learned_name(SAFEFUSION);
     let result = report(
         &summary.rows,
         &ReportOptions {
             planners: main,
-            baseline: Some("learned:regular_distillation"),
+            baseline: Some(&matched(REGULAR_DISTILLATION)),
             ablations: if options.ablations { ablations } else { Vec::new() },
+            comparisons: vec![
+                (safefusion.clone(), matched(REGULAR_DISTILLATION)),
+                (safefusion.clone(), learned_name(REGULAR_DISTILLATION)),
+                (safefusion, "pdm_closed".to_string()),
+            ],
             title: "SafeFusion on collisiongen data".into(),
             settings,
         },

@@ -70,7 +70,8 @@ enum Command {
         /// A trained run to evaluate (repeatable); named by its folder, or `NAME=RUN`.
         #[arg(long = "learned", value_name = "[NAME=]RUN")]
         learned: Vec<String>,
-        /// Rule-based planners to evaluate beside them.
+        /// Rule-based planners to evaluate beside them. `pdm_closed` is always evaluated: it is
+        /// the pair's reference, and the report derives every total from its rows.
         #[arg(long, value_delimiter = ',', default_value = "pdm_closed,idm,constant_velocity")]
         baselines: Vec<String>,
         /// Splits to evaluate.
@@ -93,6 +94,9 @@ enum Command {
         /// Planners of the mixing-ablation tables.
         #[arg(long, value_delimiter = ',')]
         ablations: Vec<String>,
+        /// Pairs of planners to compare in the paper's total with a bootstrap 95 % interval.
+        #[arg(long = "compare", value_name = "CANDIDATE=BASELINE")]
+        compare: Vec<String>,
         /// Where to write REPORT.md and the charts (default: EVAL/report).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -107,9 +111,19 @@ enum Command {
         config: Option<PathBuf>,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
-        /// Epochs of SafeFusion's fine-tuning and of each ablation.
-        #[arg(long, default_value_t = 4)]
-        finetune_epochs: usize,
+        /// The fine-tuning's [optim] and [mixing] (default: configs/finetune_cpu.toml, built in;
+        /// configs/finetune_paper.toml has the paper's).
+        #[arg(long)]
+        finetune_config: Option<PathBuf>,
+        /// Epochs of SafeFusion's fine-tuning and of each ablation (default: the fine-tune config's).
+        #[arg(long)]
+        finetune_epochs: Option<usize>,
+        /// Seeds per planner (config seed, seed + 1, …): the tables give mean ± sd over them.
+        #[arg(long, default_value_t = 3)]
+        seeds: usize,
+        /// How many of the seeds the mixing ablations are trained with.
+        #[arg(long, default_value_t = 1)]
+        ablation_seeds: usize,
         /// Skip the mixing ablations.
         #[arg(long)]
         no_ablations: bool,
@@ -121,6 +135,9 @@ enum Command {
         eval_limit: Option<usize>,
     },
 }
+
+/// The fine-tuning settings `experiment` uses when given none.
+const FINETUNE_CPU: &str = include_str!("../configs/finetune_cpu.toml");
 
 fn config(path: &Option<PathBuf>, overrides: &[String]) -> Result<TrainConfig> {
     let base = match path {
@@ -211,7 +228,9 @@ fn run(cli: Cli) -> Result<()> {
                     other => anyhow::bail!("unknown baseline `{other}`: pdm_closed, idm or constant_velocity"),
                 });
             }
-            anyhow::ensure!(!planners.is_empty(), "nothing to evaluate: give --learned RUN or --baselines");
+            if !baselines.iter().any(|b| b == "pdm_closed") {
+                planners.push(&PdmClosed);
+            }
             let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
             let summary = evaluate_planners(&output, &planners, &splits, scorer.config(), limit, progress)?;
             let files = write_evaluations(&out, &summary.rows)?;
@@ -224,14 +243,23 @@ fn run(cli: Cli) -> Result<()> {
                 files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
             );
         }
-        Command::Report { eval, baseline, ablations, out } => {
+        Command::Report { eval, baseline, ablations, compare, out } => {
             let rows = read_evaluations(&eval)?;
+            let comparisons = compare
+                .iter()
+                .map(|pair| {
+                    pair.split_once('=')
+                        .map(|(a, b)| (a.to_string(), b.to_string()))
+                        .ok_or_else(|| anyhow::anyhow!("--compare {pair}: write it as CANDIDATE=BASELINE"))
+                })
+                .collect::<Result<Vec<_>>>()?;
             let result = report(
                 &rows,
                 &ReportOptions {
                     planners: Vec::new(),
                     baseline: baseline.as_deref(),
                     ablations,
+                    comparisons,
                     title: format!("Evaluation of {}", eval.display()),
                     settings: Vec::new(),
                 },
@@ -246,17 +274,29 @@ fn run(cli: Cli) -> Result<()> {
             out,
             config: path,
             overrides,
+            finetune_config,
             finetune_epochs,
+            seeds,
+            ablation_seeds,
             no_ablations,
             scorer,
             eval_limit,
         } => {
             let config = config(&path, &overrides)?;
+            let mut finetune = match &finetune_config {
+                Some(path) => TrainConfig::load(path)?,
+                None => TrainConfig::from_toml(FINETUNE_CPU, "configs/finetune_cpu.toml")?,
+            };
+            if let Some(epochs) = finetune_epochs {
+                finetune.optim.epochs = epochs;
+            }
             let report = run_experiment(&ExperimentOptions {
                 data,
                 out,
                 config,
-                finetune_epochs,
+                finetune,
+                seeds,
+                ablation_seeds,
                 ablations: !no_ablations,
                 scorer,
                 eval_limit,

@@ -158,6 +158,26 @@ pub fn schedule(
     Ok(steps)
 }
 
+/// A run's steps: `optim.epochs` of the schedule, or exactly `optim.steps` of it (the epochs
+/// repeated as the schedule draws them, then cut; the matched baselines take SafeFusion's
+/// step count this way).
+pub fn run_schedule(
+    config: &crate::config::TrainConfig,
+    regular: &[usize],
+    collision: &[usize],
+) -> anyhow::Result<Vec<Step>> {
+    let of = |epochs: usize| schedule(&config.mixing, regular, collision, config.optim.batch_size, epochs, config.seed);
+    match config.optim.steps {
+        0 => of(config.optim.epochs),
+        wanted => {
+            let per_epoch = of(1)?.len().max(1);
+            let mut steps = of(wanted.div_ceil(per_epoch))?;
+            steps.truncate(wanted);
+            Ok(steps)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,5 +243,19 @@ mod tests {
         let other = schedule(&config(MixingStrategy::RegularOnly, 10.0), &regular, &[], 8, 3, 6).unwrap();
         assert_ne!(steps, other);
         assert!(schedule(&config(MixingStrategy::Random, 10.0), &regular, &[], 8, 1, 5).is_err());
+    }
+
+    #[test]
+    fn a_step_count_takes_exactly_that_many_steps_of_the_epoch_schedule() {
+        let mut config = crate::config::TrainConfig::default();
+        config.mixing = self::config(MixingStrategy::RegularOnly, 10.0);
+        config.optim.batch_size = 4;
+        let regular: Vec<usize> = (0..10).collect();
+        let by_epochs = run_schedule(&config, &regular, &[]).unwrap();
+        assert_eq!(by_epochs.len(), 3 * config.optim.epochs, "10 scenes in batches of 4: 3 steps an epoch");
+        config.optim.steps = 40;
+        let by_steps = run_schedule(&config, &regular, &[]).unwrap();
+        assert_eq!(by_steps.len(), 40);
+        assert_eq!(by_steps[..by_epochs.len()], by_epochs[..], "the same batches, continued");
     }
 }

@@ -24,7 +24,7 @@ use crate::batch::{batch, vocabulary};
 use crate::config::TrainConfig;
 use crate::data::{Example, TrainingData};
 use crate::loss::loss;
-use crate::mixing::{Step, schedule};
+use crate::mixing::Step;
 use crate::model::Planner;
 use crate::scenes::DatasetKind;
 
@@ -107,8 +107,7 @@ pub fn train(config: &TrainConfig, data: &TrainingData, options: &TrainOptions) 
     let regular = data.indices(DatasetKind::Regular, "train");
     let collision = data.indices(DatasetKind::Collision, "train");
     let counts = TrainCounts { regular: regular.len(), collision: collision.len() };
-    let steps =
-        schedule(&config.mixing, &regular, &collision, config.optim.batch_size, config.optim.epochs, config.seed)?;
+    let steps = crate::mixing::run_schedule(config, &regular, &collision)?;
     let total = steps.len();
     let device = device().autodiff();
 

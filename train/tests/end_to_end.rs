@@ -239,9 +239,45 @@ fn train_eval_and_report_on_a_pipeline_output() {
     assert!(stdout.contains("| pdm_closed |"), "{stdout}");
     let report = eval.join("report");
     assert!(report.join("REPORT.md").exists());
-    for metric in ["nc", "dac", "ddc", "ttc", "ep", "c", "score"] {
+    for metric in ["nc", "dac", "ddc", "ttc", "ep", "c", "total_paper", "total_navsim_v1_1"] {
         let png = std::fs::read(report.join(format!("bars_{metric}.png"))).unwrap();
         assert_eq!(&png[1..4], b"PNG");
+    }
+
+    // The headline column is the paper's total, NC·DAC·DDC·(5·TTC + 2·C + 5·EP)/12, with EP
+    // normalised over the pair [PDM-Closed, planner] under that formula: recomputed here from the
+    // evaluations table alone, it is what the report prints for every planner on both splits.
+    let closed: HashMap<&str, &EvaluationRow> =
+        rows.iter().filter(|r| r.planner == "pdm_closed").map(|r| (r.scenario_id.as_str(), r)).collect();
+    let paper_total = |r: &EvaluationRow| {
+        let c = closed[r.scenario_id.as_str()];
+        let product =
+            |r: &EvaluationRow| r.no_at_fault_collisions * r.drivable_area_compliance * r.driving_direction_compliance;
+        let (own, reference) = (r.progress_m.unwrap() * product(r), c.progress_m.unwrap() * product(c));
+        let best = own.max(reference);
+        let ep = if best > 5.0 {
+            own / best
+        } else if product(r) == 0.0 {
+            0.0
+        } else {
+            1.0
+        };
+        product(r) * (5.0 * r.time_to_collision_within_bound + 2.0 * r.comfort + 5.0 * ep) / 12.0
+    };
+    let markdown = std::fs::read_to_string(report.join("REPORT.md")).unwrap();
+    for (dataset, title) in [("collision", "## Collision test (Table III)"), ("regular", "## Regular test (Table IV)")]
+    {
+        let section = markdown.split(title).nth(1).unwrap().split("\n## ").next().unwrap();
+        for planner in ["learned:regular", "learned:tuned", "pdm_closed", "idm", "constant_velocity"] {
+            let chosen: Vec<&EvaluationRow> =
+                rows.iter().filter(|r| r.planner == planner && r.dataset == dataset && r.split == "test").collect();
+            let mean = chosen.iter().map(|r| paper_total(r)).sum::<f64>() / chosen.len() as f64;
+            let line = section.lines().find(|l| l.starts_with(&format!("| {planner} |"))).unwrap();
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            // | planner | seeds | scenes | NC | DAC | DDC | TTC | EP | C | **paper** | v1.1 |
+            assert_eq!(cells[3], chosen.len().to_string(), "{line}");
+            assert_eq!(cells[10], format!("**{mean:.3}**"), "{dataset} {planner}: {line}");
+        }
     }
 }
 
