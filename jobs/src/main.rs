@@ -26,6 +26,11 @@ use clap::{Parser, Subcommand};
 ///
 /// Output locations may be a folder, file:///abs/path or s3://bucket/prefix (S3 credentials and
 /// endpoint from AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION, AWS_ENDPOINT).
+///
+/// Progress: a bar on a terminal, a plain line every 5 s anywhere else (a SLURM log, CI,
+/// `| tee`); COLLISIONGEN_PROGRESS=auto|bar|lines|off and COLLISIONGEN_PROGRESS_SECONDS change it.
+/// A run stopped by SIGTERM or Ctrl-C says so and keeps its committed parts: the same command
+/// resumes.
 #[derive(Parser)]
 #[command(name = "collisiongen", version, about, long_about, propagate_version = true, verbatim_doc_comment)]
 struct Cli {

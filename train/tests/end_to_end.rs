@@ -30,21 +30,23 @@ fn collisiongen() -> PathBuf {
 }
 
 fn run(program: &Path, args: &[&str]) -> String {
+    run_showing(program, args, "off").0
+}
+
+/// Runs with `COLLISIONGEN_PROGRESS = progress` (a line every 0.2 s in `lines` mode); returns
+/// stdout and stderr.
+fn run_showing(program: &Path, args: &[&str], progress: &str) -> (String, String) {
     let output = Command::new(program)
         .current_dir(root())
-        .env("COLLISIONGEN_PROGRESS", "off")
-        .env("COLLISIONGEN_PROGRESS", "off")
+        .env("COLLISIONGEN_PROGRESS", progress)
+        .env("COLLISIONGEN_PROGRESS_SECONDS", "0.2")
         .args(args)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&output.stdout).to_string();
-    assert!(
-        output.status.success(),
-        "{} {args:?} failed:\n{stdout}\n{}",
-        program.display(),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    stdout
+    let stderr = String::from_utf8_lossy(&output.stderr).to_string();
+    assert!(output.status.success(), "{} {args:?} failed:\n{stdout}\n{stderr}", program.display());
+    (stdout, stderr)
 }
 
 fn safefusion(args: &[&str]) -> String {
@@ -127,7 +129,11 @@ fn train_eval_and_report_on_a_pipeline_output() {
         "mixing.ratio=2.0",
     ];
     args.extend_from_slice(SMALL_MODEL);
-    safefusion(&args);
+    // In a log (stderr not a terminal), progress comes as plain lines: stage, counts, rate.
+    let (_, stderr) = run_showing(Path::new(env!("CARGO_BIN_EXE_safefusion")), &args, "lines");
+    assert!(stderr.lines().any(|l| l.starts_with("safefusion training: 0/") && l.contains(" steps (")), "{stderr}");
+    assert!(stderr.lines().any(|l| l.starts_with("safefusion training: done, ")), "{stderr}");
+    assert!(!stderr.contains('\r'), "no bar drawing in a log: {stderr:?}");
 
     let eval = dir.path().join("eval");
     safefusion(&[
