@@ -100,19 +100,7 @@ fn copy_tree(from: &Path, to: &Path) {
 /// `table/*`: the table's first part (sorted); anything else: that path.
 fn target_of(out: &Path, replaces: &str) -> PathBuf {
     let Some(table) = replaces.strip_suffix("/*") else { return out.join(replaces) };
-    let mut parts = Vec::new();
-    let mut stack = vec![out.join(table)];
-    while let Some(dir) = stack.pop() {
-        for entry in std::fs::read_dir(&dir).unwrap() {
-            let path = entry.unwrap().path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "parquet") {
-                parts.push(path);
-            }
-        }
-    }
-    parts.sort();
+    let parts = common::parquet_files(&out.join(table));
     parts.into_iter().next().unwrap_or_else(|| panic!("{replaces}: no part in the test run"))
 }
 

@@ -55,22 +55,33 @@ pub fn small_run(spec: &Path, out: &Path, workers: &str, extra: &[&str]) -> Stri
     ok(&args)
 }
 
-/// Every Parquet part of an output: relative path → BLAKE3 of its bytes.
-pub fn part_digests(out: &Path) -> BTreeMap<String, String> {
-    let mut digests = BTreeMap::new();
-    let mut stack = vec![out.to_path_buf()];
+/// Every Parquet file below `dir`, sorted.
+pub fn parquet_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
     while let Some(dir) = stack.pop() {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.is_dir() {
                 stack.push(path);
             } else if path.extension().is_some_and(|e| e == "parquet") {
-                let relative = path.strip_prefix(out).unwrap().to_string_lossy().to_string();
-                digests.insert(relative, blake3::hash(&std::fs::read(&path).unwrap()).to_hex().to_string());
+                files.push(path);
             }
         }
     }
-    digests
+    files.sort();
+    files
+}
+
+/// Every Parquet part of an output: relative path → BLAKE3 of its bytes.
+pub fn part_digests(out: &Path) -> BTreeMap<String, String> {
+    parquet_files(out)
+        .into_iter()
+        .map(|path| {
+            let relative = path.strip_prefix(out).unwrap().to_string_lossy().to_string();
+            (relative, blake3::hash(&std::fs::read(&path).unwrap()).to_hex().to_string())
+        })
+        .collect()
 }
 
 pub fn manifest_run(out: &Path) -> serde_json::Value {
