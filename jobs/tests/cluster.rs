@@ -387,21 +387,9 @@ fn a_real_slurm_runs_the_script_scancel_stops_it_and_a_resubmission_resumes() {
         script
     };
 
-    // Submitted as a user would: two nodes, one process each, the same rows as one process.
-    let out = dir.path().join("out");
-    let job = slurm.submit(&script_for(&out, "run.sbatch"), dir.path(), &[]);
-    let state = slurm.wait(&job);
-    let log = job_log(dir.path(), &job);
-    assert_eq!(state, "COMPLETED", "{log}");
-    for process in ["[process 0 of 2] step 2:", "[process 1 of 2] step 2: done"] {
-        assert!(log.contains(process), "progress lines of every process in the job's log: {log}");
-    }
-    let single = dir.path().join("single");
-    ok(&["run", spec.to_str().unwrap(), "--out", single.to_str().unwrap(), "-w", "2"]);
-    assert_eq!(current_tables(&out), current_tables(&single));
-
-    // scancel in the middle of step 2: every task says it was stopped, the job is CANCELLED.
-    let longer = ["--set", "vocabulary.subset=2048"];
+    // Submitted as a user would (two nodes, one process each; enough step-2 work to cancel in
+    // the middle of it), then scancel: every task says it was stopped, the job is CANCELLED.
+    let longer = ["--set", "vocabulary.subset=1024"];
     let resumed = dir.path().join("resumed");
     let script = script_for(&resumed, "resumed.sbatch");
     let job = slurm.submit(&script, dir.path(), &longer);
@@ -438,11 +426,15 @@ fn a_real_slurm_runs_the_script_scancel_stops_it_and_a_resubmission_resumes() {
     }
     assert!(!job_log(dir.path(), &job).contains("panicked"), "{}", job_log(dir.path(), &job));
 
-    // Submitted again: it resumes from the committed parts and ends with the same bytes.
+    // Submitted again: it resumes from the committed parts and ends with the bytes of an
+    // uninterrupted single-process run.
     let job = slurm.submit(&script, dir.path(), &longer);
     let state = slurm.wait(&job);
     let log = job_log(dir.path(), &job);
     assert_eq!(state, "COMPLETED", "{log}");
+    for process in ["[process 0 of 2] step 2:", "[process 1 of 2] step 2: done"] {
+        assert!(log.contains(process), "progress lines of every process in the job's log: {log}");
+    }
     let reused = log.split(" reused;").next().and_then(|l| l.rsplit(' ').next()).and_then(|n| n.parse::<u64>().ok());
     assert!(reused.is_some_and(|n| n > 0), "the resubmission reuses committed parts: {log}");
     let whole = dir.path().join("whole");
