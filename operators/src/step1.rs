@@ -273,11 +273,29 @@ impl Default for Thresholds {
     }
 }
 
+/// A numeric step-1 threshold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ThresholdField {
+    /// D_thres.
+    LaneDeviation,
+    /// Θ_thres.
+    HeadingDeviation,
+}
+
+impl ThresholdField {
+    /// The key in a job spec's `[filter]` section.
+    pub fn spec_key(self) -> &'static str {
+        match self {
+            ThresholdField::LaneDeviation => "lane_deviation_m",
+            ThresholdField::HeadingDeviation => "heading_deviation_deg",
+        }
+    }
+}
+
 /// A threshold outside the values it can take.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ThresholdOutOfRange {
-    /// The field's name (`lane_deviation_m`, `heading_deviation_deg`).
-    pub field: &'static str,
+    pub field: ThresholdField,
     pub value: f64,
     /// The allowed values, in words.
     pub allowed: &'static str,
@@ -292,14 +310,14 @@ impl Thresholds {
         let heading = self.heading_deviation_deg;
         if !(lane.is_finite() && lane > 0.0) {
             return Some(ThresholdOutOfRange {
-                field: "lane_deviation_m",
+                field: ThresholdField::LaneDeviation,
                 value: lane,
                 allowed: "a finite distance in metres, > 0 (the paper: 3)",
             });
         }
         if !(heading.is_finite() && heading > 0.0 && heading <= 180.0) {
             return Some(ThresholdOutOfRange {
-                field: "heading_deviation_deg",
+                field: ThresholdField::HeadingDeviation,
                 value: heading,
                 allowed: "an angle in degrees, > 0 and ≤ 180 (the paper: 10)",
             });

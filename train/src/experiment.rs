@@ -108,7 +108,7 @@ fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablat
             summary.steps, summary.seconds, summary.steps_per_second, summary.first_loss, summary.last_loss
         );
         let steps = summary.steps;
-        trained.push(Trained { name: format!("{name}@seed{seed}"), run, summary, what });
+        trained.push(Trained { name: crate::report::seeded(name, seed), run, summary, what });
         Ok(steps)
     };
 

@@ -14,7 +14,8 @@ use operators::decode::Role;
 use operators::interpret::rules::interpret;
 use operators::prompts::{Prompt, PromptSet, StrikeDirection, library};
 use operators::step1::{
-    Alignment, DEFAULT_HEADING_DEVIATION_DEG, DEFAULT_LANE_DEVIATION_M, Involvement, Thresholds, ZConsistency,
+    Alignment, DEFAULT_HEADING_DEVIATION_DEG, DEFAULT_LANE_DEVIATION_M, Involvement, ThresholdField, Thresholds,
+    ZConsistency,
 };
 use rayon::prelude::*;
 use schemas::manifest::TableSummary;
@@ -69,8 +70,8 @@ impl ThresholdArgs {
         };
         if let Some(bad) = thresholds.out_of_range() {
             let flag = match bad.field {
-                "lane_deviation_m" => "--lane-deviation",
-                _ => "--heading-deviation",
+                ThresholdField::LaneDeviation => "--lane-deviation",
+                ThresholdField::HeadingDeviation => "--heading-deviation",
             };
             anyhow::bail!("{flag} {}: {}", bad.value, bad.allowed);
         }

@@ -67,6 +67,11 @@ impl WorkerContext {
     }
 }
 
+/// The worker (of `peers` in all) that runs step 1 on region shard `shard`.
+pub fn step1_worker(shard: u32, peers: usize) -> usize {
+    shard as usize % peers
+}
+
 /// Step 1 on one region shard; returns the survivors.
 fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
     let started = Instant::now();
@@ -133,11 +138,7 @@ fn stored_scores(output: &Output, partition: &str, context: &str) -> BTreeMap<St
             continue;
         }
         // An unreadable part is scored again, not trusted.
-        if let Ok(found) = output
-            .get(&part)
-            .map_err(|e| e.to_string())
-            .and_then(|bytes| schemas::rows_from_parquet::<PdmScoreRow>(bytes).map_err(|e| e.to_string()))
-        {
+        if let Ok(found) = output.read_part::<PdmScoreRow>(&part) {
             rows.extend(found.into_iter().map(|r| (r.scenario_id.clone(), r)));
         }
     }
@@ -283,7 +284,7 @@ pub fn execute(
         };
         let cx = Rc::new(WorkerContext { prepared: prepared.clone(), output, ledger, progress: progress.clone() });
         let parts = prepared.spec.output.parts;
-        let shards: Vec<u32> = (0..parts).filter(|s| *s as usize % peers == index).collect();
+        let shards: Vec<u32> = (0..parts).filter(|s| step1_worker(*s, peers) == index).collect();
         let regular: Vec<Job> = (0..prepared.regular.len())
             .filter(|i| i % peers == index && prepared.spec.run.scores())
             .map(|i| Job {

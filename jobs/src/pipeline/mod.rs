@@ -121,10 +121,11 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
     let prepare_s = started.elapsed().as_secs_f64();
 
     let progress = Arc::new(Progress::default());
-    // Shard s is step 1's work of worker s mod peers (dataflow::execute); this process counts its
-    // own workers' slots.
+    // This process counts the slots of its own workers' shards (timely numbers a process's
+    // workers consecutively).
     let peers = topology.peers();
-    let own_slots = prepared.slots.iter().filter(|s| s.shard as usize % peers / topology.workers == topology.process);
+    let own_slots =
+        prepared.slots.iter().filter(|s| dataflow::step1_worker(s.shard, peers) / topology.workers == topology.process);
     Progress::add(&progress.slots, own_slots.count() as u64);
     let finished = Arc::new(AtomicBool::new(false));
     let display = {

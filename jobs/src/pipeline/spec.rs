@@ -455,7 +455,7 @@ impl JobSpec {
     pub fn validate(&self) -> Result<()> {
         self.scorer.config()?;
         if let Some(bad) = self.filter.thresholds().out_of_range() {
-            bail!("filter.{} = {}: {}", bad.field, bad.value, bad.allowed);
+            bail!("filter.{} = {}: {}", bad.field.spec_key(), bad.value, bad.allowed);
         }
         let numbers = [
             ("generator.region_half_size_m", self.generator.region_half_size_m, Allowed::PositiveMetres),

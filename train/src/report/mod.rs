@@ -24,11 +24,18 @@ use schemas::EvaluationRow;
 pub use stats::{Comparison, MeanSd, compare};
 pub use totals::{COLUMNS, PAPER_TOTAL, Scored, score_rows};
 
+/// The name of planner `name` trained with `seed` (`safefusion@seed8`).
+pub fn seeded(name: &str, seed: u64) -> String {
+    format!("{name}{SEED_MARK}{seed}")
+}
+
 /// The planner a row belongs to, without its seed (`learned:safefusion@seed8` →
 /// `learned:safefusion`).
 pub fn planner_of(name: &str) -> &str {
-    name.split_once("@seed").map_or(name, |(planner, _)| planner)
+    name.split_once(SEED_MARK).map_or(name, |(planner, _)| planner)
 }
+
+const SEED_MARK: &str = "@seed";
 
 /// One planner's columns over a set of scenes: mean ± standard deviation over its seeds.
 #[derive(Debug, Clone, PartialEq)]
