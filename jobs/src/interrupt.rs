@@ -5,6 +5,24 @@
 //! Committed parts are atomic, so nothing half-written is left: a re-run resumes.
 
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// How long a process that lost a peer waits for a signal of its own before it reports the lost
+/// peer: SLURM and Kubernetes signal a job's tasks one after another, milliseconds apart.
+pub const PEER_SIGNAL_GRACE: Duration = Duration::from_secs(3);
+
+static PEER_LOST: AtomicBool = AtomicBool::new(false);
+
+/// Whether a thread of this process has already seen a peer of the run go away.
+pub fn peer_lost() -> bool {
+    PEER_LOST.load(Ordering::SeqCst)
+}
+
+/// Records that a peer went away; true for the first caller only, which reports it.
+pub fn mark_peer_lost() -> bool {
+    !PEER_LOST.swap(true, Ordering::SeqCst)
+}
 
 /// The line for each handled signal, formatted before any signal can arrive: a handler may
 /// only call async-signal-safe functions (`write`, `_exit`), so it formats nothing itself.

@@ -84,7 +84,17 @@ fn main() {
             .map(String::as_str)
             .or_else(|| payload.downcast_ref::<&str>().copied())
             .unwrap_or("");
-        if message.starts_with("timely communication error") {
+        if message.starts_with("timely communication error") || interrupt::peer_lost() {
+            // A peer that vanished was most often stopped by the scheduler that is stopping this
+            // process too (scancel signals the tasks one after another): wait for that signal
+            // briefly, so that every task of a cancelled job reports the signal, not the peer.
+            // Panics of other threads meanwhile are consequences of the same loss: they wait.
+            if !interrupt::mark_peer_lost() {
+                loop {
+                    std::thread::park();
+                }
+            }
+            std::thread::sleep(interrupt::PEER_SIGNAL_GRACE);
             eprintln!(
                 "error: lost the connection to another process of this run ({message}); stopping. \
                  Committed parts are kept: run the same command again to finish."
