@@ -48,6 +48,9 @@ pub struct BenchArgs {
     pub real_scene: String,
     #[arg(long, default_value_t = 60)]
     pub real_step: usize,
+    /// Time the real scenes only (skip NAVSIM's three synthetic bench scenes).
+    #[arg(long)]
+    pub real_only: bool,
 }
 
 /// The real scene as a bench scene: (name, scene, observation, PDM-Closed row).
@@ -102,7 +105,7 @@ fn time_batch(
     let simulated: Vec<[State; NUM_STATES]> =
         interpolated.iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
     let t2 = Instant::now();
-    let map = scene.drivable_map();
+    let map = scene.drivable_map_for(&simulated);
     let centerline = scene.centerline();
     let ctx = ScoringContext {
         observation,
@@ -139,7 +142,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "speed-up",
     ]);
     let mut parallel = TextTable::new(&["scene", "k", "1 thread ms", "all threads ms", "threads", "speed-up"]);
-    for name in ["bench_a0", "bench_a10", "bench_a30"] {
+    let synthetic: &[&str] = if args.real_only { &[] } else { &["bench_a0", "bench_a10", "bench_a30"] };
+    for &name in synthetic {
         let doc = read_json(&args.scenes.join(format!("{name}.inputs.json")))?;
         let case = pdm::case::parse(doc.clone()).with_context(|| format!("{name}: bench scene"))?;
         let reference = reference_row(&doc)?;

@@ -40,6 +40,13 @@ impl Aabb {
     }
 }
 
+/// ⌊v⌋ clamped to `0..=last`, for grid cell indices (NaN gives 0). A cast truncates toward
+/// zero, which is ⌊v⌋ for v ≥ 0, and needs no call to libm's `floor` in the hot loops.
+#[inline]
+pub fn clamped_cell(v: f64, last: usize) -> usize {
+    if v > 0.0 { (v as usize).min(last) } else { 0 }
+}
+
 #[inline]
 fn orient(a: Point, b: Point, c: Point) -> f64 {
     (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
@@ -147,6 +154,46 @@ pub fn convex_intersects(a: &[Point], b: &[Point]) -> bool {
         }
     }
     point_in_convex_closed(a[0], b) || point_in_convex_closed(b[0], a)
+}
+
+/// How clearly the separating-axis pre-test of [`convex_quads_intersect`] must decide before
+/// the exact test is skipped, in metres: far above the rounding of either test at map
+/// coordinates, far below anything a box's size could make matter.
+const SAT_MARGIN_M: f64 = 1e-6;
+
+/// [`convex_intersects`] for two convex quadrilaterals (ego and agent boxes), with the same
+/// answer: a separating-axis test over the eight edge normals decides when the boxes lie
+/// clearly apart or clearly overlap (by more than [`SAT_MARGIN_M`] on every axis); the exact
+/// edge test decides the rest (touching, near-touching, degenerate boxes).
+#[inline]
+pub fn convex_quads_intersect(a: &[Point; 4], b: &[Point; 4]) -> bool {
+    let mut clearly_overlapping = true;
+    for (poly, other) in [(a, b), (b, a)] {
+        for i in 0..4 {
+            let (p, q) = (poly[i], poly[(i + 1) % 4]);
+            let normal = [p[1] - q[1], q[0] - p[0]];
+            let length2 = normal[0] * normal[0] + normal[1] * normal[1];
+            if length2 == 0.0 {
+                clearly_overlapping = false;
+                continue;
+            }
+            let project = |points: &[Point; 4]| {
+                let d = |k: usize| points[k][0] * normal[0] + points[k][1] * normal[1];
+                let (d0, d1, d2, d3) = (d(0), d(1), d(2), d(3));
+                (d0.min(d1).min(d2.min(d3)), d0.max(d1).max(d2.max(d3)))
+            };
+            let ((poly_min, poly_max), (other_min, other_max)) = (project(poly), project(other));
+            let gap = (other_min - poly_max).max(poly_min - other_max);
+            let margin2 = SAT_MARGIN_M * SAT_MARGIN_M * length2;
+            if gap > 0.0 && gap * gap > margin2 {
+                return false;
+            }
+            if !(gap < 0.0 && gap * gap > margin2) {
+                clearly_overlapping = false;
+            }
+        }
+    }
+    clearly_overlapping || convex_intersects(a, b)
 }
 
 /// Whether a segment shares a point with a convex polygon.

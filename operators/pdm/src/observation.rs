@@ -87,36 +87,119 @@ impl OccupiedBox {
     }
 }
 
-/// The boxes of one step, with a sweep index over x for fast overlap queries.
+/// The boxes of one step, with a uniform grid over their bounding boxes for overlap queries.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct OccupancyMap {
     pub boxes: Vec<OccupiedBox>,
-    /// Box indices sorted by the left edge of their bounding box.
-    by_min_x: Vec<u32>,
-    min_x: Vec<f64>,
-    /// The widest bounding box (x extent), so a query knows how far left to start.
-    max_width: f64,
+    grid: BoxGrid,
+}
+
+/// Box indices by grid cell, in compressed rows (cell `i` holds `boxes[offsets[i]..offsets[i + 1]]`).
+#[derive(Debug, Clone, Default, PartialEq)]
+struct BoxGrid {
+    origin: Point,
+    nx: usize,
+    ny: usize,
+    offsets: Vec<u32>,
+    boxes: Vec<u32>,
+}
+
+/// Grid cell size, metres: about a car's length, so an ego box meets two to four cells.
+const BOX_CELL_M: f64 = 6.0;
+
+/// Grids at most this many cells on a side; boxes farther apart share the border cells.
+const MAX_BOX_CELLS: usize = 256;
+
+impl BoxGrid {
+    fn new(boxes: &[OccupiedBox]) -> Self {
+        let finite: Vec<&OccupiedBox> =
+            boxes.iter().filter(|b| b.aabb.min.iter().chain(&b.aabb.max).all(|v| v.is_finite())).collect();
+        if finite.is_empty() {
+            return Self::default();
+        }
+        let mut min = [f64::INFINITY; 2];
+        let mut max = [f64::NEG_INFINITY; 2];
+        for b in &finite {
+            min = [min[0].min(b.aabb.min[0]), min[1].min(b.aabb.min[1])];
+            max = [max[0].max(b.aabb.max[0]), max[1].max(b.aabb.max[1])];
+        }
+        let cells = |extent: f64| (((extent / BOX_CELL_M).floor() as usize) + 1).min(MAX_BOX_CELLS);
+        let mut grid = Self { origin: min, nx: cells(max[0] - min[0]), ny: cells(max[1] - min[1]), ..Self::default() };
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for (i, b) in boxes.iter().enumerate() {
+            if let Some((x0, x1, y0, y1)) = grid.cells_of(&b.aabb) {
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        pairs.push(((y * grid.nx + x) as u32, i as u32));
+                    }
+                }
+            }
+        }
+        pairs.sort_unstable();
+        let mut next = 0;
+        for cell in 0..(grid.nx * grid.ny) as u32 {
+            grid.offsets.push(next as u32);
+            while next < pairs.len() && pairs[next].0 == cell {
+                next += 1;
+            }
+        }
+        grid.offsets.push(next as u32);
+        grid.boxes = pairs.into_iter().map(|(_, b)| b).collect();
+        grid
+    }
+
+    #[inline]
+    fn cell(&self, v: f64, axis: usize) -> usize {
+        let cells = if axis == 0 { self.nx } else { self.ny };
+        crate::geometry::clamped_cell((v - self.origin[axis]) * (1.0 / BOX_CELL_M), cells - 1)
+    }
+
+    /// The cell ranges an AABB meets (border cells take whatever lies beyond the grid).
+    #[inline]
+    fn cells_of(&self, aabb: &Aabb) -> Option<(usize, usize, usize, usize)> {
+        if self.nx == 0 || !aabb.min.iter().chain(&aabb.max).all(|v| v.is_finite()) {
+            return None;
+        }
+        Some((
+            self.cell(aabb.min[0], 0),
+            self.cell(aabb.max[0], 0),
+            self.cell(aabb.min[1], 1),
+            self.cell(aabb.max[1], 1),
+        ))
+    }
 }
 
 impl OccupancyMap {
     pub fn new(boxes: Vec<OccupiedBox>) -> Self {
-        let mut by_min_x: Vec<u32> = (0..boxes.len() as u32).collect();
-        by_min_x.sort_by(|&a, &b| boxes[a as usize].aabb.min[0].total_cmp(&boxes[b as usize].aabb.min[0]));
-        let min_x = by_min_x.iter().map(|&i| boxes[i as usize].aabb.min[0]).collect();
-        let max_width = boxes.iter().map(|b| b.aabb.max[0] - b.aabb.min[0]).fold(0.0, f64::max);
-        Self { boxes, by_min_x, min_x, max_width }
+        let grid = BoxGrid::new(&boxes);
+        Self { boxes, grid }
     }
 
-    /// Boxes whose bounding box overlaps `aabb`: the candidates for an exact test. The order
-    /// is the sweep order; callers whose result depends on order must not rely on it.
+    /// Calls `f` with every box whose bounding box overlaps `aabb` (the candidates for an exact
+    /// test), each once, in the grid's order: callers whose result depends on order must not
+    /// rely on it.
     #[inline]
-    pub fn candidates<'a>(&'a self, aabb: &'a Aabb) -> impl Iterator<Item = &'a OccupiedBox> + 'a {
-        let lo = self.min_x.partition_point(|&x| x < aabb.min[0] - self.max_width);
-        let hi = self.min_x.partition_point(|&x| x <= aabb.max[0]);
-        self.by_min_x[lo..hi.max(lo)]
-            .iter()
-            .map(move |&i| &self.boxes[i as usize])
-            .filter(move |b| b.aabb.overlaps(aabb))
+    pub fn for_each_candidate(&self, aabb: &Aabb, mut f: impl FnMut(&OccupiedBox)) {
+        let grid = &self.grid;
+        let Some((x0, x1, y0, y1)) = grid.cells_of(aabb) else { return };
+        let single = x0 == x1 && y0 == y1;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let cell = y * grid.nx + x;
+                for &i in &grid.boxes[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize] {
+                    let b = &self.boxes[i as usize];
+                    // A box meeting several of the query's cells is reported from the cell
+                    // holding the lower-left corner of the overlap only.
+                    if b.aabb.overlaps(aabb)
+                        && (single
+                            || (grid.cell(b.aabb.min[0].max(aabb.min[0]), 0) == x
+                                && grid.cell(b.aabb.min[1].max(aabb.min[1]), 1) == y))
+                    {
+                        f(b);
+                    }
+                }
+            }
+        }
     }
 
     pub fn get(&self, object: u32) -> Option<&OccupiedBox> {

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use crate::geometry::{Point, Polyline};
+use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal};
@@ -77,10 +77,43 @@ impl Scene {
         DrivableMap::new(self.map_polygons.clone(), &self.route_lane_ids)
     }
 
+    /// The map indexed for scoring a batch: with its rasters over the area the simulated
+    /// proposals reach when the batch is large enough for them to pay off.
+    pub fn drivable_map_for(&self, simulated: &[[State; NUM_STATES]]) -> DrivableMap {
+        let mut map = self.drivable_map();
+        if simulated.len() >= RASTER_FROM_PROPOSALS
+            && let Some(window) = reach(simulated, &self.vehicle)
+        {
+            map.index_window(&window);
+        }
+        map
+    }
+
     /// The observation of NAVSIM's non-reactive evaluation.
     pub fn logged_observation(&self) -> Observation {
         from_logged_tracks(&self.agents)
     }
+}
+
+/// Batches of at least this many proposals get the map's rasters (`DrivableMap::index_window`):
+/// building them costs about as much as scoring a few dozen proposals without them.
+pub const RASTER_FROM_PROPOSALS: usize = 64;
+
+/// The box every ego corner of the simulated states lies in: their rear axles' box widened by
+/// more than the farthest corner's distance from the rear axle. `None` when no state is finite.
+pub fn reach(simulated: &[[State; NUM_STATES]], vehicle: &Vehicle) -> Option<Aabb> {
+    let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for states in simulated {
+        for s in states {
+            let (x, y) = (s[crate::state::idx::X], s[crate::state::idx::Y]);
+            if x.is_finite() && y.is_finite() {
+                min = [min[0].min(x), min[1].min(y)];
+                max = [max[0].max(x), max[1].max(y)];
+            }
+        }
+    }
+    let corner_reach = vehicle.front_length.max(vehicle.rear_length) + vehicle.width;
+    (min[0] <= max[0]).then(|| Aabb { min, max }.expanded(corner_reach))
 }
 
 /// Checks a proposal before simulation.
@@ -132,7 +165,7 @@ pub fn evaluate(
         .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
     let simulated: Vec<[State; NUM_STATES]> =
         interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
-    let map = scene.drivable_map();
+    let map = scene.drivable_map_for(&simulated);
     let centerline = scene.centerline();
     let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
     let metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::comfort;
-use crate::geometry::{Aabb, Point, Polyline, convex_intersects, segment_intersects_convex};
+use crate::geometry::{Aabb, Point, Polyline, convex_quads_intersect, segment_intersects_convex};
 use crate::map::DrivableMap;
 use crate::observation::Observation;
 use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, Vehicle, ego_coords, idx};
@@ -204,6 +204,39 @@ fn window_len(config: &ScorerConfig) -> usize {
     (config.driving_direction_horizon / crate::state::DT) as usize
 }
 
+/// Whether more than one lane holds a corner of the ego box, and whether one lane holds all
+/// four: the two facts NAVSIM's multiple-lanes area is made of.
+#[inline]
+fn lanes_under_corners(map: &DrivableMap, corners: &[Point]) -> (bool, bool) {
+    // Each lane holding a corner, with one bit per corner it holds.
+    let mut held: [(u32, u8); 32] = [(0, 0); 32];
+    let mut count = 0;
+    let mut overflow = false;
+    for (k, corner) in corners.iter().enumerate() {
+        map.for_each_lane_containing(*corner, |lane| {
+            if let Some((_, corners_held)) = held[..count].iter_mut().find(|(l, _)| *l == lane) {
+                *corners_held |= 1 << k;
+            } else if count < held.len() {
+                held[count] = (lane, 1 << k);
+                count += 1;
+            } else {
+                overflow = true;
+            }
+        });
+    }
+    if overflow {
+        // More lanes than the list holds: a lane holding all four holds the first corner.
+        let mut holds_all = false;
+        map.for_each_lane_containing(corners[0], |lane| {
+            let polygon = &map.polygons[lane as usize];
+            holds_all |= corners[1..].iter().all(|c| polygon.contains(*c));
+        });
+        return (true, holds_all);
+    }
+    let all = (1u8 << corners.len()) - 1;
+    (count > 1, held[..count].iter().any(|(_, corners_held)| *corners_held == all))
+}
+
 /// Scores one simulated proposal.
 pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
     let config = &ctx.config;
@@ -219,65 +252,23 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let mut oncoming = [false; NUM_STATES];
     for t in 0..NUM_STATES {
         let corners = &coords[t][..4];
-        // Lanes holding at least one corner, and whether one holds all four. Candidates come
-        // from the grid cells of the corners; a lane can only count once.
-        let mut lanes_touched = 0;
-        let mut some_lane_holds_all = false;
-        let mut candidates: [u32; 64] = [0; 64];
-        let mut count = 0;
-        let mut overflow = false;
-        for corner in corners.iter().take(if map.lanes_near(corners[0]).len() == map.lanes.len() { 1 } else { 4 }) {
-            for &li in map.lanes_near(*corner) {
-                if candidates[..count].contains(&li) {
-                    continue;
-                }
-                if count == candidates.len() {
-                    overflow = true;
-                    break;
-                }
-                candidates[count] = li;
-                count += 1;
-            }
-        }
-        let ego_aabb = Aabb::of(corners);
-        let mut count_lane = |polygon: &crate::map::MapPolygon| {
-            if !polygon.aabb.overlaps(&ego_aabb) {
-                return;
-            }
-            // Only "some corner inside" and "all four inside" matter: stop as soon as both are
-            // decided.
-            let (mut any, mut all) = (false, true);
-            for c in corners {
-                let inside = polygon.contains(*c);
-                any |= inside;
-                all &= inside;
-                if any && !all {
-                    break;
-                }
-            }
-            lanes_touched += any as usize;
-            some_lane_holds_all |= all;
-        };
-        if overflow {
-            map.lanes.iter().for_each(|&li| count_lane(&map.polygons[li]));
-        } else {
-            candidates[..count].iter().for_each(|&li| count_lane(&map.polygons[li as usize]));
-        }
-        multiple_lanes[t] = lanes_touched > 1 && !some_lane_holds_all;
+        let (lanes_touched_more_than_one, some_lane_holds_all) = lanes_under_corners(map, corners);
+        multiple_lanes[t] = lanes_touched_more_than_one && !some_lane_holds_all;
         non_drivable[t] = corners.iter().any(|c| !map.in_drivable_area(*c));
         oncoming[t] = !map.in_route_lane(coords[t][CENTER]);
     }
 
-    // NC.
+    // NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
+    // collision step, so the search stops there.
     let mut ignored: Vec<u32> = observation.collided.clone();
     let mut nc = 1.0f64;
     let mut collision_time_idx = None;
     for t in 0..NUM_STATES {
         let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
         let aabb = Aabb::of(&ego);
-        for b in observation.at(t).candidates(&aabb) {
-            if ignored.contains(&b.object) || !convex_intersects(&ego, &b.corners) {
-                continue;
+        observation.at(t).for_each_candidate(&aabb, |b| {
+            if nc == 0.0 || ignored.contains(&b.object) || !convex_quads_intersect(&ego, &b.corners) {
+                return;
             }
             let object = &observation.objects[b.object as usize];
             let s = &states[t];
@@ -311,6 +302,9 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
             } else {
                 ignored.push(b.object);
             }
+        });
+        if nc == 0.0 {
+            break;
         }
     }
 
@@ -335,41 +329,44 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let end = ctx.centerline.project(coords[NUM_STATES - 1][CENTER]);
     let progress_raw_m = (end - start).max(0.0);
 
-    // TTC.
+    // TTC. The first infraction decides both TTC and its step: the search stops there.
     let mut ttc = 1.0f64;
     let mut ttc_time_idx = None;
     let mut ttc_ignored: Vec<u32> = observation.collided.clone();
     for t in 0..NUM_STATES {
         let s = &states[t];
         let speed = s[idx::VX].hypot(s[idx::VY]);
-        let (sin, cos) = s[idx::HEADING].sin_cos();
-        let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
-        let mut in_intersection: Option<bool> = None;
         if speed < config.stopped_speed_threshold {
             continue; // a stopped ego is never in a TTC infraction
         }
+        let (sin, cos) = s[idx::HEADING].sin_cos();
+        let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
+        let mut in_intersection: Option<bool> = None;
         for f in [0usize, 3, 6, 9] {
             let delta_t = f as f64 * crate::state::DT;
             let projected: [Point; 4] =
                 std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
             let aabb = Aabb::of(&projected);
-            for b in observation.at(t + f).candidates(&aabb) {
-                if ttc_ignored.contains(&b.object)
-                    || speed < config.stopped_speed_threshold
-                    || !convex_intersects(&projected, &b.corners)
-                {
-                    continue;
+            observation.at(t + f).for_each_candidate(&aabb, |b| {
+                if ttc == 0.0 || ttc_ignored.contains(&b.object) || !convex_quads_intersect(&projected, &b.corners) {
+                    return;
                 }
                 let special_area = multiple_lanes[t]
                     || non_drivable[t]
                     || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
                 if is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid)) {
-                    ttc = ttc.min(0.0);
-                    ttc_time_idx = Some(ttc_time_idx.map_or(t, |c: usize| c.min(t)));
+                    ttc = 0.0;
+                    ttc_time_idx = Some(t);
                 } else {
                     ttc_ignored.push(b.object);
                 }
+            });
+            if ttc == 0.0 {
+                break;
             }
+        }
+        if ttc == 0.0 {
+            break;
         }
     }
 

@@ -1,6 +1,14 @@
 //! The drivable-area map the scorer tests ego points against (NAVSIM's `PDMDrivableMap`).
+//!
+//! Queries go through three levels, each exact: a [`raster`] of fine cells over the window a
+//! batch of proposals reaches (built by [`DrivableMap::index_window`]; most points need no
+//! polygon test at all), coarse grids of candidate polygons elsewhere, and the polygons' own
+//! point-in-polygon tests.
+
+pub mod raster;
 
 use crate::geometry::{Aabb, Point, point_strictly_inside};
+use raster::{Entry, Raster};
 
 /// nuPlan semantic map layers that take part in scoring.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -91,7 +99,7 @@ impl MapPolygon {
         }
         let Some(bands) = &self.bands else { return point_strictly_inside(p, &self.ring) };
         // Only edges whose y-range holds p.y can cross its ray or hold p on the boundary.
-        let band = (((p[1] - bands.min_y) / bands.height).floor().max(0.0) as usize).min(bands.edges.len() - 1);
+        let band = crate::geometry::clamped_cell((p[1] - bands.min_y) / bands.height, bands.edges.len() - 1);
         let n = self.ring.len();
         let mut inside = false;
         for &i in &bands.edges[band] {
@@ -175,7 +183,22 @@ pub struct DrivableMap {
     /// Small maps are scanned linearly; the grids pay off from a few dozen polygons on.
     use_grid: bool,
     all_lanes: Vec<u32>,
+    /// Fine rasters of the lanes, route lanes, drivable area and intersections over the window
+    /// of [`DrivableMap::index_window`], when one was set.
+    rasters: Option<Box<Rasters>>,
 }
+
+#[derive(Debug, Clone, PartialEq)]
+struct Rasters {
+    lanes: Raster,
+    route_lanes: Raster,
+    drivable: Raster,
+    intersections: Raster,
+}
+
+/// Cell size of the rasters, metres: small enough that most ego corners fall in cells no lane
+/// boundary crosses, large enough that a scene's window builds in about a millisecond.
+pub const RASTER_CELL_M: f64 = 0.5;
 
 /// Maps with more polygons than this are queried through the grids.
 const GRID_FROM_POLYGONS: usize = 32;
@@ -206,6 +229,51 @@ impl DrivableMap {
             intersection_grid,
             use_grid,
             all_lanes,
+            rasters: None,
+        }
+    }
+
+    /// Rasterises every layer the scorer asks about over `window` (the area the proposals of a
+    /// batch can reach), so that queries inside it mostly need no polygon test. Answers are the
+    /// same with or without it; points outside the window are asked of the polygons.
+    pub fn index_window(&mut self, window: &Aabb) {
+        let raster = |members: &[usize]| Raster::new(&self.polygons, members, window, RASTER_CELL_M);
+        self.rasters = Some(Box::new(Rasters {
+            lanes: raster(&self.lanes),
+            route_lanes: raster(&self.route_lanes),
+            drivable: raster(&self.drivable),
+            intersections: raster(&self.intersections),
+        }));
+    }
+
+    /// Whether a raster cell's entries hold `p`: an `Inside` entry does, a `Boundary` one when
+    /// its polygon's exact test says so.
+    #[inline]
+    fn raster_contains(&self, entries: &[u32], p: Point) -> bool {
+        entries.iter().any(|&e| match Entry::unpack(e) {
+            Entry::Inside(_) => true,
+            Entry::Boundary(i) => self.polygons[i as usize].contains(p),
+        })
+    }
+
+    /// Calls `f` with every lane polygon (index into `polygons`) whose strict interior holds
+    /// `p`, each once, in increasing index order inside the raster and grid order outside it.
+    #[inline]
+    pub fn for_each_lane_containing(&self, p: Point, mut f: impl FnMut(u32)) {
+        if let Some(entries) = self.rasters.as_ref().and_then(|r| r.lanes.at(p)) {
+            for &e in entries {
+                match Entry::unpack(e) {
+                    Entry::Inside(i) => f(i),
+                    Entry::Boundary(i) if self.polygons[i as usize].contains(p) => f(i),
+                    Entry::Boundary(_) => {}
+                }
+            }
+            return;
+        }
+        for &i in self.lanes_near(p) {
+            if self.polygons[i as usize].contains(p) {
+                f(i);
+            }
         }
     }
 
@@ -223,15 +291,27 @@ impl DrivableMap {
         if self.use_grid { self.lane_grid.at(p) } else { &self.all_lanes }
     }
 
+    #[inline]
     pub fn in_route_lane(&self, p: Point) -> bool {
-        self.any_contains(&self.route_grid, &self.route_lanes, p)
+        match self.rasters.as_ref().and_then(|r| r.route_lanes.at(p)) {
+            Some(entries) => self.raster_contains(entries, p),
+            None => self.any_contains(&self.route_grid, &self.route_lanes, p),
+        }
     }
 
+    #[inline]
     pub fn in_drivable_area(&self, p: Point) -> bool {
-        self.any_contains(&self.drivable_grid, &self.drivable, p)
+        match self.rasters.as_ref().and_then(|r| r.drivable.at(p)) {
+            Some(entries) => self.raster_contains(entries, p),
+            None => self.any_contains(&self.drivable_grid, &self.drivable, p),
+        }
     }
 
+    #[inline]
     pub fn in_intersection(&self, p: Point) -> bool {
-        self.any_contains(&self.intersection_grid, &self.intersections, p)
+        match self.rasters.as_ref().and_then(|r| r.intersections.at(p)) {
+            Some(entries) => self.raster_contains(entries, p),
+            None => self.any_contains(&self.intersection_grid, &self.intersections, p),
+        }
     }
 }

@@ -1,0 +1,148 @@
+//! The scorer's spatial indexes and shortcuts give the answers of the exact tests they stand in
+//! for: the map's rasters those of the polygons' point-in-polygon tests (on vertices, edges,
+//! cell borders and a hair beside them too), the occupancy grid every overlapping box once, the
+//! separating-axis pre-test the edge test's answer for boxes apart, overlapping and touching.
+
+use pdm::geometry::{Aabb, Point, convex_intersects, convex_quads_intersect};
+use pdm::map::{DrivableMap, Layer, MapPolygon, RASTER_CELL_M};
+use pdm::observation::{OccupancyMap, OccupiedBox, box_corners};
+use proptest::prelude::*;
+
+/// A star-shaped ring around `centre`: `radii` at evenly spaced angles (concave when they vary).
+fn star(centre: Point, radii: &[f64], turn: f64) -> Vec<Point> {
+    let n = radii.len();
+    radii
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let a = turn + i as f64 * std::f64::consts::TAU / n as f64;
+            [centre[0] + r * a.cos(), centre[1] + r * a.sin()]
+        })
+        .collect()
+}
+
+fn polygons() -> impl Strategy<Value = Vec<(usize, Point, Vec<f64>, f64)>> {
+    let layer = 0usize..4;
+    let centre = (-30.0..30.0f64, -30.0..30.0f64).prop_map(|(x, y)| [x, y]);
+    let radii = prop::collection::vec(0.5..25.0f64, 3..40);
+    prop::collection::vec((layer, centre, radii, 0.0..6.3f64), 1..24)
+}
+
+const LAYERS: [Layer; 4] = [Layer::Lane, Layer::LaneConnector, Layer::Roadblock, Layer::Intersection];
+
+fn map_of(specs: &[(usize, Point, Vec<f64>, f64)]) -> DrivableMap {
+    let polygons: Vec<MapPolygon> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, (layer, centre, radii, turn))| {
+            MapPolygon::new(format!("p{i}"), LAYERS[*layer], star(*centre, radii, *turn))
+        })
+        .collect();
+    let route: Vec<String> = (0..specs.len()).filter(|i| i % 2 == 0).map(|i| format!("p{i}")).collect();
+    DrivableMap::new(polygons, &route)
+}
+
+/// Points where a wrong index would show: every vertex, every edge's midpoint and a hair off
+/// it on both sides, cell borders of the raster, and a spread of ordinary points.
+fn probes(map: &DrivableMap, window: &Aabb) -> Vec<Point> {
+    let mut points = Vec::new();
+    for polygon in &map.polygons {
+        let ring = &polygon.ring;
+        for i in 0..ring.len() {
+            let (a, b) = (ring[i], ring[(i + 1) % ring.len()]);
+            let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            let (nx, ny) = (b[1] - a[1], a[0] - b[0]);
+            let norm = nx.hypot(ny).max(1e-300);
+            points.push(a);
+            points.push(mid);
+            for off in [1e-9, 1e-7, 1e-3] {
+                points.push([mid[0] + off * nx / norm, mid[1] + off * ny / norm]);
+                points.push([mid[0] - off * nx / norm, mid[1] - off * ny / norm]);
+            }
+        }
+    }
+    let steps = 97;
+    for i in 0..=steps {
+        for j in 0..=steps {
+            let x = window.min[0] + (window.max[0] - window.min[0]) * i as f64 / steps as f64;
+            let y = window.min[1] + (window.max[1] - window.min[1]) * j as f64 / steps as f64;
+            points.push([x, y]);
+            // On a cell border of the raster.
+            points.push([window.min[0] + (i as f64) * RASTER_CELL_M, y]);
+        }
+    }
+    points.push([f64::NAN, 0.0]);
+    points
+}
+
+fn lanes_of(map: &DrivableMap, p: Point) -> Vec<u32> {
+    let mut lanes = Vec::new();
+    map.for_each_lane_containing(p, |l| lanes.push(l));
+    lanes.sort_unstable();
+    lanes
+}
+
+fn brute_lanes(map: &DrivableMap, p: Point) -> Vec<u32> {
+    map.lanes.iter().filter(|&&i| map.polygons[i].contains(p)).map(|&i| i as u32).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn the_rasters_answer_as_the_polygons_do(specs in polygons(), wx in -40.0..0.0f64, wy in -40.0..0.0f64, size in 5.0..80.0f64) {
+        let plain = map_of(&specs);
+        let mut indexed = map_of(&specs);
+        // A window over part of the map: points beyond it take the polygons' path.
+        let window = Aabb { min: [wx, wy], max: [wx + size, wy + size * 0.7] };
+        indexed.index_window(&window);
+        let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
+        for p in probes(&plain, &window.expanded(5.0)) {
+            prop_assert_eq!(indexed.in_drivable_area(p), any(&plain.drivable, p), "drivable at {:?}", p);
+            prop_assert_eq!(indexed.in_route_lane(p), any(&plain.route_lanes, p), "route at {:?}", p);
+            prop_assert_eq!(indexed.in_intersection(p), any(&plain.intersections, p), "intersection at {:?}", p);
+            prop_assert_eq!(lanes_of(&indexed, p), brute_lanes(&plain, p), "lanes at {:?}", p);
+            prop_assert_eq!(lanes_of(&plain, p), brute_lanes(&plain, p), "lanes (grid) at {:?}", p);
+        }
+    }
+
+    #[test]
+    fn the_occupancy_grid_reports_every_overlapping_box_once(
+        boxes in prop::collection::vec((-200.0..200.0f64, -60.0..60.0f64, 0.0..6.3f64, 0.3..25.0f64, 0.3..4.0f64), 0..90),
+        queries in prop::collection::vec((-220.0..220.0f64, -80.0..80.0f64, 0.1..30.0f64, 0.1..30.0f64), 1..40),
+    ) {
+        let occupied: Vec<OccupiedBox> = boxes
+            .iter()
+            .enumerate()
+            .map(|(i, (x, y, h, l, w))| OccupiedBox::new(i as u32, box_corners(*x, *y, *h, *l, *w)))
+            .collect();
+        let map = OccupancyMap::new(occupied.clone());
+        for (x, y, w, h) in queries {
+            let query = Aabb { min: [x, y], max: [x + w, y + h] };
+            let mut found: Vec<u32> = Vec::new();
+            map.for_each_candidate(&query, |b| found.push(b.object));
+            found.sort_unstable();
+            let expected: Vec<u32> = occupied.iter().filter(|b| b.aabb.overlaps(&query)).map(|b| b.object).collect();
+            prop_assert_eq!(found, expected);
+        }
+    }
+
+    #[test]
+    fn the_separating_axis_pre_test_answers_as_the_edge_test(
+        a in (-50.0..50.0f64, -50.0..50.0f64, -3.2..3.2f64, 0.0..12.0f64, 0.0..4.0f64),
+        b in (-50.0..50.0f64, -50.0..50.0f64, -3.2..3.2f64, 0.0..12.0f64, 0.0..4.0f64),
+        along in -1.5..1.5f64,
+    ) {
+        let quad = |(x, y, h, l, w): (f64, f64, f64, f64, f64)| box_corners(x, y, h, l, w);
+        let (qa, qb) = (quad(a), quad(b));
+        prop_assert_eq!(convex_quads_intersect(&qa, &qb), convex_intersects(&qa, &qb));
+        // B moved next to A: side by side at A's width (touching up to rounding), a hair
+        // apart, a hair overlapping, and sliding along A's side.
+        let (x, y, h, l, w) = a;
+        for gap in [0.0, 1e-9, -1e-9, 1e-5, -1e-5] {
+            let offset = w + gap;
+            let beside = box_corners(x - h.sin() * offset + h.cos() * along * l, y + h.cos() * offset + h.sin() * along * l, h, l, w);
+            prop_assert_eq!(convex_quads_intersect(&qa, &beside), convex_intersects(&qa, &beside), "gap {}", gap);
+        }
+    }
+}
