@@ -154,3 +154,34 @@ fn a_run_logs_plain_progress_lines_when_stderr_is_not_a_terminal() {
     assert!(lines.last().is_some_and(|l| l.starts_with("collisiongen run step 2: done")), "{stderr}");
     assert!(!stderr.contains('\r') && !stderr.contains('\u{1b}'), "no bar drawing in a log: {stderr:?}");
 }
+
+#[test]
+fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let out = dir.path().join("out");
+    small_run(&spec, &out, "1", &[]);
+    let busy = manifest_run(&out)["busy_s"]["step 2"].as_f64();
+    assert!(busy.is_some_and(|s| s > 0.0), "busy_s of step 2 in {}", manifest_run(&out));
+
+    let printed = ok(&[
+        "pdm",
+        "bench",
+        "--real-only",
+        "--from-run",
+        out.to_str().unwrap(),
+        "--run-scenes",
+        "2",
+        "--k",
+        "16",
+        "--repeat",
+        "1",
+    ]);
+    let rows: Vec<&str> = printed.lines().filter(|l| l.starts_with("cand ")).collect();
+    assert_eq!(rows.len(), 2, "two of the run's candidates timed:\n{printed}");
+    // Most lane polygons first.
+    let lanes = |row: &str| row.split('(').nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse::<usize>().ok());
+    assert!(lanes(rows[0]) >= lanes(rows[1]) && lanes(rows[1]).is_some(), "{printed}");
+    assert!(printed.lines().any(|l| l.starts_with("av2 ")), "{printed}");
+    assert!(!printed.contains("bench_a0"), "--real-only skips the synthetic scenes:\n{printed}");
+}

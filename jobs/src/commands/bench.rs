@@ -26,7 +26,9 @@ pub enum BenchCommand {
 /// A topology is PxW: P processes of W worker threads (1x2 runs in this process; 2x1 starts
 /// two processes connected on loopback, as `collisiongen cluster local` does). Each run writes
 /// to a fresh temporary folder (nothing is reused), so the times are those of a first run:
-/// step 1 in candidates per second, step 2 in trajectories per second of wall time, and the
+/// step 1 in candidates per second, step 2 in trajectories per second of wall time and in
+/// microseconds of busy worker time per trajectory (simulation, scoring and the scenario's
+/// PDM-Closed, summed over workers: the cost a core pays, whatever the topology), and the
 /// speed-up over the first topology. Ends with the peak RSS of this process.
 ///
 /// Example: collisiongen bench pipeline jobs/specs/demo.toml --topology 1x1,1x2,2x1
@@ -57,8 +59,9 @@ fn parse_topology(text: &str) -> Result<(usize, usize)> {
     Ok((p, w))
 }
 
-/// (wall s, prepare s, dataflow s, candidates, scored, trajectories) of a run's manifest.
-fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 6]> {
+/// (wall s, prepare s, dataflow s, candidates, scored, trajectories, step 2 busy core-seconds)
+/// of a run's manifest.
+fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 7]> {
     let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
     let run = &manifest["config"]["run"];
     let number = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0);
@@ -69,6 +72,7 @@ fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 6]> {
         number(&manifest["tables"]["candidates"]["rows"]),
         number(&run["scenarios_scored"]),
         number(&run["trajectories_simulated"]),
+        number(&run["busy_s"]["step 2"]),
     ])
 }
 
@@ -84,6 +88,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "scored",
         "trajectories",
         "trajectories / s",
+        "step 2 µs / trajectory (core)",
         "speed-up",
     ]);
     let mut first: Option<f64> = None;
@@ -109,7 +114,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             }
         }
         let wall = started.elapsed().as_secs_f64();
-        let [wall, prepare, dataflow, candidates, scored, trajectories] = manifest_figures(dir.path(), wall)?;
+        let [wall, prepare, dataflow, candidates, scored, trajectories, step2_busy] =
+            manifest_figures(dir.path(), wall)?;
         let base = *first.get_or_insert(wall);
         table.row(vec![
             format!("{processes} × {workers}"),
@@ -120,6 +126,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             format!("{scored:.0}"),
             format!("{trajectories:.0}"),
             format!("{:.0}", trajectories / dataflow.max(1e-9)),
+            format!("{:.1}", step2_busy * 1e6 / trajectories.max(1.0)),
             format!("{:.2}×", base / wall),
         ]);
     }

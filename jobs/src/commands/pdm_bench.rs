@@ -22,9 +22,12 @@ use crate::summary::TextTable;
 /// scene it first reproduces NAVSIM's k = 1024 metrics (batch [PDM-Closed, 1024 proposals]),
 /// then times batches of 1 + k vocabulary proposals: conversion to states, simulation, scoring,
 /// each divided by 1 + k, on one thread; and the largest batch on every core with rayon.
-/// Prints tables; writes nothing.
+/// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
+/// --from-run, the run's collision candidates with the most lane polygons in their scoring
+/// scene (intersections, where scoring costs most). Prints tables; writes nothing.
 ///
 /// Example: collisiongen pdm bench --k 64,1024,8192
+///          collisiongen pdm bench --real-only --from-run out/demo-run --k 8192
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct BenchArgs {
@@ -51,12 +54,58 @@ pub struct BenchArgs {
     /// Time the real scenes only (skip NAVSIM's three synthetic bench scenes).
     #[arg(long)]
     pub real_only: bool,
+    /// A `collisiongen run` output whose collision candidates to time as well.
+    #[arg(long)]
+    pub from_run: Option<PathBuf>,
+    /// How many of the run's candidates (those with the most lane polygons).
+    #[arg(long, default_value_t = 3)]
+    pub run_scenes: usize,
 }
 
-/// The real scene as a bench scene: (name, scene, observation, PDM-Closed row).
-fn real_scene(
-    args: &BenchArgs,
-) -> Result<(String, pdm::scene::Scene, pdm::observation::Observation, [State; NUM_STATES])> {
+/// A real scene to time: (name, scene, observation, PDM-Closed row).
+type RealScene = (String, pdm::scene::Scene, pdm::observation::Observation, [State; NUM_STATES]);
+
+/// The candidates of a run whose scoring scenes hold the most lane polygons, as bench scenes.
+fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
+    use schemas::{CandidateRow, DrivableAreaRow, LaneRow};
+    let output = schemas::Output::open_text(&out.display().to_string())?;
+    let candidates: Vec<CandidateRow> =
+        output.read_table().with_context(|| format!("reading candidates of {} (a `collisiongen run` output)", out.display()))?;
+    let lanes: Vec<LaneRow> = output.read_table()?;
+    let areas: Vec<DrivableAreaRow> = output.read_table()?;
+    let mut scenes = Vec::new();
+    let mut by_map: std::collections::BTreeMap<&str, (Vec<LaneRow>, Vec<DrivableAreaRow>)> = Default::default();
+    for candidate in &candidates {
+        by_map.entry(candidate.map_id.as_str()).or_insert_with(|| {
+            (
+                lanes.iter().filter(|l| l.map_id == candidate.map_id).cloned().collect(),
+                areas.iter().filter(|a| a.map_id == candidate.map_id).cloned().collect(),
+            )
+        });
+    }
+    for candidate in &candidates {
+        let (map_lanes, map_areas) = &by_map[candidate.map_id.as_str()];
+        let context = operators::pdm_scene::MapContext::new(map_lanes, map_areas);
+        let row = operators::pdm_scene::candidate_scene(candidate);
+        let Ok(scene) = operators::pdm_scene::scene_at(&row, 0, 0, &context) else { continue };
+        let lane_polygons = scene.map_polygons.iter().filter(|p| p.layer.is_lane()).count();
+        scenes.push((lane_polygons, candidate.scenario_id.clone(), scene));
+    }
+    // Most lane polygons first; the id breaks ties so that the choice is reproducible.
+    scenes.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    Ok(scenes
+        .into_iter()
+        .take(count)
+        .map(|(lanes, id, scene)| {
+            let closed = pdm::pdm_closed::plan(&scene, &Default::default());
+            let observation = scene.logged_observation();
+            (format!("cand {} ({lanes} lanes)", id.chars().take(8).collect::<String>()), scene, observation, closed.states_41)
+        })
+        .collect())
+}
+
+/// The logged real scene as a bench scene.
+fn real_scene(args: &BenchArgs) -> Result<RealScene> {
     let ingested = operators::ingest::ingest_dir(&args.data, &Default::default())
         .with_context(|| format!("ingesting {}", args.data.display()))?;
     let scene = ingested
@@ -237,34 +286,42 @@ pub fn run(args: BenchArgs) -> Result<()> {
             format!("{:.2}×", single / all),
         ]);
     }
-    // A real Argoverse 2 scene with its nearby agents (no NAVSIM timing exists for it).
-    let (name, scene, observation, reference) = real_scene(&args)?;
-    for &k in &args.k {
-        let k = k.min(vocab.len());
-        let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
-            .map(|_| pool1.install(|| time_batch(&scene, &observation, &reference, &vocab[..k])))
-            .collect();
-        let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-        let (conv, sim, score) = (per(0), per(1), per(2));
-        table.row(vec![
-            name.clone(),
-            scene.agents.len().to_string(),
-            k.to_string(),
-            format!("{conv:.2}"),
-            format!("{sim:.2}"),
-            format!("{score:.2}"),
-            format!("{:.2}", sim + score),
-            "–".into(),
-            "–".into(),
-        ]);
+    // Real scenes: a logged Argoverse 2 scene with its nearby agents and the run's candidates
+    // (no NAVSIM timing exists for them).
+    let mut real = vec![real_scene(&args)?];
+    if let Some(out) = &args.from_run {
+        real.extend(run_scenes(out, args.run_scenes)?);
+    }
+    for (name, scene, observation, reference) in &real {
+        for &k in &args.k {
+            let k = k.min(vocab.len());
+            let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
+                .map(|_| pool1.install(|| time_batch(scene, observation, reference, &vocab[..k])))
+                .collect();
+            let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
+            let (conv, sim, score) = (per(0), per(1), per(2));
+            table.row(vec![
+                name.clone(),
+                scene.agents.len().to_string(),
+                k.to_string(),
+                format!("{conv:.2}"),
+                format!("{sim:.2}"),
+                format!("{score:.2}"),
+                format!("{:.2}", sim + score),
+                "–".into(),
+                "–".into(),
+            ]);
+        }
     }
     println!(
         "\nsingle-threaded, per proposal (median of {} runs; NAVSIM v1.1 on one core of the same kind of machine):",
         args.repeat
     );
     print!("{}", table.render());
-    println!("\nthe largest batch, to-states + simulate + score:");
-    print!("{}", parallel.render());
+    if !synthetic.is_empty() {
+        println!("\nthe largest batch, to-states + simulate + score:");
+        print!("{}", parallel.render());
+    }
     let _ = (0..1).into_par_iter();
     Ok(())
 }

@@ -164,6 +164,7 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
                 "scenarios_scored": ledger.scored,
                 "scenarios_reused": ledger.reused,
                 "trajectories_simulated": ledger.trajectories,
+                "busy_s": ledger.stages.iter().map(|(stage, t)| (stage.clone(), serde_json::json!(t.seconds))).collect::<serde_json::Map<_, _>>(),
             }),
         );
     }

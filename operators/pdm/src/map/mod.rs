@@ -103,7 +103,8 @@ impl MapPolygon {
         let n = self.ring.len();
         let mut inside = false;
         for &i in &bands.edges[band] {
-            let (b, a) = (self.ring[i as usize], self.ring[(i as usize + n - 1) % n]);
+            let i = i as usize;
+            let (b, a) = (self.ring[i], self.ring[if i == 0 { n - 1 } else { i - 1 }]);
             match crate::geometry::ray_edge(p, a, b) {
                 crate::geometry::RayEdge::Boundary => return false,
                 crate::geometry::RayEdge::Crossing => inside = !inside,
