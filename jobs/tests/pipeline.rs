@@ -180,7 +180,8 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     let rows: Vec<&str> = printed.lines().filter(|l| l.starts_with("cand ")).collect();
     assert_eq!(rows.len(), 2, "two of the run's candidates timed:\n{printed}");
     // Most lane polygons first.
-    let lanes = |row: &str| row.split('(').nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse::<usize>().ok());
+    let lanes =
+        |row: &str| row.split('(').nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse::<usize>().ok());
     assert!(lanes(rows[0]) >= lanes(rows[1]) && lanes(rows[1]).is_some(), "{printed}");
     assert!(printed.lines().any(|l| l.starts_with("av2 ")), "{printed}");
     assert!(!printed.contains("bench_a0"), "--real-only skips the synthetic scenes:\n{printed}");

@@ -69,8 +69,9 @@ type RealScene = (String, pdm::scene::Scene, pdm::observation::Observation, [Sta
 fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
     use schemas::{CandidateRow, DrivableAreaRow, LaneRow};
     let output = schemas::Output::open_text(&out.display().to_string())?;
-    let candidates: Vec<CandidateRow> =
-        output.read_table().with_context(|| format!("reading candidates of {} (a `collisiongen run` output)", out.display()))?;
+    let candidates: Vec<CandidateRow> = output
+        .read_table()
+        .with_context(|| format!("reading candidates of {} (a `collisiongen run` output)", out.display()))?;
     let lanes: Vec<LaneRow> = output.read_table()?;
     let areas: Vec<DrivableAreaRow> = output.read_table()?;
     let mut scenes = Vec::new();
@@ -99,7 +100,12 @@ fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
         .map(|(lanes, id, scene)| {
             let closed = pdm::pdm_closed::plan(&scene, &Default::default());
             let observation = scene.logged_observation();
-            (format!("cand {} ({lanes} lanes)", id.chars().take(8).collect::<String>()), scene, observation, closed.states_41)
+            (
+                format!("cand {} ({lanes} lanes)", id.chars().take(8).collect::<String>()),
+                scene,
+                observation,
+                closed.states_41,
+            )
         })
         .collect())
 }
