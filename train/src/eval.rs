@@ -12,7 +12,7 @@ use std::sync::Mutex;
 
 use anyhow::Result;
 use pdm::pdm_closed::{PdmClosedConfig, plan};
-use pdm::scene::{Normalisation, Proposal, Scene, evaluate};
+use pdm::scene::{Normalisation, Proposal, Scene, evaluate_scores};
 use pdm::scorer::{ScorerConfig, aggregate};
 use rayon::prelude::*;
 use schemas::EvaluationRow;
@@ -87,9 +87,9 @@ pub fn evaluate_planners(
                 })
                 .collect();
             let observation = scene.logged_observation();
-            let evaluation =
-                evaluate(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Batch);
-            let metrics = &evaluation.scores.proposals;
+            let scores =
+                evaluate_scores(scene, &observation, &reference.states_41, &proposals, scorer, Normalisation::Batch);
+            let metrics = &scores.proposals;
             let mut next_proposal = 1;
             let rows = (0..planners.len())
                 .map(|p| {

@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pdm::scene::{Normalisation, Proposal, evaluate};
+use pdm::scene::{Normalisation, Proposal, evaluate, evaluate_scores};
 use pdm::scorer::{ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
 use pdm::state::{NUM_STATES, State};
@@ -21,7 +21,9 @@ use crate::summary::TextTable;
 /// --scenes, with navsim_v1_1_timings.json) and the planning vocabulary (--vocab). For each
 /// scene it first reproduces NAVSIM's k = 1024 metrics (batch [PDM-Closed, 1024 proposals]),
 /// then times batches of 1 + k vocabulary proposals: conversion to states, simulation, scoring,
-/// each divided by 1 + k, on one thread; and the largest batch on every core with rayon.
+/// each divided by 1 + k, on one thread; the whole batch as step 2 scores it ("streamed":
+/// chunks converted, simulated and scored in turn, no states kept); and the largest batch on
+/// every core with rayon.
 /// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
 /// scene (intersections, where scoring costs most). Prints tables; writes nothing.
@@ -150,7 +152,7 @@ fn time_batch(
     observation: &pdm::observation::Observation,
     reference: &[State; NUM_STATES],
     proposals: &[Proposal],
-) -> [f64; 3] {
+) -> [f64; 4] {
     let simulator = SimulatorConfig::default();
     let t0 = Instant::now();
     let mut interpolated = Vec::with_capacity(proposals.len() + 1);
@@ -172,7 +174,11 @@ fn time_batch(
     let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
     let t3 = Instant::now();
     std::hint::black_box(scores);
-    [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()]
+    // As step 2 scores: chunks converted, simulated and scored in turn, no states kept.
+    let t4 = Instant::now();
+    std::hint::black_box(evaluate_scores(scene, observation, reference, proposals, ctx.config, Normalisation::Batch));
+    let t5 = Instant::now();
+    [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t5 - t4).as_secs_f64()]
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -193,6 +199,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "simulate µs/prop",
         "score µs/prop",
         "sim+score µs/prop",
+        "streamed, all µs/prop",
         "NAVSIM sim+score ms/prop",
         "speed-up",
     ]);
@@ -236,11 +243,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
         for &k in &args.k {
             let k = k.min(vocab.len());
             let proposals = &vocab[..k];
-            let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
+            let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)))
                 .collect();
             let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-            let (conv, sim, score) = (per(0), per(1), per(2));
+            let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
             let navsim = timings.pointer(&format!("/scenes/{name}/by_k/{k}")).map(|t| {
                 let f = |key: &str| {
                     t[key].as_str().and_then(|s| s.parse::<f64>().ok()).or_else(|| t[key].as_f64()).unwrap_or(f64::NAN)
@@ -255,6 +262,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 format!("{sim:.2}"),
                 format!("{score:.2}"),
                 format!("{:.2}", sim + score),
+                format!("{streamed:.2}"),
                 navsim.map_or("–".into(), |n| format!("{n:.3}")),
                 navsim.map_or("–".into(), |n| format!("{:.0}×", n * 1000.0 / (sim + score))),
             ]);
@@ -264,7 +272,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let proposals = &vocab[..k];
         let single = median(
             (0..args.repeat.max(1))
-                .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)).iter().sum())
+                .map(|_| {
+                    pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals))[..3].iter().sum()
+                })
                 .collect(),
         );
         let all = median(
@@ -301,11 +311,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
     for (name, scene, observation, reference) in &real {
         for &k in &args.k {
             let k = k.min(vocab.len());
-            let runs: Vec<[f64; 3]> = (0..args.repeat.max(1))
+            let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(scene, observation, reference, &vocab[..k])))
                 .collect();
             let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-            let (conv, sim, score) = (per(0), per(1), per(2));
+            let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
             table.row(vec![
                 name.clone(),
                 scene.agents.len().to_string(),
@@ -314,6 +324,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 format!("{sim:.2}"),
                 format!("{score:.2}"),
                 format!("{:.2}", sim + score),
+                format!("{streamed:.2}"),
                 "–".into(),
                 "–".into(),
             ]);

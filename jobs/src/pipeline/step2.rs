@@ -10,7 +10,7 @@ use std::collections::HashMap;
 
 use operators::decode::Role;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
-use pdm::scene::{Normalisation, evaluate};
+use pdm::scene::{Normalisation, evaluate_scores};
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
 use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
@@ -153,8 +153,8 @@ impl<'a> Scorer<'a> {
         let scene = &scoring.scene;
         let closed = pdm::pdm_closed::plan(scene, &Default::default());
         let observation = scene.logged_observation();
-        let evaluation = self.threads.install(|| {
-            evaluate(
+        let scores = self.threads.install(|| {
+            evaluate_scores(
                 scene,
                 &observation,
                 &closed.states_41,
@@ -163,7 +163,7 @@ impl<'a> Scorer<'a> {
                 Normalisation::Batch,
             )
         });
-        let (pdm_closed, trajectories) = split_reference(&evaluation.scores);
+        let (pdm_closed, trajectories) = split_reference(&scores);
         PdmScoreRow {
             scenario_id: scoring.scenario_id.clone(),
             dataset: scoring.dataset.to_string(),

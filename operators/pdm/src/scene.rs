@@ -149,7 +149,9 @@ pub struct Evaluation {
     pub scores: BatchScores,
 }
 
-/// Simulates and scores `[reference, proposals…]` on the scene.
+/// Simulates and scores `[reference, proposals…]` on the scene, keeping every tracker input
+/// and simulated state (what `pdm check` compares). [`evaluate_scores`] gives the same scores
+/// without keeping the states, faster for large batches.
 pub fn evaluate(
     scene: &Scene,
     observation: &Observation,
@@ -169,11 +171,91 @@ pub fn evaluate(
     let centerline = scene.centerline();
     let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
     let metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
-    let scores = match mode {
-        Normalisation::Batch => aggregate(metrics, &config),
+    let scores = normalise(metrics, &config, mode);
+    Evaluation { interpolated, simulated, scores }
+}
+
+/// Proposals simulated and scored together by [`evaluate_scores`]: a chunk's states stay in
+/// the core's cache between conversion, simulation and scoring.
+const CHUNK: usize = 128;
+
+/// The scores [`evaluate`] gives, bit for bit, without keeping the states: each chunk of
+/// proposals is converted, simulated and scored before the next, so an 8192-proposal batch
+/// never holds its 2 × 29 MB of states. The map's rasters cover the proposals' poses widened
+/// by [`STREAMED_REACH_MARGIN_M`] (simulated states stray little from them; a point outside
+/// is asked of the polygons, with the same answer).
+pub fn evaluate_scores(
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    proposals: &[Proposal],
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
+    let simulator = SimulatorConfig::default();
+    let mut map = scene.drivable_map();
+    if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
+        && let Some(window) = proposals_reach(scene, reference, proposals)
+    {
+        map.index_window(&window);
+    }
+    let centerline = scene.centerline();
+    let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+    let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
+    let chunks: Vec<Vec<_>> = proposals
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            chunk
+                .iter()
+                .map(|p| {
+                    let interpolated = proposal_states(&scene.ego, scene.ego_time_us, p);
+                    score_proposal(&ctx, &simulate(&scene.ego, &interpolated, &scene.vehicle, &simulator))
+                })
+                .collect()
+        })
+        .collect();
+    let mut metrics = Vec::with_capacity(proposals.len() + 1);
+    metrics.push(reference_metrics);
+    metrics.extend(chunks.into_iter().flatten());
+    normalise(metrics, &config, mode)
+}
+
+/// How far beyond the proposals' poses the rasters of [`evaluate_scores`] reach, metres: the
+/// box's farthest corner plus a tracking error no LQR run comes near.
+pub const STREAMED_REACH_MARGIN_M: f64 = 10.0;
+
+/// The box around the reference's states and every proposal's poses (in the scene's frame),
+/// widened by [`STREAMED_REACH_MARGIN_M`].
+fn proposals_reach(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> Option<Aabb> {
+    let (x0, y0, h0) =
+        (scene.ego[crate::state::idx::X], scene.ego[crate::state::idx::Y], scene.ego[crate::state::idx::HEADING]);
+    let (sin, cos) = h0.sin_cos();
+    let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    let mut add = |x: f64, y: f64| {
+        if x.is_finite() && y.is_finite() {
+            min = [min[0].min(x), min[1].min(y)];
+            max = [max[0].max(x), max[1].max(y)];
+        }
+    };
+    add(x0, y0);
+    for s in reference {
+        add(s[crate::state::idx::X], s[crate::state::idx::Y]);
+    }
+    for proposal in proposals {
+        for pose in proposal {
+            add(x0 + cos * pose[0] - sin * pose[1], y0 + sin * pose[0] + cos * pose[1]);
+        }
+    }
+    (min[0] <= max[0]).then(|| Aabb { min, max }.expanded(STREAMED_REACH_MARGIN_M))
+}
+
+/// EP normalised over the batch, or each proposal paired with the reference.
+fn normalise(metrics: Vec<crate::scorer::ProposalMetrics>, config: &ScorerConfig, mode: Normalisation) -> BatchScores {
+    match mode {
+        Normalisation::Batch => aggregate(metrics, config),
         Normalisation::Pairwise => {
             let pairs: Vec<BatchScores> =
-                (1..metrics.len()).map(|i| aggregate(vec![metrics[0].clone(), metrics[i].clone()], &config)).collect();
+                (1..metrics.len()).map(|i| aggregate(vec![metrics[0].clone(), metrics[i].clone()], config)).collect();
             let pick = |f: &dyn Fn(&BatchScores) -> f64| pairs.iter().map(f).collect::<Vec<_>>();
             BatchScores {
                 proposals: pairs.iter().map(|p| p.proposals[1].clone()).collect(),
@@ -183,8 +265,7 @@ pub fn evaluate(
                 score: pick(&|p| p.score[1]),
             }
         }
-    };
-    Evaluation { interpolated, simulated, scores }
+    }
 }
 
 /// A trajectory of 41 global states (t = 0 … 4 s) as a proposal: its poses at 0.1 … 4.0 s in

@@ -3,7 +3,7 @@
 
 use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType, from_logged_tracks};
-use pdm::scene::{Normalisation, Proposal, Scene, evaluate, validate_proposal};
+use pdm::scene::{Normalisation, Proposal, Scene, evaluate, evaluate_scores, validate_proposal};
 use pdm::scorer::{ScorerConfig, ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
 use pdm::state::{STATE_SIZE, State, Vehicle, idx};
@@ -176,4 +176,35 @@ fn bad_input_is_a_clear_error() {
     let error = pdm::case::parse(document).unwrap_err().to_string();
     assert!(error.contains("proposal 2 has 39 poses"), "{error}");
     assert!(pdm::case::parse(serde_json::json!({"inputs": {}})).is_err());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+
+    /// Large batches take the map's rasters and, streamed, chunks: the scores stay those of
+    /// the plain polygon tests on the kept states, bit for bit.
+    #[test]
+    fn streamed_and_rastered_scoring_equals_the_plain_scoring(
+        speed in 0.0..15.0f64,
+        agents in agents(),
+        ids in prop::collection::vec(0usize..8192, 140..300),
+        pairwise in any::<bool>(),
+    ) {
+        let scene = scene(speed, agents);
+        let proposals: Vec<Proposal> = ids.into_iter().map(|i| vocabulary()[i]).collect();
+        let observation = from_logged_tracks(&scene.agents);
+        let reference = proposal_states(&scene.ego, 0, &proposals[0]);
+        let mode = if pairwise { Normalisation::Pairwise } else { Normalisation::Batch };
+        let config = ScorerConfig::default();
+        let kept = evaluate(&scene, &observation, &reference, &proposals, config, mode);
+        let streamed = evaluate_scores(&scene, &observation, &reference, &proposals, config, mode);
+        prop_assert_eq!(&kept.scores, &streamed);
+        let map = scene.drivable_map();
+        let centerline = scene.centerline();
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+        let plain = aggregate(kept.simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
+        if !pairwise {
+            prop_assert_eq!(&plain, &streamed);
+        }
+    }
 }
