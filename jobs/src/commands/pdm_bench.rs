@@ -181,6 +181,25 @@ fn time_batch(
     [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t5 - t4).as_secs_f64()]
 }
 
+/// One row of the per-proposal table: the medians of the runs' phases per proposal, beside
+/// NAVSIM's sim + score ms per proposal where it was timed.
+fn timing_row(name: &str, agents: usize, k: usize, runs: &[[f64; 4]], navsim_ms: Option<f64>) -> Vec<String> {
+    let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
+    let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
+    vec![
+        name.to_string(),
+        agents.to_string(),
+        k.to_string(),
+        format!("{conv:.2}"),
+        format!("{sim:.2}"),
+        format!("{score:.2}"),
+        format!("{:.2}", sim + score),
+        format!("{streamed:.2}"),
+        navsim_ms.map_or("–".into(), |n| format!("{n:.3}")),
+        navsim_ms.map_or("–".into(), |n| format!("{:.0}×", n * 1000.0 / (sim + score))),
+    ]
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -246,26 +265,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
             let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)))
                 .collect();
-            let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-            let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
             let navsim = timings.pointer(&format!("/scenes/{name}/by_k/{k}")).map(|t| {
                 let f = |key: &str| {
                     t[key].as_str().and_then(|s| s.parse::<f64>().ok()).or_else(|| t[key].as_f64()).unwrap_or(f64::NAN)
                 };
                 f("simulate_ms_per_proposal") + f("score_ms_per_proposal")
             });
-            table.row(vec![
-                name.to_string(),
-                agents.to_string(),
-                k.to_string(),
-                format!("{conv:.2}"),
-                format!("{sim:.2}"),
-                format!("{score:.2}"),
-                format!("{:.2}", sim + score),
-                format!("{streamed:.2}"),
-                navsim.map_or("–".into(), |n| format!("{n:.3}")),
-                navsim.map_or("–".into(), |n| format!("{:.0}×", n * 1000.0 / (sim + score))),
-            ]);
+            table.row(timing_row(name, agents, k, &runs, navsim));
         }
         // One large batch on every core.
         let k = args.k.iter().copied().max().unwrap_or(1024).min(vocab.len());
@@ -314,20 +320,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(scene, observation, reference, &vocab[..k])))
                 .collect();
-            let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-            let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
-            table.row(vec![
-                name.clone(),
-                scene.agents.len().to_string(),
-                k.to_string(),
-                format!("{conv:.2}"),
-                format!("{sim:.2}"),
-                format!("{score:.2}"),
-                format!("{:.2}", sim + score),
-                format!("{streamed:.2}"),
-                "–".into(),
-                "–".into(),
-            ]);
+            table.row(timing_row(name, scene.agents.len(), k, &runs, None));
         }
     }
     println!(
