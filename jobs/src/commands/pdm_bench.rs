@@ -162,7 +162,7 @@ fn time_batch(
     let simulated: Vec<[State; NUM_STATES]> =
         interpolated.iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
     let t2 = Instant::now();
-    let map = scene.drivable_map_for(&simulated);
+    let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
     let ctx = ScoringContext {
         observation,

@@ -17,6 +17,7 @@
 //! * [`vocab`]: planning vocabularies from `.npy`.
 
 pub mod case;
+pub mod cells;
 pub mod check;
 pub mod comfort;
 pub mod geometry;

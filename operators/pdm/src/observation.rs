@@ -1,6 +1,7 @@
 //! What the scorer collides the ego with: one occupancy map of object boxes per 0.1 s step, and
 //! each object as it was first seen (`docs/spec/pdm.md` §1, "Observation").
 
+use crate::cells::CellLists;
 use crate::geometry::{Aabb, Point, centroid};
 use crate::state::{normalize_angle, unwrap};
 
@@ -94,14 +95,13 @@ pub struct OccupancyMap {
     grid: BoxGrid,
 }
 
-/// Box indices by grid cell, in compressed rows (cell `i` holds `boxes[offsets[i]..offsets[i + 1]]`).
+/// Box indices by grid cell.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct BoxGrid {
     origin: Point,
     nx: usize,
     ny: usize,
-    offsets: Vec<u32>,
-    boxes: Vec<u32>,
+    boxes: CellLists,
 }
 
 /// Grid cell size, metres: about a car's length, so an ego box meets two to four cells.
@@ -135,16 +135,7 @@ impl BoxGrid {
                 }
             }
         }
-        pairs.sort_unstable();
-        let mut next = 0;
-        for cell in 0..(grid.nx * grid.ny) as u32 {
-            grid.offsets.push(next as u32);
-            while next < pairs.len() && pairs[next].0 == cell {
-                next += 1;
-            }
-        }
-        grid.offsets.push(next as u32);
-        grid.boxes = pairs.into_iter().map(|(_, b)| b).collect();
+        grid.boxes = CellLists::from_pairs(pairs, grid.nx * grid.ny);
         grid
     }
 
@@ -186,7 +177,7 @@ impl OccupancyMap {
         for y in y0..=y1 {
             for x in x0..=x1 {
                 let cell = y * grid.nx + x;
-                for &i in &grid.boxes[grid.offsets[cell] as usize..grid.offsets[cell + 1] as usize] {
+                for &i in grid.boxes.get(cell) {
                     let b = &self.boxes[i as usize];
                     // A box meeting several of the query's cells is reported from the cell
                     // holding the lower-left corner of the overlap only.

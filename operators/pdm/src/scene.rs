@@ -77,12 +77,12 @@ impl Scene {
         DrivableMap::new(self.map_polygons.clone(), &self.route_lane_ids)
     }
 
-    /// The map indexed for scoring a batch: with its rasters over the area the simulated
-    /// proposals reach when the batch is large enough for them to pay off.
-    pub fn drivable_map_for(&self, simulated: &[[State; NUM_STATES]]) -> DrivableMap {
+    /// The map indexed for scoring `[reference, proposals…]`: with its rasters over the area
+    /// the batch reaches when the batch is large enough for them to pay off.
+    pub fn drivable_map_for(&self, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> DrivableMap {
         let mut map = self.drivable_map();
-        if simulated.len() >= RASTER_FROM_PROPOSALS
-            && let Some(window) = reach(simulated, &self.vehicle)
+        if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
+            && let Some(window) = reach(self, reference, proposals)
         {
             map.index_window(&window);
         }
@@ -98,23 +98,6 @@ impl Scene {
 /// Batches of at least this many proposals get the map's rasters (`DrivableMap::index_window`):
 /// building them costs about as much as scoring a few dozen proposals without them.
 pub const RASTER_FROM_PROPOSALS: usize = 64;
-
-/// The box every ego corner of the simulated states lies in: their rear axles' box widened by
-/// more than the farthest corner's distance from the rear axle. `None` when no state is finite.
-pub fn reach(simulated: &[[State; NUM_STATES]], vehicle: &Vehicle) -> Option<Aabb> {
-    let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for states in simulated {
-        for s in states {
-            let (x, y) = (s[crate::state::idx::X], s[crate::state::idx::Y]);
-            if x.is_finite() && y.is_finite() {
-                min = [min[0].min(x), min[1].min(y)];
-                max = [max[0].max(x), max[1].max(y)];
-            }
-        }
-    }
-    let corner_reach = vehicle.front_length.max(vehicle.rear_length) + vehicle.width;
-    (min[0] <= max[0]).then(|| Aabb { min, max }.expanded(corner_reach))
-}
 
 /// Checks a proposal before simulation.
 pub fn validate_proposal(i: usize, proposal: &[[f64; 3]]) -> Result<(), PdmError> {
@@ -167,7 +150,7 @@ pub fn evaluate(
         .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
     let simulated: Vec<[State; NUM_STATES]> =
         interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
-    let map = scene.drivable_map_for(&simulated);
+    let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
     let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
     let metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
@@ -181,9 +164,7 @@ const CHUNK: usize = 128;
 
 /// The scores [`evaluate`] gives, bit for bit, without keeping the states: each chunk of
 /// proposals is converted, simulated and scored before the next, so an 8192-proposal batch
-/// never holds its 2 × 29 MB of states. The map's rasters cover the proposals' poses widened
-/// by [`STREAMED_REACH_MARGIN_M`] (simulated states stray little from them; a point outside
-/// is asked of the polygons, with the same answer).
+/// never holds its 2 × 29 MB of states.
 pub fn evaluate_scores(
     scene: &Scene,
     observation: &Observation,
@@ -193,12 +174,7 @@ pub fn evaluate_scores(
     mode: Normalisation,
 ) -> BatchScores {
     let simulator = SimulatorConfig::default();
-    let mut map = scene.drivable_map();
-    if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
-        && let Some(window) = proposals_reach(scene, reference, proposals)
-    {
-        map.index_window(&window);
-    }
+    let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
     let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
@@ -220,13 +196,15 @@ pub fn evaluate_scores(
     normalise(metrics, &config, mode)
 }
 
-/// How far beyond the proposals' poses the rasters of [`evaluate_scores`] reach, metres: the
-/// box's farthest corner plus a tracking error no LQR run comes near.
-pub const STREAMED_REACH_MARGIN_M: f64 = 10.0;
+/// How far beyond the proposals' poses the map's rasters reach, metres: the box's farthest
+/// corner plus a tracking error no LQR run comes near. Simulated states are only known after
+/// simulation, which streamed scoring does chunk by chunk; a point beyond the rasters is asked
+/// of the polygons, with the same answer.
+pub const REACH_MARGIN_M: f64 = 10.0;
 
 /// The box around the reference's states and every proposal's poses (in the scene's frame),
-/// widened by [`STREAMED_REACH_MARGIN_M`].
-fn proposals_reach(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> Option<Aabb> {
+/// widened by [`REACH_MARGIN_M`].
+fn reach(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> Option<Aabb> {
     let (x0, y0, h0) =
         (scene.ego[crate::state::idx::X], scene.ego[crate::state::idx::Y], scene.ego[crate::state::idx::HEADING]);
     let (sin, cos) = h0.sin_cos();
@@ -246,7 +224,7 @@ fn proposals_reach(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[
             add(x0 + cos * pose[0] - sin * pose[1], y0 + sin * pose[0] + cos * pose[1]);
         }
     }
-    (min[0] <= max[0]).then(|| Aabb { min, max }.expanded(STREAMED_REACH_MARGIN_M))
+    (min[0] <= max[0]).then(|| Aabb { min, max }.expanded(REACH_MARGIN_M))
 }
 
 /// EP normalised over the batch, or each proposal paired with the reference.

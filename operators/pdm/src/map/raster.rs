@@ -10,6 +10,7 @@
 //! edge touches is one connected region off the boundary, inside or outside as its first
 //! cell's centre is (tested exactly). So every answer equals the polygon tests' answer.
 
+use crate::cells::CellLists;
 use crate::geometry::{Aabb, Point};
 use crate::map::MapPolygon;
 
@@ -42,16 +43,14 @@ impl Entry {
     }
 }
 
-/// The cell lists of one polygon set, in compressed rows (cell `i`'s entries are
-/// `entries[offsets[i]..offsets[i + 1]]`, by polygon index).
+/// The cell lists of one polygon set (packed [`Entry`]s, by polygon index).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Raster {
     origin: Point,
     cell_m: f64,
     nx: usize,
     ny: usize,
-    offsets: Vec<u32>,
-    entries: Vec<u32>,
+    entries: CellLists,
 }
 
 impl Raster {
@@ -63,24 +62,13 @@ impl Raster {
         let cell_m = cell_m.max((width * height / MAX_CELLS as f64).sqrt() * 1.01).max(1e-3);
         let nx = ((width / cell_m).floor() as usize + 1).max(1);
         let ny = ((height / cell_m).floor() as usize + 1).max(1);
-        let mut raster = Self { origin: window.min, cell_m, nx, ny, offsets: Vec::new(), entries: Vec::new() };
+        let mut raster = Self { origin: window.min, cell_m, nx, ny, entries: CellLists::default() };
         let mut cell_entries: Vec<(u32, u32)> = Vec::new();
         let mut crossed: Vec<bool> = Vec::new();
         for &member in members {
             raster.rasterise(&polygons[member], member as u32, &mut crossed, &mut cell_entries);
         }
-        cell_entries.sort_unstable();
-        let mut offsets = Vec::with_capacity(nx * ny + 1);
-        let mut next = 0;
-        for cell in 0..(nx * ny) as u32 {
-            offsets.push(next as u32);
-            while next < cell_entries.len() && cell_entries[next].0 == cell {
-                next += 1;
-            }
-        }
-        offsets.push(next as u32);
-        raster.offsets = offsets;
-        raster.entries = cell_entries.into_iter().map(|(_, entry)| entry).collect();
+        raster.entries = CellLists::from_pairs(cell_entries, nx * ny);
         raster
     }
 
@@ -156,8 +144,7 @@ impl Raster {
         if !(fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64) {
             return None;
         }
-        let cell = fy as usize * self.nx + fx as usize;
-        Some(&self.entries[self.offsets[cell] as usize..self.offsets[cell + 1] as usize])
+        Some(self.entries.get(fy as usize * self.nx + fx as usize))
     }
 }
 
