@@ -217,7 +217,7 @@ fn runs_write_to_s3_and_others_read_them_back() {
         serde_json::from_str(&server.python("print(fs.open_input_stream('runs/demo/manifest.json').read().decode())"))
             .unwrap();
     let rows = server.python(
-        "t = pq.read_table('runs/demo/pdm_scores', filesystem=fs)\nprint(t.num_rows, t.schema.field('score').type)",
+        "t = pq.read_table('runs/demo/pdm_scores', filesystem=fs)\nprint(t.num_rows, t.schema.field('progress_raw_m').type)",
     );
     assert_eq!(
         rows.split_whitespace().next().unwrap().parse::<u64>().unwrap(),

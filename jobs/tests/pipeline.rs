@@ -53,7 +53,8 @@ fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
     assert!(run["scenarios_scored"].as_u64().unwrap() >= 1, "{run}");
 }
 
-/// The SQL blocks of the README's "Querying the outputs" section, run by DuckDB on a real run.
+/// The SQL blocks of the README's "Querying the outputs" section, run by DuckDB on a real run
+/// with the totals macro loaded; the macro's totals are the Rust derivation's to the bit.
 #[test]
 fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -68,7 +69,8 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
     let script = dir.path().join("queries.py");
     std::fs::write(
         &script,
-        "import duckdb, json, sys\nout, queries = sys.argv[1], json.loads(sys.argv[2])\ncon = duckdb.connect()\n\
+        "import duckdb, json, sys\nout, queries, macros = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]\n\
+         con = duckdb.connect()\ncon.execute(open(macros).read())\n\
          for q in queries:\n    rows = con.execute(q.replace('out/demo-run', out)).fetchall()\n    \
          assert rows, q\n    print(len(rows), rows[0])\n\
          (kept,) = con.execute(f\"select scenario_id from read_parquet('{out}/step2_verdicts/*/*.parquet') \\\n         where dataset = 'collision' and kept order by scenario_id limit 1\").fetchone()\n\
@@ -79,10 +81,12 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
         .arg(&script)
         .arg(&out)
         .arg(serde_json::to_string(&queries).unwrap())
+        .arg(root().join("docs/sql/pdm_totals.sql"))
         .output()
         .expect("python3 runs");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success() && stdout.contains("ok"), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    the_totals_macro_is_the_rust_derivation(&out);
 
     let kept = stdout.lines().last().unwrap().trim_start_matches("ok ").to_string();
     let picture = dir.path().join("best_worst");
@@ -93,6 +97,48 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
     let inspected = ok(&["inspect", out.to_str().unwrap()]);
     for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {
         assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
+    }
+}
+
+/// Every total `pdm_totals` derives in DuckDB, as IEEE bits, against `operators::score_totals`
+/// on the same stored rows.
+fn the_totals_macro_is_the_rust_derivation(out: &std::path::Path) {
+    let script = r#"
+import duckdb, struct, sys
+con = duckdb.connect()
+con.execute(open(sys.argv[2]).read())
+bits = lambda x: str(struct.unpack('<Q', struct.pack('<d', x))[0])
+query = f"""select scenario_id, [pdm_closed_multiplicative_product] || multiplicative_product,
+    [pdm_closed_ego_progress] || ego_progress, [pdm_closed_score] || score from pdm_totals('{sys.argv[1]}')"""
+for row in con.execute(query).fetchall():
+    print(row[0], *(' '.join(map(bits, column)) for column in row[1:]), sep='|')
+"#;
+    let output = Command::new("python3")
+        .args(["-c", script])
+        .arg(out)
+        .arg(root().join("docs/sql/pdm_totals.sql"))
+        .output()
+        .expect("python3 runs");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let from_duckdb: std::collections::BTreeMap<String, [Vec<u64>; 3]> = String::from_utf8(output.stdout)
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let fields: Vec<&str> = line.split('|').collect();
+            let column = |i: usize| fields[i].split(' ').map(|b| b.parse::<u64>().unwrap()).collect::<Vec<_>>();
+            (fields[0].to_string(), [column(1), column(2), column(3)])
+        })
+        .collect();
+    let rows = schemas::Output::open_text(out.to_str().unwrap()).unwrap().read_table::<schemas::PdmScoreRow>().unwrap();
+    assert!(!rows.is_empty());
+    assert_eq!(rows.len(), from_duckdb.len());
+    let bits = |values: &[f64]| values.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for row in &rows {
+        let totals = operators::score_totals::totals(row);
+        let sql = &from_duckdb[&row.scenario_id];
+        assert_eq!(sql[0], bits(&totals.multiplicative), "{}: multiplicative product", row.scenario_id);
+        assert_eq!(sql[1], bits(&totals.ego_progress), "{}: EP", row.scenario_id);
+        assert_eq!(sql[2], bits(&totals.score), "{}: score", row.scenario_id);
     }
 }
 
@@ -176,6 +222,8 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
         "16",
         "--repeat",
         "1",
+        "--export",
+        dir.path().join("scenes").to_str().unwrap(),
     ]);
     let rows: Vec<&str> = printed.lines().filter(|l| l.starts_with("cand ")).collect();
     assert_eq!(rows.len(), 2, "two of the run's candidates timed:\n{printed}");
@@ -185,4 +233,16 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     assert!(lanes(rows[0]) >= lanes(rows[1]) && lanes(rows[1]).is_some(), "{printed}");
     assert!(printed.lines().any(|l| l.starts_with("av2 ")), "{printed}");
     assert!(!printed.contains("bench_a0"), "--real-only skips the synthetic scenes:\n{printed}");
+    // The exported scenes are case documents `pdm check`'s reader takes, with their PDM-Closed row.
+    let mut exported: Vec<PathBuf> =
+        std::fs::read_dir(dir.path().join("scenes")).unwrap().map(|e| e.unwrap().path()).collect();
+    exported.sort();
+    assert_eq!(exported.len(), 3, "the AV2 scene and two candidates: {exported:?}");
+    for path in &exported {
+        assert!(path.to_string_lossy().ends_with(".inputs.json"), "{}", path.display());
+        let case = pdm::case::read(path).unwrap();
+        assert!(case.scene.map_polygons.len() > 10, "{}", path.display());
+        let document: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        assert_eq!(document["pdm_closed"]["interpolated_states_41"].as_array().map(Vec::len), Some(41));
+    }
 }

@@ -23,6 +23,7 @@ pub mod realism;
 pub mod regions;
 pub mod render;
 pub mod retrieval;
+pub mod score_totals;
 pub mod scr;
 pub mod step1;
 pub mod vocab;

@@ -40,14 +40,14 @@ pub use map::{CrosswalkRow, DrivableAreaRow, LaneRow, MapRow, lanes_by_map};
 pub use parquet_io::{decode_parquet, encode_parquet};
 pub use regions::RegionRow;
 pub use scenes::{SceneRow, TrackRow};
-pub use scores::{Metrics, PdmScoreRow, Step2VerdictRow};
+pub use scores::{Aggregation, Metrics, PdmScoreRow, Step2VerdictRow};
 pub use store::{Location, LocationError, Output, OutputError};
 pub use training::{EvaluationRow, TrainingLogRow};
 
 use arrow::datatypes::SchemaRef;
 
 /// Version of the table layouts below. Bump it whenever a column changes meaning or type.
-pub const SCHEMA_VERSION: &str = "2";
+pub const SCHEMA_VERSION: &str = "3";
 /// Parquet key-value metadata key naming the table a file belongs to.
 pub const META_TABLE: &str = "collisiongen.table";
 /// Parquet key-value metadata key carrying [`SCHEMA_VERSION`].
@@ -95,6 +95,12 @@ pub trait Table: Sized {
     /// Rows per Parquet row group: small enough to stream, large enough to compress well.
     const ROW_GROUP_ROWS: usize = 8192;
     fn schema() -> SchemaRef;
+    /// Per-column Parquet settings beyond the defaults (zstd, dictionary where it pays).
+    fn tune_writer(
+        builder: parquet::file::properties::WriterPropertiesBuilder,
+    ) -> parquet::file::properties::WriterPropertiesBuilder {
+        builder
+    }
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError>;
     fn from_batch(batch: &RecordBatch) -> Result<Vec<Self>, SchemaError>;
 }

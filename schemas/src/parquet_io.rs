@@ -11,15 +11,15 @@ use parquet::file::properties::WriterProperties;
 use crate::{META_SCHEMA_VERSION, META_TABLE, RecordBatch, SCHEMA_VERSION, SchemaError, Table};
 
 fn writer_properties<T: Table>() -> WriterProperties {
-    WriterProperties::builder()
+    let builder = WriterProperties::builder()
         // Level 3 is zstd's default: most of the ratio of higher levels at a fraction of the time.
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("3 is a valid zstd level")))
         .set_max_row_group_row_count(Some(T::ROW_GROUP_ROWS.max(1)))
         .set_key_value_metadata(Some(vec![
             KeyValue::new(META_TABLE.to_string(), T::NAME.to_string()),
             KeyValue::new(META_SCHEMA_VERSION.to_string(), SCHEMA_VERSION.to_string()),
-        ]))
-        .build()
+        ]));
+    T::tune_writer(builder).build()
 }
 
 /// Encodes batches (all of one schema: `T::schema()` or, for a parameterised table, the first

@@ -1,20 +1,26 @@
 //! `pdm_scores` and `step2_verdicts`: step 2, every vocabulary trajectory simulated and scored.
 //!
-//! One `pdm_scores` row holds, for one scenario, the PDM sub-metrics of all k trajectories of
+//! One `pdm_scores` row holds, for one scenario, the PDM sub-scores of all k trajectories of
 //! the vocabulary as `FixedSizeList<Float64, k>` columns (entry i is vocabulary entry i), the
-//! raw progress and the multiplicative product so that EP and the total can be re-derived under
-//! another formula, and the same numbers for the PDM-Closed reference that the batch was
-//! normalised with (`[PDM-Closed, trajectory 0 … k−1]`, NAVSIM's batch scoring as Hydra does it).
+//! same numbers for the PDM-Closed reference the batch was normalised with (`[PDM-Closed,
+//! trajectory 0 … k−1]`, NAVSIM's batch scoring as Hydra does it), and the aggregation the run
+//! used. Totals (the multiplicative product, EP and the PDM score) are not stored: they are a
+//! pure function of these columns (`operators::score_totals` in Rust, the `pdm_totals` DuckDB
+//! macro of `docs/sql/pdm_totals.sql`), so a row costs 6 tensors instead of 9 and a new formula
+//! never disagrees with a stored total.
 
 use std::sync::Arc;
 
-use arrow::array::{Array, ArrayRef, FixedSizeListArray, Float64Array, StringArray, UInt32Array};
+use arrow::array::{Array, ArrayRef, BooleanArray, FixedSizeListArray, Float64Array, StringArray, UInt32Array};
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use parquet::basic::Encoding;
+use parquet::file::properties::WriterPropertiesBuilder;
+use parquet::schema::types::ColumnPath;
 
 use crate::arrays::{Columns, item_field};
 use crate::{RecordBatch, SchemaError, Table};
 
-/// The nine numbers kept per trajectory, generic over one value (`f64`) or all k (`Vec<f64>`).
+/// The six sub-scores kept per trajectory, generic over one value (`f64`) or all k (`Vec<f64>`).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Metrics<T> {
     /// NC: 1, 0.5 (collision with a static object or at fault while stopped) or 0.
@@ -27,61 +33,73 @@ pub struct Metrics<T> {
     pub time_to_collision_within_bound: T,
     /// Comfort: 1 or 0.
     pub comfort: T,
-    /// NC · DAC (· DDC when the formula multiplies it).
-    pub multiplicative_product: T,
     /// Progress along the route centerline in metres before the multiplicative mask.
     pub progress_raw_m: T,
-    /// EP: masked progress divided by the batch's best (or 0/1 below the progress threshold).
-    pub ego_progress: T,
-    /// The PDM score under the run's formula.
-    pub score: T,
 }
+
+const METRIC_NAMES: [&str; 6] = [
+    "no_at_fault_collisions",
+    "drivable_area_compliance",
+    "driving_direction_compliance",
+    "time_to_collision_within_bound",
+    "comfort",
+    "progress_raw_m",
+];
+
+/// The one continuous tensor: its doubles compress best split into byte planes (Parquet's
+/// BYTE_STREAM_SPLIT: sign and exponent bytes of progress in metres repeat, the mantissa's
+/// low bytes do not), 53 KB instead of 64 KB per row at k = 8192 after zstd, losslessly.
+/// The discrete sub-scores take three values at most: dictionary and run-length encoding keep
+/// each under 1 KB per row, as a byte would.
+const CONTINUOUS_METRIC: &str = "progress_raw_m";
 
 impl<T> Metrics<T> {
     /// Column names in table order, with the field each one holds.
-    pub fn named(&self) -> [(&'static str, &T); 9] {
+    pub fn named(&self) -> [(&'static str, &T); 6] {
         [
             ("no_at_fault_collisions", &self.no_at_fault_collisions),
             ("drivable_area_compliance", &self.drivable_area_compliance),
             ("driving_direction_compliance", &self.driving_direction_compliance),
             ("time_to_collision_within_bound", &self.time_to_collision_within_bound),
             ("comfort", &self.comfort),
-            ("multiplicative_product", &self.multiplicative_product),
             ("progress_raw_m", &self.progress_raw_m),
-            ("ego_progress", &self.ego_progress),
-            ("score", &self.score),
         ]
     }
 
-    fn from_fn(mut value: impl FnMut(&'static str) -> Result<T, SchemaError>) -> Result<Self, SchemaError> {
-        Ok(Self {
-            no_at_fault_collisions: value("no_at_fault_collisions")?,
-            drivable_area_compliance: value("drivable_area_compliance")?,
-            driving_direction_compliance: value("driving_direction_compliance")?,
-            time_to_collision_within_bound: value("time_to_collision_within_bound")?,
-            comfort: value("comfort")?,
-            multiplicative_product: value("multiplicative_product")?,
-            progress_raw_m: value("progress_raw_m")?,
-            ego_progress: value("ego_progress")?,
-            score: value("score")?,
-        })
+    fn from_fn(mut value: impl FnMut(usize) -> T) -> Self {
+        Self {
+            no_at_fault_collisions: value(0),
+            drivable_area_compliance: value(1),
+            driving_direction_compliance: value(2),
+            time_to_collision_within_bound: value(3),
+            comfort: value(4),
+            progress_raw_m: value(5),
+        }
     }
 }
 
-const METRIC_NAMES: [&str; 9] = [
-    "no_at_fault_collisions",
-    "drivable_area_compliance",
-    "driving_direction_compliance",
-    "time_to_collision_within_bound",
-    "comfort",
-    "multiplicative_product",
-    "progress_raw_m",
-    "ego_progress",
-    "score",
-];
+/// How a row's sub-scores combine into totals: the run's formula with its overrides applied,
+/// stored beside the tensors so that a reader derives exactly the run's totals.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Aggregation {
+    pub progress_weight: f64,
+    pub ttc_weight: f64,
+    pub comfort_weight: f64,
+    /// Weight of DDC in the weighted average (used only where DDC is not multiplicative).
+    pub ddc_weight: f64,
+    /// DDC multiplies the score (NAVSIM v1.0, the paper) instead of being weighted.
+    pub ddc_multiplicative: bool,
+    /// Below this best masked progress (metres) EP is 1 for every admissible trajectory.
+    pub ep_threshold_m: f64,
+}
 
-fn metric_index(name: &str) -> usize {
-    METRIC_NAMES.iter().position(|m| *m == name).expect("a metric name")
+const AGGREGATION_WEIGHTS: [&str; 5] =
+    ["progress_weight", "ttc_weight", "comfort_weight", "ddc_weight", "ep_threshold_m"];
+
+impl Aggregation {
+    fn weights(&self) -> [f64; 5] {
+        [self.progress_weight, self.ttc_weight, self.comfort_weight, self.ddc_weight, self.ep_threshold_m]
+    }
 }
 
 /// Step-2 scores of one scenario (`pdm_scores`).
@@ -93,17 +111,20 @@ pub struct PdmScoreRow {
     pub dataset: String,
     /// Digest of the vocabulary's poses (16 hex digits): rows of one vocabulary compare.
     pub vocabulary_id: String,
-    /// The scorer formula: `navsim_v1_1`, `navsim_v1_0` or `paper`.
+    /// The scorer formula the sub-scores were simulated under: `navsim_v1_1`, `navsim_v1_0` or
+    /// `paper` (v1.0's DDC differs in simulation; the others only in aggregation).
     pub scorer: String,
-    /// The PDM-Closed reference trajectory's numbers (`pdm_closed_<metric>` columns).
+    /// How the totals are derived.
+    pub aggregation: Aggregation,
+    /// The PDM-Closed reference trajectory's sub-scores (`pdm_closed_<metric>` columns).
     pub pdm_closed: Metrics<f64>,
-    /// Every vocabulary trajectory's numbers, k values per column.
+    /// Every vocabulary trajectory's sub-scores, k values per column.
     pub trajectories: Metrics<Vec<f64>>,
 }
 
 impl PdmScoreRow {
     pub fn vocabulary_size(&self) -> usize {
-        self.trajectories.score.len()
+        self.trajectories.progress_raw_m.len()
     }
 }
 
@@ -115,6 +136,8 @@ fn score_schema(k: i32) -> SchemaRef {
         Field::new("scorer", DataType::Utf8, false),
         Field::new("vocabulary_size", DataType::UInt32, false),
     ];
+    fields.extend(AGGREGATION_WEIGHTS.iter().map(|w| Field::new(*w, DataType::Float64, false)));
+    fields.push(Field::new("ddc_multiplicative", DataType::Boolean, false));
     fields.extend(METRIC_NAMES.iter().map(|m| Field::new(format!("pdm_closed_{m}"), DataType::Float64, false)));
     fields.extend(
         METRIC_NAMES
@@ -126,12 +149,18 @@ fn score_schema(k: i32) -> SchemaRef {
 
 impl Table for PdmScoreRow {
     const NAME: &'static str = "pdm_scores";
-    // A row of the 8192 vocabulary holds 9 × 8192 doubles (0.6 MB): keep row groups small.
+    // A row of the 8192 vocabulary holds 6 × 8192 doubles (0.4 MB): keep row groups small.
     const ROW_GROUP_ROWS: usize = 64;
     /// The schema of an empty part; a part with rows takes k from them (every row of a part
     /// has the same k, `to_batch` checks it).
     fn schema() -> SchemaRef {
         score_schema(0)
+    }
+    fn tune_writer(builder: WriterPropertiesBuilder) -> WriterPropertiesBuilder {
+        let path = ColumnPath::from(vec![CONTINUOUS_METRIC.to_string(), "list".into(), "item".into()]);
+        builder
+            .set_column_dictionary_enabled(path.clone(), false)
+            .set_column_encoding(path, Encoding::BYTE_STREAM_SPLIT)
     }
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError> {
         let k = rows.first().map_or(0, |r| r.vocabulary_size());
@@ -158,6 +187,10 @@ impl Table for PdmScoreRow {
             s(|r| &r.scorer),
             Arc::new(UInt32Array::from_iter_values(rows.iter().map(|_| k as u32))),
         ];
+        for w in 0..AGGREGATION_WEIGHTS.len() {
+            columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.aggregation.weights()[w]))));
+        }
+        columns.push(Arc::new(BooleanArray::from_iter(rows.iter().map(|r| Some(r.aggregation.ddc_multiplicative)))));
         for m in 0..METRIC_NAMES.len() {
             columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| *r.pdm_closed.named()[m].1))));
         }
@@ -177,6 +210,8 @@ impl Table for PdmScoreRow {
         let c = Columns::new(Self::NAME, batch);
         let (id, dataset, vocabulary, scorer) =
             (c.str("scenario_id")?, c.str("dataset")?, c.str("vocabulary_id")?, c.str("scorer")?);
+        let weights: Vec<&Float64Array> = AGGREGATION_WEIGHTS.iter().map(|w| c.f64(w)).collect::<Result<_, _>>()?;
+        let multiplicative = c.bool("ddc_multiplicative")?;
         let closed: Vec<&Float64Array> =
             METRIC_NAMES.iter().map(|m| c.f64(&format!("pdm_closed_{m}"))).collect::<Result<_, _>>()?;
         let lists: Vec<(&FixedSizeListArray, &Float64Array)> = METRIC_NAMES
@@ -191,25 +226,29 @@ impl Table for PdmScoreRow {
                 Ok((list, values))
             })
             .collect::<Result<_, SchemaError>>()?;
-        (0..batch.num_rows())
-            .map(|i| {
-                let pdm_closed = Metrics::from_fn(|name| Ok(closed[metric_index(name)].value(i)))?;
-                let trajectories = Metrics::from_fn(|name| {
-                    let (list, values) = lists[metric_index(name)];
+        Ok((0..batch.num_rows())
+            .map(|i| PdmScoreRow {
+                scenario_id: id.value(i).to_string(),
+                dataset: dataset.value(i).to_string(),
+                vocabulary_id: vocabulary.value(i).to_string(),
+                scorer: scorer.value(i).to_string(),
+                aggregation: Aggregation {
+                    progress_weight: weights[0].value(i),
+                    ttc_weight: weights[1].value(i),
+                    comfort_weight: weights[2].value(i),
+                    ddc_weight: weights[3].value(i),
+                    ep_threshold_m: weights[4].value(i),
+                    ddc_multiplicative: multiplicative.value(i),
+                },
+                pdm_closed: Metrics::from_fn(|m| closed[m].value(i)),
+                trajectories: Metrics::from_fn(|m| {
+                    let (list, values) = lists[m];
                     let k = list.value_length() as usize;
                     let start = (list.offset() + i) * k;
-                    Ok(values.values()[start..start + k].to_vec())
-                })?;
-                Ok(PdmScoreRow {
-                    scenario_id: id.value(i).to_string(),
-                    dataset: dataset.value(i).to_string(),
-                    vocabulary_id: vocabulary.value(i).to_string(),
-                    scorer: scorer.value(i).to_string(),
-                    pdm_closed,
-                    trajectories,
-                })
+                    values.values()[start..start + k].to_vec()
+                }),
             })
-            .collect()
+            .collect())
     }
 }
 
@@ -305,17 +344,22 @@ mod tests {
             dataset: "collision".into(),
             vocabulary_id: "00ff".into(),
             scorer: "navsim_v1_1".into(),
-            pdm_closed: Metrics { score: 0.75, progress_raw_m: 31.5, ..Default::default() },
+            aggregation: Aggregation {
+                progress_weight: 5.0,
+                ttc_weight: 5.0,
+                comfort_weight: 2.0,
+                ddc_weight: 0.0,
+                ddc_multiplicative: true,
+                ep_threshold_m: 0.1,
+            },
+            pdm_closed: Metrics { comfort: 0.5, progress_raw_m: 31.5, ..Default::default() },
             trajectories: Metrics {
                 no_at_fault_collisions: v(0.0),
                 drivable_area_compliance: v(1.0),
                 driving_direction_compliance: v(2.0),
                 time_to_collision_within_bound: v(3.0),
                 comfort: v(4.0),
-                multiplicative_product: v(5.0),
-                progress_raw_m: v(6.0),
-                ego_progress: v(7.0),
-                score: v(8.0),
+                progress_raw_m: v(6.0).into_iter().map(|p| p / 3.0).collect(),
             },
         }
     }
@@ -328,6 +372,26 @@ mod tests {
         assert_eq!(rows_from_parquet::<PdmScoreRow>(bytes).unwrap(), rows);
         let empty = rows_to_parquet::<PdmScoreRow>(&[]).unwrap();
         assert!(rows_from_parquet::<PdmScoreRow>(empty).unwrap().is_empty());
+    }
+
+    #[test]
+    fn progress_is_written_byte_stream_split_and_the_discrete_scores_dictionary_encoded() {
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        let bytes = rows_to_parquet(&[row("a", 300), row("b", 300)]).unwrap();
+        let reader = SerializedFileReader::new(bytes).unwrap();
+        let group = reader.metadata().row_group(0);
+        let encodings = |column: &str| {
+            let chunk = (0..group.num_columns())
+                .map(|c| group.column(c))
+                .find(|chunk| chunk.column_path().string() == format!("{column}.list.item"))
+                .unwrap_or_else(|| panic!("no column {column}"));
+            chunk.encodings().collect::<Vec<_>>()
+        };
+        let progress = encodings("progress_raw_m");
+        assert!(progress.contains(&Encoding::BYTE_STREAM_SPLIT), "{progress:?}");
+        assert!(!progress.contains(&Encoding::RLE_DICTIONARY), "{progress:?}");
+        let nc = encodings("no_at_fault_collisions");
+        assert!(nc.contains(&Encoding::RLE_DICTIONARY), "{nc:?}");
     }
 
     #[test]

@@ -182,13 +182,15 @@ pub fn load(output: &Output, config: &TrainConfig, splits: &[&str], progress: bo
 /// The six label rows of the chosen entries.
 fn label_row(row: &PdmScoreRow, entries: &[u32], ddc_half: HalfLevel) -> Vec<f32> {
     let t = &row.trajectories;
+    // EP is a total of the batch: derived from the stored sub-scores under the run's aggregation.
+    let ego_progress = operators::score_totals::totals(row).ego_progress.split_off(1);
     let three2two = |v: f64| if v < 1.0 { 0.0 } else { 1.0 };
     let columns: [(&Vec<f64>, bool); 6] = [
         (&t.no_at_fault_collisions, true),
         (&t.drivable_area_compliance, false),
         (&t.driving_direction_compliance, ddc_half == HalfLevel::Zero),
         (&t.time_to_collision_within_bound, false),
-        (&t.ego_progress, false),
+        (&ego_progress, false),
         (&t.comfort, false),
     ];
     let mut out = Vec::with_capacity(6 * entries.len());

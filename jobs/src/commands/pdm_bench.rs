@@ -28,8 +28,12 @@ use crate::summary::TextTable;
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
 /// scene (intersections, where scoring costs most). Prints tables; writes nothing.
 ///
+/// With --export DIR the real scenes are also written as case documents, which
+/// tests/pdm_speed/navsim_timing.py feeds to NAVSIM's own code on the same machine.
+///
 /// Example: collisiongen pdm bench --k 64,1024,8192
 ///          collisiongen pdm bench --real-only --from-run out/demo-run --k 8192
+///          collisiongen pdm bench --real-only --from-run out/demo-run --k 1024 --export /tmp/scenes
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct BenchArgs {
@@ -62,6 +66,11 @@ pub struct BenchArgs {
     /// How many of the run's candidates (those with the most lane polygons).
     #[arg(long, default_value_t = 3)]
     pub run_scenes: usize,
+    /// Also write every real scene timed as a case document (`<name>.inputs.json`, the layout
+    /// of tests/pdm_cases) into this folder, for tests/pdm_speed/navsim_timing.py to time
+    /// NAVSIM's own code on the same scenes.
+    #[arg(long)]
+    pub export: Option<PathBuf>,
 }
 
 /// A real scene to time: (name, scene, observation, PDM-Closed row).
@@ -130,6 +139,26 @@ fn real_scene(args: &BenchArgs) -> Result<RealScene> {
     let observation = scoring.logged_observation();
     let short = args.real_scene.split(':').next_back().unwrap_or(&args.real_scene).chars().take(8).collect::<String>();
     Ok((format!("av2 {short}@{}", args.real_step), scoring, observation, closed.states_41))
+}
+
+/// Writes the real scenes as case documents, one file per scene named after its table row.
+fn export_scenes(folder: &std::path::Path, scenes: &[RealScene]) -> Result<()> {
+    std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
+    for (name, scene, _, reference) in scenes {
+        let slug: String = name
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+            .collect::<String>()
+            .split('_')
+            .filter(|part| !part.is_empty())
+            .collect::<Vec<_>>()
+            .join("_");
+        let path = folder.join(format!("{slug}.inputs.json"));
+        let document = pdm::case::scene_document(name, scene, reference);
+        std::fs::write(&path, serde_json::to_vec(&document)?).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("collisiongen pdm bench: wrote {}", path.display());
+    }
+    Ok(())
 }
 
 fn read_json(path: &PathBuf) -> Result<Value> {
@@ -313,6 +342,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut real = vec![real_scene(&args)?];
     if let Some(out) = &args.from_run {
         real.extend(run_scenes(out, args.run_scenes)?);
+    }
+    if let Some(folder) = &args.export {
+        export_scenes(folder, &real)?;
     }
     for (name, scene, observation, reference) in &real {
         for &k in &args.k {

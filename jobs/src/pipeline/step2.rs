@@ -10,6 +10,7 @@ use std::collections::HashMap;
 
 use operators::decode::Role;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
+use operators::score_totals::{aggregation_of, totals};
 use pdm::scene::{Normalisation, evaluate_scores};
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
 use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
@@ -169,26 +170,25 @@ impl<'a> Scorer<'a> {
             dataset: scoring.dataset.to_string(),
             vocabulary_id: self.prepared.vocabulary_id.clone(),
             scorer: self.prepared.spec.scorer.formula.name().to_string(),
+            aggregation: aggregation_of(&self.config),
             pdm_closed,
             trajectories,
         }
     }
 }
 
-/// Row 0 of a batch (PDM-Closed) and rows 1… (the vocabulary) as table metrics.
+/// Row 0 of a batch (PDM-Closed) and rows 1… (the vocabulary) as table sub-scores.
 fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
-    let column =
-        |value: &dyn Fn(usize) -> f64| -> (f64, Vec<f64>) { (value(0), (1..scores.score.len()).map(value).collect()) };
+    let column = |value: &dyn Fn(usize) -> f64| -> (f64, Vec<f64>) {
+        (value(0), (1..scores.proposals.len()).map(value).collect())
+    };
     let p = &scores.proposals;
     let (nc, nc_all) = column(&|i| p[i].no_at_fault_collisions);
     let (dac, dac_all) = column(&|i| p[i].drivable_area_compliance);
     let (ddc, ddc_all) = column(&|i| scores.driving_direction_compliance[i]);
     let (ttc, ttc_all) = column(&|i| p[i].time_to_collision_within_bound);
     let (comfort, comfort_all) = column(&|i| p[i].comfort);
-    let (product, product_all) = column(&|i| scores.multiplicative_product[i]);
     let (progress, progress_all) = column(&|i| p[i].progress_raw_m);
-    let (ep, ep_all) = column(&|i| scores.ego_progress[i]);
-    let (score, score_all) = column(&|i| scores.score[i]);
     (
         Metrics {
             no_at_fault_collisions: nc,
@@ -196,10 +196,7 @@ fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
             driving_direction_compliance: ddc,
             time_to_collision_within_bound: ttc,
             comfort,
-            multiplicative_product: product,
             progress_raw_m: progress,
-            ego_progress: ep,
-            score,
         },
         Metrics {
             no_at_fault_collisions: nc_all,
@@ -207,43 +204,16 @@ fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
             driving_direction_compliance: ddc_all,
             time_to_collision_within_bound: ttc_all,
             comfort: comfort_all,
-            multiplicative_product: product_all,
             progress_raw_m: progress_all,
-            ego_progress: ep_all,
-            score: score_all,
         },
     )
 }
 
-/// Re-derives a stored row's totals (multiplicative product, EP, score; PDM-Closed's too) under
-/// another aggregation, from its sub-scores: the batch is `[PDM-Closed, vocabulary…]` as scored.
+/// Gives a stored row another aggregation: its totals are derived from the sub-scores (the
+/// batch `[PDM-Closed, vocabulary…]` as scored), so only the aggregation and the formula's
+/// name change.
 pub fn rederive(row: &mut PdmScoreRow, config: &ScorerConfig, formula: Formula) {
-    let with_reference =
-        |closed: f64, values: &[f64]| std::iter::once(closed).chain(values.iter().copied()).collect::<Vec<_>>();
-    let (c, t) = (&row.pdm_closed, &row.trajectories);
-    let nc = with_reference(c.no_at_fault_collisions, &t.no_at_fault_collisions);
-    let dac = with_reference(c.drivable_area_compliance, &t.drivable_area_compliance);
-    let ddc = with_reference(c.driving_direction_compliance, &t.driving_direction_compliance);
-    let ttc = with_reference(c.time_to_collision_within_bound, &t.time_to_collision_within_bound);
-    let comfort = with_reference(c.comfort, &t.comfort);
-    let progress = with_reference(c.progress_raw_m, &t.progress_raw_m);
-    let totals = pdm::scorer::totals(
-        &pdm::scorer::SubScores {
-            no_at_fault_collisions: &nc,
-            drivable_area_compliance: &dac,
-            driving_direction_compliance: &ddc,
-            time_to_collision_within_bound: &ttc,
-            comfort: &comfort,
-            progress_raw_m: &progress,
-        },
-        config,
-    );
-    row.pdm_closed.multiplicative_product = totals.multiplicative[0];
-    row.pdm_closed.ego_progress = totals.ego_progress[0];
-    row.pdm_closed.score = totals.score[0];
-    row.trajectories.multiplicative_product = totals.multiplicative[1..].to_vec();
-    row.trajectories.ego_progress = totals.ego_progress[1..].to_vec();
-    row.trajectories.score = totals.score[1..].to_vec();
+    row.aggregation = aggregation_of(config);
     row.scorer = formula.name().to_string();
 }
 
@@ -255,6 +225,8 @@ fn feasible(rule: FeasibilityRule, min_score: f64, nc: f64, dac: f64, ddc: f64, 
 /// The step-2 verdict of a score row under a rule.
 pub fn verdict(row: &PdmScoreRow, rule: FeasibilityRule, min_score: f64) -> Step2VerdictRow {
     let t = &row.trajectories;
+    let totals = totals(row);
+    let (closed_score, scores) = (totals.score[0], &totals.score[1..]);
     let feasible_trajectories = (0..row.vocabulary_size())
         .filter(|&i| {
             feasible(
@@ -263,17 +235,17 @@ pub fn verdict(row: &PdmScoreRow, rule: FeasibilityRule, min_score: f64) -> Step
                 t.no_at_fault_collisions[i],
                 t.drivable_area_compliance[i],
                 t.driving_direction_compliance[i],
-                t.score[i],
+                scores[i],
             )
         })
         .count() as u32;
     let mut best = 0;
     let mut worst = 0;
-    for (i, &s) in t.score.iter().enumerate() {
-        if s > t.score[best] {
+    for (i, &s) in scores.iter().enumerate() {
+        if s > scores[best] {
             best = i;
         }
-        if s < t.score[worst] {
+        if s < scores[worst] {
             worst = i;
         }
     }
@@ -284,16 +256,16 @@ pub fn verdict(row: &PdmScoreRow, rule: FeasibilityRule, min_score: f64) -> Step
         rule: rule.name().to_string(),
         feasible_trajectories,
         best_index: best as u32,
-        best_score: t.score.get(best).copied().unwrap_or(0.0),
+        best_score: scores.get(best).copied().unwrap_or(0.0),
         worst_index: worst as u32,
-        worst_score: t.score.get(worst).copied().unwrap_or(0.0),
+        worst_score: scores.get(worst).copied().unwrap_or(0.0),
         pdm_closed_feasible: feasible(
             rule,
             min_score,
             c.no_at_fault_collisions,
             c.drivable_area_compliance,
             c.driving_direction_compliance,
-            c.score,
+            closed_score,
         ),
         kept: feasible_trajectories > 0,
     }

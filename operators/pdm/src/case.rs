@@ -197,6 +197,48 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
     })
 }
 
+/// A scene as a case document with its `inputs` only (NAVSIM v1.1, no outputs): the reverse of
+/// [`parse`], so that a scene of ours — a logged scene, a generated candidate — can be given to
+/// NAVSIM's own code (`tests/pdm_speed/navsim_timing.py`). `reference` is the PDM-Closed row
+/// every batch starts with (`pdm_closed.interpolated_states_41`, as in the bench scenes), so
+/// NAVSIM scores the same batch without running PDM-Closed. Numbers are written in their
+/// shortest round-trip form: parsing the document gives the scene back bit for bit.
+pub fn scene_document(name: &str, scene: &Scene, reference: &[State; NUM_STATES]) -> Value {
+    let ego = &scene.ego;
+    let polygons: Vec<Value> = scene
+        .map_polygons
+        .iter()
+        .map(|p| json!({"token": p.token, "type": p.layer.name(), "polygon": p.ring}))
+        .collect();
+    let agents: Vec<Value> = scene
+        .agents
+        .iter()
+        .map(|a| {
+            json!({"token": a.token, "type": a.object_type.name(), "length": a.length, "width": a.width,
+                   "height": a.height, "states": a.states})
+        })
+        .collect();
+    json!({
+        "name": name,
+        "navsim_version": "v1.1",
+        "inputs": {
+            "ego_initial_state": {
+                "x": ego[idx::X], "y": ego[idx::Y], "heading": ego[idx::HEADING],
+                "vx": ego[idx::VX], "vy": ego[idx::VY], "ax": ego[idx::AX], "ay": ego[idx::AY],
+                "steering_angle": ego[idx::STEERING_ANGLE], "steering_rate": ego[idx::STEERING_RATE],
+                "angular_velocity": ego[idx::ANGULAR_VELOCITY],
+                "angular_acceleration": ego[idx::ANGULAR_ACCELERATION], "time_us": scene.ego_time_us,
+            },
+            "map_polygons": polygons,
+            "route_lane_ids": scene.route_lane_ids,
+            "centerline_xyh": scene.centerline_xyh,
+            "speed_limit_mps": scene.speed_limit_mps,
+            "agents_2hz": agents,
+        },
+        "pdm_closed": {"interpolated_states_41": states_json(std::slice::from_ref(reference))[0]},
+    })
+}
+
 pub fn read(path: &std::path::Path) -> Result<Case, PdmError> {
     let text = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
     let document: Value =

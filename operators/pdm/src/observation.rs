@@ -20,18 +20,25 @@ pub enum ObjectType {
 }
 
 impl ObjectType {
+    /// nuPlan's `TrackedObjectType` names.
+    const NAMED: [(&'static str, ObjectType); 8] = [
+        ("VEHICLE", Self::Vehicle),
+        ("PEDESTRIAN", Self::Pedestrian),
+        ("BICYCLE", Self::Bicycle),
+        ("EGO", Self::Ego),
+        ("TRAFFIC_CONE", Self::TrafficCone),
+        ("BARRIER", Self::Barrier),
+        ("CZONE_SIGN", Self::CzoneSign),
+        ("GENERIC_OBJECT", Self::GenericObject),
+    ];
+
     pub fn parse(name: &str) -> Option<Self> {
-        Some(match name.to_ascii_uppercase().as_str() {
-            "VEHICLE" => Self::Vehicle,
-            "PEDESTRIAN" => Self::Pedestrian,
-            "BICYCLE" => Self::Bicycle,
-            "EGO" => Self::Ego,
-            "TRAFFIC_CONE" => Self::TrafficCone,
-            "BARRIER" => Self::Barrier,
-            "CZONE_SIGN" => Self::CzoneSign,
-            "GENERIC_OBJECT" => Self::GenericObject,
-            _ => return None,
-        })
+        let name = name.to_ascii_uppercase();
+        Self::NAMED.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::NAMED.iter().find(|(_, t)| *t == self).map_or("GENERIC_OBJECT", |(n, _)| n)
     }
 
     pub fn is_agent(self) -> bool {

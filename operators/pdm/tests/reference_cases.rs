@@ -39,3 +39,49 @@ fn every_reference_case_reproduces_in_both_modes() {
     }
     assert_eq!(versions.into_iter().collect::<Vec<_>>(), vec!["v1.0".to_string(), "v1.1".to_string()]);
 }
+
+/// NAVSIM v1.1's own scorer on real scenes (tests/pdm_cases/real: the logged Argoverse 2 scene of
+/// `pdm bench` and three generated intersection candidates, exported by `pdm bench --export` and
+/// scored by NAVSIM through tests/pdm_speed/navsim_timing.py): ours gives the same numbers.
+#[test]
+fn navsim_scores_of_real_scenes_reproduce() {
+    let mut files: Vec<_> = std::fs::read_dir(cases_dir().join("real")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert_eq!(files.len(), 4, "{files:?}");
+    for file in files {
+        let case = pdm::case::read(&file).unwrap();
+        assert!(case.scene.map_polygons.len() > 100 && case.proposals.len() == 32, "{}", file.display());
+        let report = check(&case, &[Normalisation::Batch]);
+        assert_eq!(report.differences.len(), 11, "{}: every batch metric compared", file.display());
+        for d in &report.differences {
+            assert!(d.ok(), "{}: {} differs by {:?} (tolerance {})", file.display(), d.key, d.max_abs, d.tolerance);
+        }
+    }
+}
+
+/// A scene written as a case document (what `pdm bench --export` gives NAVSIM's own code) reads
+/// back as the same scene, bit for bit, and scores the same.
+#[test]
+fn a_scene_written_as_a_case_document_reads_back_unchanged() {
+    for file in all_cases().iter().filter(|f| f.to_string_lossy().contains("v1.1")) {
+        let case = pdm::case::read(file).unwrap();
+        let closed = pdm::pdm_closed::plan(&case.scene, &Default::default());
+        let document = pdm::case::scene_document(&case.name, &case.scene, &closed.states_41);
+        let text = serde_json::to_string(&document).unwrap();
+        let again = pdm::case::parse(serde_json::from_str(&text).unwrap()).unwrap();
+        let (a, b) = (&case.scene, &again.scene);
+        assert_eq!(a.ego.map(f64::to_bits), b.ego.map(f64::to_bits), "{}", file.display());
+        assert_eq!((a.ego_time_us, &a.route_lane_ids, &a.agents), (b.ego_time_us, &b.route_lane_ids, &b.agents));
+        assert_eq!(a.centerline_xyh, b.centerline_xyh);
+        assert_eq!(a.speed_limit_mps, b.speed_limit_mps);
+        assert_eq!(a.map_polygons.len(), b.map_polygons.len());
+        for (p, q) in a.map_polygons.iter().zip(&b.map_polygons) {
+            assert_eq!((&p.token, p.layer, &p.ring), (&q.token, q.layer, &q.ring));
+        }
+        assert_eq!(pdm::case::scene_document(&again.name, b, &closed.states_41), document);
+        let reference: Vec<Vec<f64>> =
+            serde_json::from_value(document["pdm_closed"]["interpolated_states_41"].clone()).unwrap();
+        assert_eq!(reference.len(), 41);
+        assert!(reference.iter().zip(&closed.states_41).all(|(r, s)| r.as_slice() == s.as_slice()));
+    }
+}

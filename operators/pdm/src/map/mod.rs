@@ -25,17 +25,25 @@ pub enum Layer {
 }
 
 impl Layer {
+    /// nuPlan's `SemanticMapLayer` names of the layers scoring knows.
+    const NAMED: [(&'static str, Layer); 7] = [
+        ("LANE", Self::Lane),
+        ("LANE_CONNECTOR", Self::LaneConnector),
+        ("ROADBLOCK", Self::Roadblock),
+        ("ROADBLOCK_CONNECTOR", Self::RoadblockConnector),
+        ("INTERSECTION", Self::Intersection),
+        ("DRIVABLE_AREA", Self::DrivableArea),
+        ("CARPARK_AREA", Self::CarparkArea),
+    ];
+
     pub fn parse(name: &str) -> Self {
-        match name.to_ascii_uppercase().as_str() {
-            "LANE" => Self::Lane,
-            "LANE_CONNECTOR" => Self::LaneConnector,
-            "ROADBLOCK" => Self::Roadblock,
-            "ROADBLOCK_CONNECTOR" => Self::RoadblockConnector,
-            "INTERSECTION" => Self::Intersection,
-            "DRIVABLE_AREA" => Self::DrivableArea,
-            "CARPARK_AREA" => Self::CarparkArea,
-            _ => Self::Other,
-        }
+        let name = name.to_ascii_uppercase();
+        Self::NAMED.iter().find(|(n, _)| *n == name).map_or(Self::Other, |(_, layer)| *layer)
+    }
+
+    /// The nuPlan name (`WALKWAYS` for every other layer: one scoring never counts).
+    pub fn name(self) -> &'static str {
+        Self::NAMED.iter().find(|(_, layer)| *layer == self).map_or("WALKWAYS", |(n, _)| n)
     }
 
     /// Layers whose union is the drivable area for DAC.
