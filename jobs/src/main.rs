@@ -11,6 +11,7 @@ mod llm;
 mod pipeline;
 mod provenance;
 mod rescore;
+mod review;
 mod summary;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +24,7 @@ use clap::{Parser, Subcommand};
 ///   collisiongen run jobs/specs/demo.toml        the whole job: D_C and D_R in out/demo-run
 ///   collisiongen inspect out/demo-run            what the run wrote
 ///   collisiongen render out/demo-run --scenario ID --to out/pictures
+///   collisiongen review out/demo-run             accept / reject the kept scenarios in a browser
 ///
 /// Output locations may be a folder, file:///abs/path or s3://bucket/prefix (S3 credentials and
 /// endpoint from AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY, AWS_REGION, AWS_ENDPOINT).
@@ -57,6 +59,7 @@ enum Command {
     Fit(commands::fit::FitArgs),
     Bench(commands::bench::BenchArgs),
     Rescore(rescore::RescoreArgs),
+    Review(review::ReviewArgs),
     Cluster(commands::cluster_run::ClusterArgs),
 }
 
@@ -122,6 +125,7 @@ fn main() {
         Command::Fit(args) => commands::fit::run(args),
         Command::Bench(args) => commands::bench::run(args),
         Command::Rescore(args) => rescore::run(args),
+        Command::Review(args) => review::run(args),
         Command::Cluster(args) => commands::cluster_run::run(args),
     };
     if let Err(error) = result {

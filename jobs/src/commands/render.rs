@@ -173,6 +173,30 @@ fn scenario_overlays(output: &schemas::Output, id: &str) -> Result<(SceneRow, us
     let mut scene = scene;
     scene.ego_index = ego as i32;
     let vocabulary = output.read_table::<VocabularyRow>()?;
+    println!(
+        "{id} ({}): {} of {} trajectories satisfy {}; best #{} PDM score {:.3}, worst #{} {:.3}",
+        verdict.dataset,
+        verdict.feasible_trajectories,
+        vocabulary.len(),
+        verdict.rule,
+        verdict.best_index,
+        verdict.best_score,
+        verdict.worst_index,
+        verdict.worst_score
+    );
+    let overlays = trajectory_overlays(&scene, ego, step, verdict, &vocabulary);
+    Ok((scene, step, overlays))
+}
+
+/// The nominal ego path (logged or decoded) and the best and worst vocabulary trajectories of a
+/// scored scenario, from the ego's pose at `step` (ego frame → map frame), in the map frame.
+pub fn trajectory_overlays(
+    scene: &SceneRow,
+    ego: usize,
+    step: usize,
+    verdict: &schemas::Step2VerdictRow,
+    vocabulary: &[schemas::VocabularyRow],
+) -> Vec<Overlay> {
     let track = &scene.tracks[ego];
     let r = pdm::state::Vehicle::PACIFICA.rear_axle_to_center();
     let (x0, y0, h0) = (track.x[step], track.y[step], track.heading[step]);
@@ -189,18 +213,7 @@ fn scenario_overlays(output: &schemas::Output, id: &str) -> Result<(SceneRow, us
         .filter(|k| track.valid[*k])
         .map(|k| [track.x[k], track.y[k]])
         .collect();
-    println!(
-        "{id} ({}): {} of {} trajectories satisfy {}; best #{} PDM score {:.3}, worst #{} {:.3}",
-        verdict.dataset,
-        verdict.feasible_trajectories,
-        vocabulary.len(),
-        verdict.rule,
-        verdict.best_index,
-        verdict.best_score,
-        verdict.worst_index,
-        verdict.worst_score
-    );
-    let overlays = vec![
+    vec![
         Overlay { points: nominal, color: Rgba::rgb(60, 60, 60), label: Some("nominal ego path".into()) },
         Overlay {
             points: to_map(verdict.best_index),
@@ -212,8 +225,7 @@ fn scenario_overlays(output: &schemas::Output, id: &str) -> Result<(SceneRow, us
             color: Rgba::rgb(214, 39, 40),
             label: Some(format!("worst #{}: PDM score {:.3}", verdict.worst_index, verdict.worst_score)),
         },
-    ];
-    Ok((scene, step, overlays))
+    ]
 }
 
 /// A candidate's first frame beside its striker's first contact (from its step-1 measures:

@@ -362,12 +362,19 @@ pub fn execute(
                             let spec = &split.prepared.spec;
                             let merged_ledger = Mutex::new(std::mem::take(&mut ledger));
                             if merged_ledger.lock().expect("ledger lock").fatal.is_none() && spec.run.scores() {
-                                let rows = split_datasets(
+                                let mut rows = split_datasets(
                                     &members,
                                     spec.seed,
                                     spec.split.collision_test_fraction,
                                     spec.split.regular_test_fraction,
                                 );
+                                // A run resumed after a review keeps the reviewers' rejections out.
+                                match crate::review::decisions::rejected(&split.output) {
+                                    Ok(rejected) => rows.retain(|d| !rejected.contains(&d.scenario_id)),
+                                    Err(e) => {
+                                        merged_ledger.lock().expect("ledger lock").fatal.get_or_insert(e.to_string());
+                                    }
+                                }
                                 if let Err(e) = commit::<DatasetRow>(
                                     &split.output,
                                     &merged_ledger,

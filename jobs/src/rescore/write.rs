@@ -143,8 +143,19 @@ pub fn version(
         .into_iter()
         .map(|(scenario_id, (dataset, origin))| Member { scenario_id, dataset, origin, kept: true })
         .collect();
-    let datasets =
+    let mut datasets =
         split_datasets(&members, spec.seed, spec.split.collision_test_fraction, spec.split.regular_test_fraction);
+    // Reviewers' rejections leave after the split, so that every other member keeps its split.
+    let rejected = crate::review::decisions::rejected(output)?;
+    let before = datasets.len();
+    datasets.retain(|d| !rejected.contains(&d.scenario_id));
+    if before > datasets.len() {
+        let left_out = before - datasets.len();
+        println!(
+            "reviews: {left_out} rejected {} left out of datasets",
+            if left_out == 1 { "member" } else { "members" }
+        );
+    }
     let old_datasets: BTreeMap<String, String> =
         output.read_table::<DatasetRow>()?.into_iter().map(|d| (d.scenario_id, d.split)).collect();
     parts.put(output, None, &content_key(&datasets), &datasets)?;

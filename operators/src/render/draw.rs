@@ -317,6 +317,96 @@ pub fn draw_collision(
     first.beside(at_impact)
 }
 
+/// A scene as an animation: one fixed view for every step, so the reader watches the agents move
+/// rather than the camera; the map and the overlays drawn once as the background; per step the
+/// boxes with half a second of fading history, the time, and from the first contact on its mark.
+/// Frame pictures have a transparent background: each is drawn over the background.
+#[derive(Debug, Clone)]
+pub struct Animation {
+    pub background: Picture,
+    pub frames: Vec<Picture>,
+    /// Index in `frames` of the first contact, if there is one.
+    pub impact_frame: Option<usize>,
+    /// Seconds between frames.
+    pub dt_s: f64,
+}
+
+impl Animation {
+    /// The background with frame `index` drawn over it, as one picture (a still, a thumbnail).
+    pub fn still(&self, index: usize) -> Picture {
+        let mut picture = self.background.clone();
+        if let Some(frame) = self.frames.get(index) {
+            picture.items.extend(frame.items.iter().cloned());
+        }
+        picture
+    }
+}
+
+/// The animation of `steps` steps of a scene from `start` (the scene's ego track is red).
+pub fn animate_scene(
+    scene: &SceneRow,
+    layers: &MapLayers,
+    start: usize,
+    steps: usize,
+    frame: Frame,
+    overlays: &[Overlay],
+    impact: Option<&Impact>,
+) -> Animation {
+    let last = (start + steps).min(scene.num_steps as usize).max(start + 1);
+    // The view holds every valid box of the animated steps, with a margin.
+    let (mut min, mut max) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for track in &scene.tracks {
+        for k in start..last.min(track.valid.len()) {
+            if track.valid[k] {
+                min = [min[0].min(track.x[k]), min[1].min(track.y[k])];
+                max = [max[0].max(track.x[k]), max[1].max(track.y[k])];
+            }
+        }
+    }
+    let centre = if min[0] <= max[0] { [(min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0] } else { [0.0, 0.0] };
+    let half = ((max[0] - min[0]).max(max[1] - min[1]) / 2.0 + 8.0).max(frame.half_extent_m * 0.5);
+    let view = view_around(centre, Frame { half_extent_m: half, ..frame });
+    let mut background = Picture::new(view);
+    let identity = |p: Point2| p;
+    add_map(&mut background, layers, &identity, true);
+    for overlay in overlays {
+        background.push(Item::Polyline { points: overlay.points.clone(), color: overlay.color, width: 2.5 });
+    }
+    add_scale_bar(&mut background);
+    let every = (0.1 / scene.dt_s.max(1e-3)).round().max(1.0) as usize;
+    let history = (0.5 / scene.dt_s.max(1e-3)).round() as usize;
+    let ego_index = scene.ego_index.max(0) as usize;
+    let frames = (start..last)
+        .map(|step| {
+            let mut picture = Picture::new(view);
+            picture.background = Rgba(255, 255, 255, 0);
+            for (_, track) in scene.tracks.iter().enumerate().filter(|(i, _)| *i != ego_index) {
+                add_track(&mut picture, track, track_color(track, false), step, history, every);
+            }
+            if let Some(ego) = scene.tracks.get(ego_index) {
+                add_track(&mut picture, ego, EGO_RED, step, history, every);
+            }
+            let t = (step - start) as f64 * scene.dt_s;
+            let mut title = vec![format!("t = {t:.1} s")];
+            if let Some(impact) = impact.filter(|i| step >= i.step) {
+                let p = impact.point;
+                for (dx, dy) in [(1.2, 1.2), (1.2, -1.2)] {
+                    picture.push(Item::Polyline {
+                        points: vec![[p[0] - dx, p[1] - dy], [p[0] + dx, p[1] + dy]],
+                        color: Rgba::rgb(0, 0, 0),
+                        width: 3.0,
+                    });
+                }
+                title.push(impact.label.clone());
+            }
+            add_title(&mut picture, &title);
+            picture
+        })
+        .collect();
+    let impact_frame = impact.and_then(|i| i.step.checked_sub(start)).filter(|i| *i < last - start);
+    Animation { background, frames, impact_frame, dt_s: scene.dt_s }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -205,7 +205,9 @@ impl Picture {
     fn panel_svg(&self, svg: &mut String, x: u32) {
         let (w, h) = (self.view.width, self.view.height);
         let _ = writeln!(svg, r#"<svg x="{x}" y="0" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"#);
-        let _ = writeln!(svg, r#"<rect width="{w}" height="{h}" fill="{}"/>"#, self.background.hex());
+        if self.background.3 > 0 {
+            let _ = writeln!(svg, r#"<rect width="{w}" height="{h}" fill="{}"/>"#, self.background.hex());
+        }
         let points = |pts: &[Point2]| {
             pts.iter()
                 .map(|p| {
