@@ -93,11 +93,45 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
     let drawn = ok(&["render", out.to_str().unwrap(), "--scenario", &kept, "--to", picture.to_str().unwrap()]);
     assert!(drawn.contains("best #") && drawn.contains("worst #"), "{drawn}");
     assert_eq!(&std::fs::read(picture.with_extension("png")).unwrap()[1..4], b"PNG");
+    the_animation_has_a_frame_per_step_and_is_deterministic(&out, &kept, dir.path());
 
     let inspected = ok(&["inspect", out.to_str().unwrap()]);
     for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {
         assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
     }
+}
+
+/// `render --animate`: an APNG with one frame per step of the scenario (its `num_steps`), the
+/// same bytes when drawn twice, and an HTML player holding the same frames.
+fn the_animation_has_a_frame_per_step_and_is_deterministic(out: &std::path::Path, id: &str, dir: &std::path::Path) {
+    let output = schemas::Output::open_text(out.to_str().unwrap()).unwrap();
+    let candidate = output.read_table::<schemas::CandidateRow>().unwrap().into_iter().find(|c| c.scenario_id == id);
+    let steps = candidate.expect("a kept collision candidate").num_steps as usize;
+    let draw = |name: &str| {
+        let path = dir.join(name);
+        let printed =
+            ok(&["render", out.to_str().unwrap(), "--scenario", id, "--animate", "--to", path.to_str().unwrap()]);
+        assert!(printed.contains(&format!("({steps} frames, first contact at frame")), "{printed}");
+        (
+            std::fs::read(path.with_extension("png")).unwrap(),
+            std::fs::read_to_string(path.with_extension("html")).unwrap(),
+        )
+    };
+    let (apng, html) = draw("animated");
+    // Walk the PNG chunks: acTL says how many frames, each frame has its fcTL.
+    let (mut at, mut frame_controls, mut declared) = (8, 0, None);
+    while at + 8 <= apng.len() {
+        let length = u32::from_be_bytes(apng[at..at + 4].try_into().unwrap()) as usize;
+        let kind = &apng[at + 4..at + 8];
+        if kind == b"acTL" {
+            declared = Some(u32::from_be_bytes(apng[at + 8..at + 12].try_into().unwrap()) as usize);
+        }
+        frame_controls += usize::from(kind == b"fcTL");
+        at += 12 + length;
+    }
+    assert_eq!((declared, frame_controls), (Some(steps), steps), "one APNG frame per step");
+    assert_eq!(html.matches("<svg xmlns").count(), steps + 1, "the player: a background and a frame per step");
+    assert_eq!(draw("again"), (apng, html), "drawing is deterministic");
 }
 
 /// Every total `pdm_totals` derives in DuckDB, as IEEE bits, against `operators::score_totals`

@@ -21,6 +21,7 @@ use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, RegionRow, SceneRow};
 ///   collisiongen render out/demo --map commonroad:USA_Lanker-1_11_T-1 --kind intersection
 ///   collisiongen render out/demo --all --to out/demo/pictures
 ///   collisiongen render out/demo-run --scenario 0123456789abcdef
+///   collisiongen render out/demo-run --scenario 0123456789abcdef --animate --to out/crash
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct RenderArgs {
@@ -39,6 +40,11 @@ pub struct RenderArgs {
     /// marked.
     #[arg(long, conflicts_with_all = ["scene", "region", "map", "all"])]
     pub scenario: Option<String>,
+    /// With --scenario: the whole 5 s instead of a still, in one fixed view with the first
+    /// contact marked (and held for a second): PATH.png (an animated PNG, one frame per step)
+    /// and PATH.html (a self-contained player). The review app draws the same frames.
+    #[arg(long, requires = "scenario")]
+    pub animate: bool,
     /// Step of the scene to draw (default: its middle).
     #[arg(long, requires = "scene")]
     pub step: Option<usize>,
@@ -268,6 +274,27 @@ pub fn save(picture: &Picture, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Writes PATH.png (APNG) and PATH.html of a scored scenario's animation.
+fn save_animation(output: &schemas::Output, id: &str, size_px: u32, path: &Path) -> Result<()> {
+    let catalog = crate::review::catalog::Catalog::load(output)?;
+    let entry = catalog.entries.iter().find(|e| e.scenario_id == id).with_context(|| {
+        format!("no scenario `{id}` in {}; `collisiongen inspect` lists what the run holds", output.location())
+    })?;
+    let animation =
+        catalog.animation(entry, size_px).with_context(|| format!("scenario `{id}` has no scene to draw"))?;
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let (png, html) = (path.with_extension("png"), path.with_extension("html"));
+    std::fs::write(&png, animation.to_apng()?).with_context(|| format!("writing {}", png.display()))?;
+    let title =
+        format!("{id}: {} ({}), {:.1} s", entry.dataset, entry.origin, animation.frames.len() as f64 * animation.dt_s);
+    std::fs::write(&html, animation.to_html(&title)).with_context(|| format!("writing {}", html.display()))?;
+    let impact = animation.impact_frame.map_or("no contact".to_string(), |i| format!("first contact at frame {i}"));
+    println!("wrote {} ({} frames, {impact}) and {}", png.display(), animation.frames.len(), html.display());
+    Ok(())
+}
+
 pub fn run(args: RenderArgs) -> Result<()> {
     let output = schemas::Output::open_text(&args.out)?;
     let tables = Tables { lanes: output.read_table()?, areas: output.read_table()?, crosswalks: output.read_table()? };
@@ -291,6 +318,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let default_path = |name: &str| args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(name)));
 
+    if let (Some(id), true) = (&args.scenario, args.animate) {
+        return save_animation(&output, id, args.size, &default_path(id));
+    }
     if let Some(id) = &args.scenario {
         let (scene, step, overlays) = scenario_overlays(&output, id)?;
         let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);

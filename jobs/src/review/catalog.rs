@@ -4,7 +4,8 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Context, Result};
-use operators::render::draw::{Animation, Frame, Impact, MapLayers, animate_scene};
+use operators::render::animation::Animation;
+use operators::render::draw::{Frame, Impact, MapLayers, animate_scene};
 use schemas::{
     CandidateRow, CrosswalkRow, DatasetRow, DrivableAreaRow, LaneRow, Output, RegionRow, RegularSampleRow, SceneRow,
     Step1MeasureRow, Step1VerdictRow, Step2VerdictRow, VocabularyRow,
@@ -246,7 +247,7 @@ impl Catalog {
                     step,
                     point: pose.to_global(measured),
                     label: format!(
-                        "first contact: {} (intended {})",
+                        "contact: {}, intended {}",
                         m.impact_side.as_deref().unwrap_or("?"),
                         candidate.intended_side.as_deref().unwrap_or("none")
                     ),

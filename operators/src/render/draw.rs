@@ -2,6 +2,7 @@
 
 use schemas::{CrosswalkRow, DrivableAreaRow, LaneRow, Point2, RegionRow, SceneRow, TrackRow};
 
+use super::animation::Animation;
 use super::{Item, Picture, Rgba, View};
 use crate::geom::{Pose2, box_corners};
 use crate::ingest::object_types;
@@ -315,31 +316,6 @@ pub fn draw_collision(
     // Below the two title lines of the scene picture.
     at_impact.push(Item::Text { x: 12.0, y: 64.0, text: impact.label.clone(), size: 14.0, color: TEXT });
     first.beside(at_impact)
-}
-
-/// A scene as an animation: one fixed view for every step, so the reader watches the agents move
-/// rather than the camera; the map and the overlays drawn once as the background; per step the
-/// boxes with half a second of fading history, the time, and from the first contact on its mark.
-/// Frame pictures have a transparent background: each is drawn over the background.
-#[derive(Debug, Clone)]
-pub struct Animation {
-    pub background: Picture,
-    pub frames: Vec<Picture>,
-    /// Index in `frames` of the first contact, if there is one.
-    pub impact_frame: Option<usize>,
-    /// Seconds between frames.
-    pub dt_s: f64,
-}
-
-impl Animation {
-    /// The background with frame `index` drawn over it, as one picture (a still, a thumbnail).
-    pub fn still(&self, index: usize) -> Picture {
-        let mut picture = self.background.clone();
-        if let Some(frame) = self.frames.get(index) {
-            picture.items.extend(frame.items.iter().cloned());
-        }
-        picture
-    }
 }
 
 /// The animation of `steps` steps of a scene from `start` (the scene's ego track is red).

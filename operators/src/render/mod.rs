@@ -6,6 +6,7 @@
 //! direction arrows, boxes over time with fading history (ego red, others blue, as in the
 //! paper's figures) and a scale bar.
 
+pub mod animation;
 pub mod draw;
 pub mod font;
 
@@ -128,6 +129,19 @@ impl Picture {
             pixmap = whole;
         }
         pixmap.encode_png().map_err(|e| RenderError::Png(e.to_string()))
+    }
+
+    /// This picture's own panel as straight (not premultiplied) RGBA bytes, row by row.
+    pub fn to_rgba(&self) -> Result<Vec<u8>, RenderError> {
+        let pixmap = self.panel_pixmap()?;
+        Ok(pixmap
+            .pixels()
+            .iter()
+            .flat_map(|p| {
+                let c = p.demultiply();
+                [c.red(), c.green(), c.blue(), c.alpha()]
+            })
+            .collect())
     }
 
     /// This panel alone, rasterised.
