@@ -1,81 +1,145 @@
-//! A 5×7 bitmap font for labels in PNG pictures (tiny-skia draws no text, and a picture must
-//! not depend on fonts installed on the machine). Lower case is drawn as upper case; characters
-//! without a glyph are drawn as a blank.
+//! Text for PNG pictures in a real typeface: DejaVu Sans, embedded in the binary (its licence
+//! is `LICENSE-DejaVu.txt` beside it) so that a picture never depends on the fonts of the
+//! machine; glyph outlines rasterised with ab_glyph and blended into tiny-skia's pixmap with
+//! their coverage (tiny-skia draws no text). SVG pictures name the same family and let the
+//! viewer draw it.
 
-use tiny_skia::{Paint, Pixmap, Rect, Transform};
+use std::sync::LazyLock;
+
+use ab_glyph::{Font, FontRef, GlyphId, PxScale, ScaleFont, point};
+use tiny_skia::{Pixmap, PremultipliedColorU8};
 
 use super::Rgba;
 
-/// Rows top to bottom; bit 4 is the leftmost column.
-fn glyph(c: char) -> [u8; 7] {
-    match c.to_ascii_uppercase() {
-        '0' => [0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E],
-        '1' => [0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        '2' => [0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F],
-        '3' => [0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E],
-        '4' => [0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02],
-        '5' => [0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E],
-        '6' => [0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E],
-        '7' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08],
-        '8' => [0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E],
-        '9' => [0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C],
-        'A' => [0x0E, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'B' => [0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E],
-        'C' => [0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E],
-        'D' => [0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C],
-        'E' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F],
-        'F' => [0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10],
-        'G' => [0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F],
-        'H' => [0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11],
-        'I' => [0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E],
-        'J' => [0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C],
-        'K' => [0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11],
-        'L' => [0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F],
-        'M' => [0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11],
-        'N' => [0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11],
-        'O' => [0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'P' => [0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10],
-        'Q' => [0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D],
-        'R' => [0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11],
-        'S' => [0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E],
-        'T' => [0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04],
-        'U' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E],
-        'V' => [0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04],
-        'W' => [0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A],
-        'X' => [0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11],
-        'Y' => [0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04],
-        'Z' => [0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F],
-        '.' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C],
-        ',' => [0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08],
-        ':' => [0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00],
-        '-' => [0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00],
-        '_' => [0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F],
-        '=' => [0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00],
-        '/' => [0x01, 0x01, 0x02, 0x04, 0x08, 0x10, 0x10],
-        '(' => [0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02],
-        ')' => [0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08],
-        '%' => [0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03],
-        '+' => [0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00],
-        _ => [0; 7],
+static FONT: LazyLock<FontRef<'static>> = LazyLock::new(|| {
+    FontRef::try_from_slice(include_bytes!("DejaVuSans.ttf")).expect("the embedded DejaVu Sans parses")
+});
+
+/// The family SVG pictures ask for (with generic fallbacks).
+pub const SVG_FAMILY: &str = "DejaVu Sans, Verdana, sans-serif";
+
+/// Pixel scale for a text size: `size` is the em height, as in SVG's `font-size`.
+fn scale(size: f32) -> PxScale {
+    PxScale::from(size.max(1.0))
+}
+
+/// How wide `text` is at `size`, pixels (for placing, centring and wrapping labels).
+pub fn text_width(text: &str, size: f32) -> f32 {
+    let font = FONT.as_scaled(scale(size));
+    let mut width = 0.0;
+    let mut previous: Option<GlyphId> = None;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = previous {
+            width += font.kern(p, id);
+        }
+        width += font.h_advance(id);
+        previous = Some(id);
+    }
+    width
+}
+
+/// `text` broken into lines no wider than `max_width` at `size`: after spaces, underscores and
+/// colons where it can, inside a word where a word alone is too wide. Nothing is dropped.
+pub fn wrap(text: &str, size: f32, max_width: f32) -> Vec<String> {
+    // Pieces that end at a break opportunity, the separator kept with the piece before it.
+    let mut pieces: Vec<String> = Vec::new();
+    let mut piece = String::new();
+    for c in text.chars() {
+        piece.push(c);
+        if matches!(c, ' ' | '_' | ':') {
+            pieces.push(std::mem::take(&mut piece));
+        }
+    }
+    if !piece.is_empty() {
+        pieces.push(piece);
+    }
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for piece in pieces {
+        if !line.is_empty() && text_width(&format!("{line}{piece}"), size) > max_width {
+            lines.push(std::mem::take(&mut line).trim_end().to_string());
+        }
+        for c in piece.chars() {
+            if !line.is_empty() && text_width(&format!("{line}{c}"), size) > max_width {
+                lines.push(std::mem::take(&mut line));
+            }
+            line.push(c);
+        }
+    }
+    if !line.trim().is_empty() {
+        lines.push(line.trim_end().to_string());
+    }
+    lines
+}
+
+/// Draws `text` with its baseline starting at pixel (`x`, `y`); `size` is the em height.
+pub fn draw_text(pixmap: &mut Pixmap, x: f32, y: f32, text: &str, size: f32, color: Rgba) {
+    let font = FONT.as_scaled(scale(size));
+    let (width, height) = (pixmap.width() as i32, pixmap.height() as i32);
+    let pixels = pixmap.pixels_mut();
+    let mut caret = x;
+    let mut previous: Option<GlyphId> = None;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = previous {
+            caret += font.kern(p, id);
+        }
+        let glyph = id.with_scale_and_position(scale(size), point(caret, y));
+        caret += font.h_advance(id);
+        previous = Some(id);
+        let Some(outline) = FONT.outline_glyph(glyph) else { continue };
+        let bounds = outline.px_bounds();
+        outline.draw(|gx, gy, coverage| {
+            let (px, py) = (bounds.min.x as i32 + gx as i32, bounds.min.y as i32 + gy as i32);
+            if px < 0 || py < 0 || px >= width || py >= height {
+                return;
+            }
+            let pixel = &mut pixels[(py * width + px) as usize];
+            *pixel = blend_over(*pixel, color, coverage.clamp(0.0, 1.0));
+        });
     }
 }
 
-/// Draws `text` with its lower-left corner at pixel (`x`, `y`); `size` is the glyph height.
-pub fn draw_text(pixmap: &mut Pixmap, x: f32, y: f32, text: &str, size: f32, color: Rgba) {
-    let cell = (size / 7.0).max(1.0);
-    let mut paint = Paint::default();
-    paint.set_color_rgba8(color.0, color.1, color.2, color.3);
-    let top = y - 7.0 * cell;
-    for (i, c) in text.chars().enumerate() {
-        let left = x + i as f32 * 6.0 * cell;
-        for (row, bits) in glyph(c).iter().enumerate() {
-            for col in 0..5 {
-                if bits & (0x10 >> col) != 0
-                    && let Some(rect) = Rect::from_xywh(left + col as f32 * cell, top + row as f32 * cell, cell, cell)
-                {
-                    pixmap.fill_rect(rect, &paint, Transform::identity(), None);
-                }
-            }
+/// `color` at `coverage` over a premultiplied pixel (source-over).
+fn blend_over(below: PremultipliedColorU8, color: Rgba, coverage: f32) -> PremultipliedColorU8 {
+    let alpha = color.3 as f32 / 255.0 * coverage;
+    let keep = 1.0 - alpha;
+    let channel = |src: u8, dst: u8| (src as f32 * alpha + dst as f32 * keep).round().clamp(0.0, 255.0) as u8;
+    let a = (alpha * 255.0 + below.alpha() as f32 * keep).round().clamp(0.0, 255.0) as u8;
+    let (r, g, b) = (channel(color.0, below.red()), channel(color.1, below.green()), channel(color.2, below.blue()));
+    // Premultiplied channels never exceed alpha; rounding could, by one.
+    PremultipliedColorU8::from_rgba(r.min(a), g.min(a), b.min(a), a).expect("channels within alpha")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_is_drawn_in_mixed_case_with_proportional_widths() {
+        assert!(text_width("iiii", 14.0) < text_width("WWWW", 14.0));
+        assert!(text_width("Regular distillation", 14.0) > text_width("Regular", 14.0));
+        let mut pixmap = Pixmap::new(200, 40).unwrap();
+        pixmap.fill(tiny_skia::Color::WHITE);
+        draw_text(&mut pixmap, 4.0, 28.0, "Ag", 20.0, Rgba::rgb(0, 0, 0));
+        let dark = pixmap.pixels().iter().filter(|p| p.red() < 128).count();
+        assert!(dark > 40, "{dark} dark pixels");
+        // Nothing is drawn outside the pixmap, and a second drawing gives the same pixels.
+        let mut again = Pixmap::new(200, 40).unwrap();
+        again.fill(tiny_skia::Color::WHITE);
+        draw_text(&mut again, 4.0, 28.0, "Ag", 20.0, Rgba::rgb(0, 0, 0));
+        assert_eq!(pixmap.data(), again.data());
+        draw_text(&mut again, -50.0, 5.0, "clipped at every edge", 30.0, Rgba::rgb(0, 0, 0));
+    }
+
+    #[test]
+    fn wrapping_keeps_every_character_and_fits_the_width() {
+        for text in ["regular_distillation_only", "learned:safefusion random 10:1", "a", "averyveryverylongwordwithoutbreaks"] {
+            let lines = wrap(text, 12.0, 90.0);
+            assert_eq!(lines.concat().replace(' ', ""), text.replace(' ', ""), "{text}: {lines:?}");
+            assert!(lines.iter().all(|l| text_width(l, 12.0) <= 90.0 || l.chars().count() == 1), "{lines:?}");
         }
+        assert_eq!(wrap("regular_distillation", 12.0, 400.0), vec!["regular_distillation"]);
     }
 }

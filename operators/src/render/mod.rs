@@ -267,7 +267,8 @@ impl Picture {
                     let escaped = text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
                     let _ = writeln!(
                         svg,
-                        r#"<text x="{x:.1}" y="{y:.1}" font-family="sans-serif" font-size="{size}" fill="{}">{escaped}</text>"#,
+                        r#"<text x="{x:.1}" y="{y:.1}" font-family="{}" font-size="{size}" fill="{}">{escaped}</text>"#,
+                        font::SVG_FAMILY,
                         color.hex()
                     );
                 }

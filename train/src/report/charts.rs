@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use operators::render::Rgba;
-use operators::render::font::draw_text;
+use operators::render::font::{draw_text, wrap};
 use tiny_skia::{Paint, Pixmap, Rect, Transform};
 
 use super::Summary;
@@ -44,8 +44,10 @@ pub fn bar_chart(metric: &str, collision: &[Summary], regular: &[Summary], m: us
             }
             draw_text(&mut pixmap, x + 2.0, bottom - h - 4.0, &format!("{v:.2}"), 10.0, ink);
         }
-        let label: String = planner.trim_start_matches("learned:").chars().take(18).collect();
-        draw_text(&mut pixmap, x0, bottom + 22.0, &label, 10.0, ink);
+        // The whole name, as the tables give it, on as many lines as it needs under its bars.
+        for (line, text) in wrap(planner.trim_start_matches("learned:"), 12.0, 150.0).iter().enumerate() {
+            draw_text(&mut pixmap, x0, bottom + 20.0 + 15.0 * line as f32, text, 12.0, ink);
+        }
     }
     pixmap.encode_png().map_err(|e| anyhow::anyhow!("encoding the chart: {e}"))
 }
