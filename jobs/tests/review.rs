@@ -164,6 +164,9 @@ fn a_reviewer_filters_plays_rejects_by_keyboard_and_rescore_drops_the_member() {
     let mut expected = members_before.clone();
     expected.remove(&id);
     assert_eq!(datasets(&out), expected);
+    // Running the job again (a resume) cannot undo the review.
+    small_run(&spec, &out, "2", &[]);
+    assert_eq!(datasets(&out), expected, "a resumed run keeps the rejection out of datasets");
 
     // The static export: the gallery and the exported pages, read-only.
     let export = dir.path().join("gallery");

@@ -135,7 +135,9 @@ mod tests {
 
     #[test]
     fn wrapping_keeps_every_character_and_fits_the_width() {
-        for text in ["regular_distillation_only", "learned:safefusion random 10:1", "a", "averyveryverylongwordwithoutbreaks"] {
+        for text in
+            ["regular_distillation_only", "learned:safefusion random 10:1", "a", "averyveryverylongwordwithoutbreaks"]
+        {
             let lines = wrap(text, 12.0, 90.0);
             assert_eq!(lines.concat().replace(' ', ""), text.replace(' ', ""), "{text}: {lines:?}");
             assert!(lines.iter().all(|l| text_width(l, 12.0) <= 90.0 || l.chars().count() == 1), "{lines:?}");
