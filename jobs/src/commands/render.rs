@@ -246,17 +246,12 @@ pub fn collision_picture(
     let scene = operators::pdm_scene::candidate_scene(candidate);
     let impact = candidate.striker_index.and_then(|s| contacts.get(s as usize)).and_then(|(step, point)| {
         let (step, local) = ((*step)?, (*point)?);
-        let ego = &candidate.tracks[0];
-        let pose = operators::geom::Pose2::new(ego.x[step], ego.y[step], ego.heading[step]);
-        Some(operators::render::draw::Impact {
-            step,
-            point: pose.to_global(local),
-            label: format!(
-                "first contact at t = {:.1} s (intended: {})",
-                step as f64 * candidate.dt_s,
-                candidate.intended_side.as_deref().unwrap_or("none")
-            ),
-        })
+        let label = format!(
+            "first contact at t = {:.1} s (intended: {})",
+            step as f64 * candidate.dt_s,
+            candidate.intended_side.as_deref().unwrap_or("none")
+        );
+        operators::render::draw::Impact::in_ego_frame(&candidate.tracks[0], step, local, label)
     });
     operators::render::draw::draw_collision(&scene, layers, frame, impact.as_ref(), overlays)
 }

@@ -240,18 +240,12 @@ impl Catalog {
             let contact = entry.measures.iter().find(|m| Some(m.agent) == striker);
             let impact = contact.and_then(|m| {
                 let step = (m.first_collision_s? / candidate.dt_s).round() as usize;
-                let measured = m.contact_m?;
-                let ego = &candidate.tracks[0];
-                let pose = operators::geom::Pose2::new(ego.x[step], ego.y[step], ego.heading[step]);
-                Some(Impact {
-                    step,
-                    point: pose.to_global(measured),
-                    label: format!(
-                        "contact: {}, intended {}",
-                        m.impact_side.as_deref().unwrap_or("?"),
-                        candidate.intended_side.as_deref().unwrap_or("none")
-                    ),
-                })
+                let label = format!(
+                    "contact: {}, intended {}",
+                    m.impact_side.as_deref().unwrap_or("?"),
+                    candidate.intended_side.as_deref().unwrap_or("none")
+                );
+                Impact::in_ego_frame(&candidate.tracks[0], step, m.contact_m?, label)
             });
             let steps = scene.num_steps as usize;
             return Some(Drawing { scene, ego: 0, start: 0, steps, impact });

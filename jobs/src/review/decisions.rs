@@ -52,9 +52,4 @@ impl Decisions {
     pub fn latest(&self) -> BTreeMap<String, &ReviewRow> {
         latest_decisions(&self.rows)
     }
-
-    /// Every decision on one scenario, oldest first.
-    pub fn history(&self, scenario_id: &str) -> Vec<&ReviewRow> {
-        self.rows.iter().filter(|r| r.scenario_id == scenario_id).collect()
-    }
 }

@@ -62,7 +62,6 @@ pub fn scenario(catalog: &Catalog, entry: &Entry, decisions: &Decisions, session
         "impact_frame": animation.impact_frame,
         "dt_s": animation.dt_s,
         "decision": decision_json(decisions, &entry.scenario_id),
-        "history": decisions.history(&entry.scenario_id),
         "token": session.token,
         "reviewer": session.reviewer,
     });

@@ -282,6 +282,27 @@ pub struct Impact {
     pub label: String,
 }
 
+impl Impact {
+    /// The contact at `step` whose point step 1 measured in the ego's frame at that step
+    /// (`step1_measures.contact_x_m / contact_y_m`); `None` when the ego has no state there.
+    pub fn in_ego_frame(ego: &TrackRow, step: usize, local: Point2, label: String) -> Option<Impact> {
+        let (x, y, heading) = (*ego.x.get(step)?, *ego.y.get(step)?, *ego.heading.get(step)?);
+        Some(Impact { step, point: Pose2::new(x, y, heading).to_global(local), label })
+    }
+}
+
+/// The cross that marks a contact point.
+fn add_contact_mark(picture: &mut Picture, p: Point2) {
+    let arm = 1.2;
+    for (dx, dy) in [(arm, arm), (arm, -arm)] {
+        picture.push(Item::Polyline {
+            points: vec![[p[0] - dx, p[1] - dy], [p[0] + dx, p[1] + dy]],
+            color: Rgba::rgb(0, 0, 0),
+            width: 3.0,
+        });
+    }
+}
+
 /// A collision scenario's first frame (with the overlays) beside the frame of its first contact,
 /// the contact point marked with a cross, so that a reader sees the crash happen.
 pub fn draw_collision(
@@ -304,15 +325,7 @@ pub fn draw_collision(
     let Some(impact) = impact else { return first };
     let history = (1.0 / scene.dt_s.max(1e-3)).round() as usize;
     let mut at_impact = draw_scene(scene, layers, impact.step, history, frame, &[]);
-    let p = impact.point;
-    let arm = 1.2;
-    for (dx, dy) in [(arm, arm), (arm, -arm)] {
-        at_impact.push(Item::Polyline {
-            points: vec![[p[0] - dx, p[1] - dy], [p[0] + dx, p[1] + dy]],
-            color: Rgba::rgb(0, 0, 0),
-            width: 3.0,
-        });
-    }
+    add_contact_mark(&mut at_impact, impact.point);
     // Below the two title lines of the scene picture.
     at_impact.push(Item::Text { x: 12.0, y: 64.0, text: impact.label.clone(), size: 14.0, color: TEXT });
     first.beside(at_impact)
@@ -365,14 +378,7 @@ pub fn animate_scene(
             let t = (step - start) as f64 * scene.dt_s;
             let mut title = vec![format!("t = {t:.1} s")];
             if let Some(impact) = impact.filter(|i| step >= i.step) {
-                let p = impact.point;
-                for (dx, dy) in [(1.2, 1.2), (1.2, -1.2)] {
-                    picture.push(Item::Polyline {
-                        points: vec![[p[0] - dx, p[1] - dy], [p[0] + dx, p[1] + dy]],
-                        color: Rgba::rgb(0, 0, 0),
-                        width: 3.0,
-                    });
-                }
+                add_contact_mark(&mut picture, impact.point);
                 title.push(impact.label.clone());
             }
             add_title(&mut picture, &title);
