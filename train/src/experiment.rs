@@ -9,7 +9,7 @@
 //! OUT/runs/seedS/*_matched               (1), (2) continued on D_R for (3)'s number of steps
 //! OUT/runs/seedS/ablation_*              (4) random 5:1 and 15:1, concatenate, accumulate
 //! OUT/evaluations/                       one part per planner and seed
-//! OUT/report/REPORT.md, bars_*.png
+//! OUT/report/REPORT.md, bars_*.png and bars_*.svg
 //! ```
 
 use std::path::{Path, PathBuf};

@@ -84,13 +84,17 @@ enum Command {
         #[arg(long)]
         limit: Option<usize>,
     },
-    /// Write the paper's tables (Markdown) and a bar chart per sub-metric (PNG).
+    /// Write the paper's tables (Markdown) and a bar chart per column (PNG and SVG).
     Report {
         /// An `eval` output folder.
         eval: PathBuf,
         /// The regular-only planner whose NC = 0 / TTC = 0 scenes make Table V.
         #[arg(long)]
         baseline: Option<String>,
+        /// Planners of Tables III–V and the charts, in this order (default: every planner
+        /// evaluated, in the order they first appear).
+        #[arg(long, value_delimiter = ',')]
+        planners: Vec<String>,
         /// Planners of the mixing-ablation tables.
         #[arg(long, value_delimiter = ',')]
         ablations: Vec<String>,
@@ -243,7 +247,7 @@ fn run(cli: Cli) -> Result<()> {
                 files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
             );
         }
-        Command::Report { eval, baseline, ablations, compare, out } => {
+        Command::Report { eval, baseline, planners, ablations, compare, out } => {
             let rows = read_evaluations(&eval)?;
             let comparisons = compare
                 .iter()
@@ -256,7 +260,7 @@ fn run(cli: Cli) -> Result<()> {
             let result = report(
                 &rows,
                 &ReportOptions {
-                    planners: Vec::new(),
+                    planners,
                     baseline: baseline.as_deref(),
                     ablations,
                     comparisons,

@@ -248,6 +248,8 @@ fn train_eval_and_report_on_a_pipeline_output() {
     for metric in ["nc", "dac", "ddc", "ttc", "ep", "c", "total_paper", "total_navsim_v1_1"] {
         let png = std::fs::read(report.join(format!("bars_{metric}.png"))).unwrap();
         assert_eq!(&png[1..4], b"PNG");
+        let svg = std::fs::read_to_string(report.join(format!("bars_{metric}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("pdm_closed"), "bars_{metric}.svg names the planners");
     }
 
     // The headline column is the paper's total, NC·DAC·DDC·(5·TTC + 2·C + 5·EP)/12, with EP

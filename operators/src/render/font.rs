@@ -11,16 +11,27 @@ use tiny_skia::{Pixmap, PremultipliedColorU8};
 
 use super::Rgba;
 
-static FONT: LazyLock<FontRef<'static>> = LazyLock::new(|| {
-    FontRef::try_from_slice(include_bytes!("DejaVuSans.ttf")).expect("the embedded DejaVu Sans parses")
-});
+/// The embedded DejaVu Sans (Book), for other renderers that take a font's bytes (the
+/// report's plotters charts register it).
+pub const DEJAVU_SANS_TTF: &[u8] = include_bytes!("DejaVuSans.ttf");
+
+static FONT: LazyLock<FontRef<'static>> =
+    LazyLock::new(|| FontRef::try_from_slice(DEJAVU_SANS_TTF).expect("the embedded DejaVu Sans parses"));
 
 /// The family SVG pictures ask for (with generic fallbacks).
 pub const SVG_FAMILY: &str = "DejaVu Sans, Verdana, sans-serif";
 
-/// Pixel scale for a text size: `size` is the em height, as in SVG's `font-size`.
+/// Pixel scale for a text size. ab_glyph's scale is the font's whole height (ascent − descent),
+/// which for DejaVu Sans is 1.164 em; [`css_font_size`] gives the SVG `font-size` that draws
+/// text of the same size.
 fn scale(size: f32) -> PxScale {
     PxScale::from(size.max(1.0))
+}
+
+/// The CSS `font-size` (an em height) at which a viewer draws text as large as this module
+/// draws `size`.
+pub fn css_font_size(size: f32) -> f32 {
+    size * FONT.units_per_em().unwrap_or(2048.0) / FONT.height_unscaled()
 }
 
 /// How wide `text` is at `size`, pixels (for placing, centring and wrapping labels).
@@ -75,9 +86,22 @@ pub fn wrap(text: &str, size: f32, max_width: f32) -> Vec<String> {
 
 /// Draws `text` with its baseline starting at pixel (`x`, `y`); `size` is the em height.
 pub fn draw_text(pixmap: &mut Pixmap, x: f32, y: f32, text: &str, size: f32, color: Rgba) {
-    let font = FONT.as_scaled(scale(size));
     let (width, height) = (pixmap.width() as i32, pixmap.height() as i32);
     let pixels = pixmap.pixels_mut();
+    rasterize(x, y, text, size, |px, py, coverage| {
+        if px < 0 || py < 0 || px >= width || py >= height {
+            return;
+        }
+        let pixel = &mut pixels[(py * width + px) as usize];
+        *pixel = blend_over(*pixel, color, coverage);
+    });
+}
+
+/// The glyphs of `text` with its baseline starting at (`x`, `y`), as `plot(px, py, coverage)`
+/// for every pixel they touch (coverage in 0..=1; pixels may lie outside any canvas), for
+/// renderers other than tiny-skia's pixmap.
+pub fn rasterize(x: f32, y: f32, text: &str, size: f32, mut plot: impl FnMut(i32, i32, f32)) {
+    let font = FONT.as_scaled(scale(size));
     let mut caret = x;
     let mut previous: Option<GlyphId> = None;
     for c in text.chars() {
@@ -91,14 +115,15 @@ pub fn draw_text(pixmap: &mut Pixmap, x: f32, y: f32, text: &str, size: f32, col
         let Some(outline) = FONT.outline_glyph(glyph) else { continue };
         let bounds = outline.px_bounds();
         outline.draw(|gx, gy, coverage| {
-            let (px, py) = (bounds.min.x as i32 + gx as i32, bounds.min.y as i32 + gy as i32);
-            if px < 0 || py < 0 || px >= width || py >= height {
-                return;
-            }
-            let pixel = &mut pixels[(py * width + px) as usize];
-            *pixel = blend_over(*pixel, color, coverage.clamp(0.0, 1.0));
+            plot(bounds.min.x as i32 + gx as i32, bounds.min.y as i32 + gy as i32, coverage.clamp(0.0, 1.0))
         });
     }
+}
+
+/// The font's ascent above and descent below the baseline at `size`, pixels (descent < 0).
+pub fn vertical_metrics(size: f32) -> (f32, f32) {
+    let font = FONT.as_scaled(scale(size));
+    (font.ascent(), font.descent())
 }
 
 /// `color` at `coverage` over a premultiplied pixel (source-over).

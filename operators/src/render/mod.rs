@@ -267,8 +267,9 @@ impl Picture {
                     let escaped = text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
                     let _ = writeln!(
                         svg,
-                        r#"<text x="{x:.1}" y="{y:.1}" font-family="{}" font-size="{size}" fill="{}">{escaped}</text>"#,
+                        r#"<text x="{x:.1}" y="{y:.1}" font-family="{}" font-size="{:.2}" fill="{}">{escaped}</text>"#,
                         font::SVG_FAMILY,
+                        font::css_font_size(*size),
                         color.hex()
                     );
                 }

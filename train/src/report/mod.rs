@@ -13,6 +13,7 @@
 mod charts;
 pub mod stats;
 pub mod totals;
+mod typeset;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -22,7 +23,7 @@ use anyhow::Result;
 use schemas::EvaluationRow;
 
 pub use stats::{Comparison, MeanSd, compare};
-pub use totals::{COLUMNS, PAPER_TOTAL, Scored, score_rows};
+pub use totals::{COLUMNS, MEANINGS, PAPER_TOTAL, Scored, score_rows};
 
 /// The name of planner `name` trained with `seed` (`safefusion@seed8`).
 pub fn seeded(name: &str, seed: u64) -> String {
@@ -130,15 +131,23 @@ pub fn report(rows: &[EvaluationRow], options: &ReportOptions) -> Result<Report>
     let test: Vec<EvaluationRow> = rows.iter().filter(|r| r.split == "test").cloned().collect();
     anyhow::ensure!(!test.is_empty(), "no test-split evaluation rows: run `safefusion eval` first");
     let scored = score_rows(&test)?;
-    let mut planners = options.planners.clone();
-    if planners.is_empty() {
-        for r in &test {
-            let planner = planner_of(&r.planner).to_string();
-            if !planners.contains(&planner) {
-                planners.push(planner);
-            }
+    let mut evaluated: Vec<String> = Vec::new();
+    for r in &test {
+        let planner = planner_of(&r.planner).to_string();
+        if !evaluated.contains(&planner) {
+            evaluated.push(planner);
         }
     }
+    for planner in
+        options.planners.iter().chain(&options.ablations).chain(options.baseline.map(str::to_string).as_ref())
+    {
+        anyhow::ensure!(
+            evaluated.contains(planner),
+            "no test-split evaluation of planner `{planner}`; evaluated: {}",
+            evaluated.join(", ")
+        );
+    }
+    let planners = if options.planners.is_empty() { evaluated } else { options.planners.clone() };
     let of = |dataset: &'static str| scored.iter().filter(move |s| s.row.dataset == dataset);
     let collision = summarise(&planners, of("collision"));
     let regular = summarise(&planners, of("regular"));
@@ -201,11 +210,13 @@ pub fn report(rows: &[EvaluationRow], options: &ReportOptions) -> Result<Report>
         let title = "Mixing ablations, regular test (Table VII)";
         table(&mut markdown, title, "", &summarise(&options.ablations, of("regular")));
     }
+    charts_section(&mut markdown);
     Ok(Report { markdown, collision, regular, hard, comparisons })
 }
 
-/// The file name of a column's chart: `bars_nc.png`, `bars_total_paper.png`.
-pub fn chart_name(column: &str) -> String {
+/// The file name of a column's chart without its extension: `bars_nc`, `bars_total_paper`
+/// (`.png` and `.svg` are written).
+pub fn chart_stem(column: &str) -> String {
     let slug: String = column
         .to_lowercase()
         .chars()
@@ -215,19 +226,41 @@ pub fn chart_name(column: &str) -> String {
         .filter(|p| !p.is_empty())
         .collect::<Vec<_>>()
         .join("_");
-    format!("bars_{slug}.png")
+    format!("bars_{slug}")
 }
 
-/// Writes `REPORT.md` and one bar chart per column into `dir`.
+/// The report's closing section: the two totals' charts inline, the sub-scores' linked.
+fn charts_section(out: &mut String) {
+    let _ = writeln!(out, "## Charts\n");
+    for m in [PAPER_TOTAL, PAPER_TOTAL + 1] {
+        let (header, _) = COLUMNS[m];
+        let _ = writeln!(out, "![{header}, collision and regular test]({}.png)\n", chart_stem(header));
+    }
+    let links: Vec<String> = COLUMNS[..PAPER_TOTAL]
+        .iter()
+        .map(|(header, _)| {
+            let stem = chart_stem(header);
+            format!("[{header}]({stem}.png) ([SVG]({stem}.svg))")
+        })
+        .collect();
+    let _ = writeln!(out, "Sub-scores: {}. Every chart is also written as SVG.\n", links.join(", "));
+}
+
+/// Writes `REPORT.md` and one bar chart per column (PNG and SVG) into `dir`.
 pub fn write(dir: &Path, report: &Report) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut written = vec![dir.join("REPORT.md")];
     std::fs::write(&written[0], &report.markdown)?;
-    for (m, (header, _)) in COLUMNS.iter().enumerate() {
-        let png = charts::bar_chart(header, &report.collision, &report.regular, m)?;
-        let path = dir.join(chart_name(header));
-        std::fs::write(&path, png)?;
-        written.push(path);
+    for (index, ((column, _), meaning)) in COLUMNS.iter().zip(MEANINGS).enumerate() {
+        let spec = charts::ChartSpec { column, meaning, collision: &report.collision, regular: &report.regular, index };
+        let chart = charts::bar_chart(&spec)?;
+        let stem = dir.join(chart_stem(column));
+        for (path, bytes) in
+            [(stem.with_extension("png"), chart.png), (stem.with_extension("svg"), chart.svg.into_bytes())]
+        {
+            std::fs::write(&path, bytes)?;
+            written.push(path);
+        }
     }
     Ok(written)
 }

@@ -92,5 +92,17 @@ pub const COLUMNS: [(&str, Column); 8] = [
     ("Total (NAVSIM v1.1)", |s| s.navsim),
 ];
 
+/// What each of [`COLUMNS`] measures, in words, for the charts' captions.
+pub const MEANINGS: [&str; 8] = [
+    "NC: no at-fault collision (1), an at-fault one with a static object (0.5) or with an agent (0)",
+    "DAC: drivable area compliance, the ego's corners stay on the drivable area (1) or not (0)",
+    "DDC: driving direction compliance, progress against traffic in any 1 s under 2 m (1), 6 m (0.5), more (0)",
+    "TTC: time to collision within bound, the ego projected ahead meets no agent within 1 s (1) or does (0)",
+    "EP: ego progress along the route, over the better of the pair [PDM-Closed, planner]",
+    "C: comfort, acceleration, jerk, yaw rate and yaw acceleration within NAVSIM's bounds (1) or not (0)",
+    "NC · DAC · DDC · (5·TTC + 2·C + 5·EP) / 12: the paper's total, which charges oncoming lanes",
+    "NC · DAC · (5·TTC + 2·C + 5·EP) / 12: NAVSIM v1.1's total, which does not charge DDC",
+];
+
 /// The index of the paper's total in [`COLUMNS`].
 pub const PAPER_TOTAL: usize = 6;
