@@ -92,18 +92,24 @@ impl World {
     /// (logged sizes, uniform draws and no drift only where they are too few to fit).
     pub fn new(regions: Vec<RegionRow>, scenes: &[SceneRow], lanes: Vec<LaneRow>) -> Self {
         let lanes_by_map = schemas::lanes_by_map(lanes);
-        let decoder = LaneDecoder::fitted_on(scenes, &lanes_by_map);
+        // The decoder's fit and the regions' affordances share no state: computed side by side
+        // (the fit's threads and the regions' work-stealing fill the cores between them).
+        let (decoder, affordances) = rayon::join(
+            || LaneDecoder::fitted_on(scenes, &lanes_by_map),
+            || {
+                regions
+                    .par_iter()
+                    .map(|region| {
+                        let lanes = lanes_by_map.get(&region.map_id).map_or(&[][..], |l| l.as_slice());
+                        let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+                        region_affordances(&LaneGraph::new(lanes, frame), region)
+                    })
+                    .collect()
+            },
+        );
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
         let map_vectors = regions.iter().map(region_map_vector).collect();
-        let affordances = regions
-            .par_iter()
-            .map(|region| {
-                let lanes = lanes_by_map.get(&region.map_id).map_or(&[][..], |l| l.as_slice());
-                let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
-                region_affordances(&LaneGraph::new(lanes, frame), region)
-            })
-            .collect();
         Self { regions, map_vectors, affordances, lanes_by_map, index_by_map, decoder }
     }
 

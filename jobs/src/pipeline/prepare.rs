@@ -119,15 +119,33 @@ fn cut_regions(spec: &JobSpec, ingested: &operators::ingest::Ingested) -> Vec<Re
     per_map.into_iter().flatten().collect()
 }
 
+/// Times the stages of preparing, for `COLLISIONGEN_LOG=info`.
+struct Stage(std::time::Instant);
+
+impl Stage {
+    fn start() -> Self {
+        Self(std::time::Instant::now())
+    }
+
+    fn done(&mut self, what: &str) {
+        tracing::info!("prepare: {what} in {:.2} s", self.0.elapsed().as_secs_f64());
+        self.0 = std::time::Instant::now();
+    }
+}
+
 impl Prepared {
     pub fn new(spec: JobSpec) -> Result<Self> {
+        let mut stage = Stage::start();
         let (ingested, inputs) = ingest(&spec)?;
+        stage.done("inputs ingested");
         let mut errors = ingested.errors.clone();
         let regions = cut_regions(&spec, &ingested);
         if regions.is_empty() {
             bail!("{}: no map with a vehicle lane to cut regions from", spec.inputs.data.display());
         }
+        stage.done("regions cut");
         let world = World::new(regions, &ingested.scenes, ingested.lanes.clone());
+        stage.done("decoder fitted, region affordances found");
         let mut drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>> = BTreeMap::new();
         for area in &ingested.drivable_areas {
             drivable_areas_by_map.entry(area.map_id.clone()).or_default().push(area.clone());
@@ -154,6 +172,7 @@ impl Prepared {
             }
         }
 
+        stage.done("prompts interpreted and regions retrieved");
         // Slots: the pool split evenly over the sets, the remainder to the first sets.
         let region_index: BTreeMap<&str, u32> =
             world.regions.iter().enumerate().map(|(i, r)| (r.region_id.as_str(), i as u32)).collect();
@@ -195,13 +214,16 @@ impl Prepared {
             first_prompt += in_set;
         }
 
+        stage.done("slots assigned");
         let (vocabulary, vocabulary_rows, vocabulary_id) = load_vocabulary(&spec)?;
+        stage.done("vocabulary loaded");
         let mut regular = Vec::new();
         if spec.regular.enabled {
             let (samples, problems) = regular_samples(&ingested.scenes, &spec);
             regular = samples;
             errors.extend(problems);
         }
+        stage.done("regular samples cut");
         let generation_key = generation_key(&spec, &inputs);
         let score_context = score_context(&spec, &inputs, &vocabulary_id)?;
         errors.sort();

@@ -176,10 +176,18 @@ impl LaneDecoder {
         scenes: &[schemas::SceneRow],
         lanes_by_map: &std::collections::BTreeMap<String, Vec<LaneRow>>,
     ) -> Self {
-        let samples = crate::fit::attribute_samples(scenes, lanes_by_map, FIT_STRIDE_STEPS);
-        let mixtures = crate::fit::fit_attributes(&samples, crate::fit::ATTRIBUTE_COMPONENTS, FIT_SEED).ok();
-        let windows = crate::fit::motion::lateral_residual_windows(scenes, lanes_by_map, FIT_STRIDE_STEPS);
-        let modes = crate::fit::motion::fit_motion_modes(&windows, crate::fit::MOTION_MODES, FIT_SEED).ok();
+        // The attribute mixtures and the motion modes are independent seeded fits: fitted side
+        // by side, with the same results.
+        let (mixtures, modes) = rayon::join(
+            || {
+                let samples = crate::fit::attribute_samples(scenes, lanes_by_map, FIT_STRIDE_STEPS);
+                crate::fit::fit_attributes(&samples, crate::fit::ATTRIBUTE_COMPONENTS, FIT_SEED).ok()
+            },
+            || {
+                let windows = crate::fit::motion::lateral_residual_windows(scenes, lanes_by_map, FIT_STRIDE_STEPS);
+                crate::fit::motion::fit_motion_modes(&windows, crate::fit::MOTION_MODES, FIT_SEED).ok()
+            },
+        );
         Self::with_sizes(real_vehicle_sizes(scenes))
             .with_attributes(mixtures.as_deref().and_then(attributes::AttributeModel::from_mixtures))
             .with_motion_modes(modes)

@@ -21,6 +21,7 @@ use linfa_clustering::GaussianMixtureModel;
 use ndarray::Array2;
 use rand_xoshiro::Xoshiro256Plus;
 use rand_xoshiro::rand_core::SeedableRng;
+use rayon::prelude::*;
 use schemas::{LaneRow, SceneRow};
 
 use crate::geom::wrap_angle;
@@ -125,11 +126,15 @@ pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Res
     // lane (half a lane of the centerline): the rest are parked at the kerb or in the next lane.
     let in_lane: Vec<Vec<f64>> =
         pick(&[0, 1]).into_iter().filter(|row| row[0].abs() <= motion::MAX_LANE_DISTANCE_M).collect();
-    Ok(vec![
-        fit_mixture("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], &in_lane, components, seed)?,
-        fit_mixture("size", vec!["length_m", "width_m"], &pick(&[2, 3]), components, seed)?,
-        fit_mixture("speed", vec!["speed_mps"], &pick(&[4]), components, seed)?,
-    ])
+    // Three independent seeded fits, so fitting them on three threads gives the same mixtures.
+    let jobs = [
+        ("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], in_lane),
+        ("size", vec!["length_m", "width_m"], pick(&[2, 3])),
+        ("speed", vec!["speed_mps"], pick(&[4])),
+    ];
+    jobs.into_par_iter()
+        .map(|(attribute, dimensions, rows)| fit_mixture(attribute, dimensions, &rows, components, seed))
+        .collect()
 }
 
 /// `generator_fit` rows of mixtures: one per component.
