@@ -43,6 +43,34 @@ pub(super) fn neighbour_lanes(
     left: bool,
     oncoming: bool,
 ) -> Vec<Lane> {
+    let mut lanes: Vec<(f64, Lane)> = neighbour_candidates(graph, region, ego_lanes, at, left, oncoming).collect();
+    lanes.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
+    lanes.into_iter().map(|(_, lane)| lane).take(3).collect()
+}
+
+/// Whether [`neighbour_lanes`] finds any lane: the first that qualifies answers, without
+/// building the paths of the rest (region affordances ask this of every region).
+fn has_neighbour_lane(
+    graph: &LaneGraph,
+    region: &RegionRow,
+    ego_lanes: &[i64],
+    at: Pose2,
+    left: bool,
+    oncoming: bool,
+) -> bool {
+    neighbour_candidates(graph, region, ego_lanes, at, left, oncoming).next().is_some()
+}
+
+/// The lanes beside the ego at `at`, lazily, each with the ego's distance from it, in lane id
+/// order.
+fn neighbour_candidates<'a>(
+    graph: &'a LaneGraph,
+    region: &RegionRow,
+    ego_lanes: &[i64],
+    at: Pose2,
+    left: bool,
+    oncoming: bool,
+) -> impl Iterator<Item = (f64, Lane)> + 'a {
     let wanted_heading = if oncoming { at.heading + std::f64::consts::PI } else { at.heading };
     let mut ids: Vec<i64> = region
         .lane_vectors
@@ -59,23 +87,18 @@ pub(super) fn neighbour_lanes(
         .collect();
     ids.sort_unstable();
     ids.dedup();
-    let mut lanes: Vec<(f64, Lane)> = ids
-        .into_iter()
-        .filter_map(|id| {
-            let path = graph.path_from(id, None, 160.0, 160.0)?;
-            // Where the ego is, seen from the neighbour: a same-direction lane on the ego's left
-            // has the ego on its right; an oncoming lane on the ego's left has it on its left.
-            let (s, ego_offset) = path.project_signed([at.x, at.y]);
-            let (_, lane_heading) = path.pose_at(s);
-            let parallel = wrap_angle(lane_heading - wanted_heading).abs() < NEIGHBOUR_HEADING_DEG.to_radians();
-            let expected_sign = if oncoming || !left { 1.0 } else { -1.0 };
-            let magnitude = ego_offset * expected_sign;
-            (parallel && (NEIGHBOUR_OFFSET_M.0..=NEIGHBOUR_OFFSET_M.1).contains(&magnitude))
-                .then_some((magnitude, Lane { path, id }))
-        })
-        .collect();
-    lanes.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.id.cmp(&b.1.id)));
-    lanes.into_iter().map(|(_, lane)| lane).take(3).collect()
+    ids.into_iter().filter_map(move |id| {
+        let path = graph.path_from(id, None, 160.0, 160.0)?;
+        // Where the ego is, seen from the neighbour: a same-direction lane on the ego's left
+        // has the ego on its right; an oncoming lane on the ego's left has it on its left.
+        let (s, ego_offset) = path.project_signed([at.x, at.y]);
+        let (_, lane_heading) = path.pose_at(s);
+        let parallel = wrap_angle(lane_heading - wanted_heading).abs() < NEIGHBOUR_HEADING_DEG.to_radians();
+        let expected_sign = if oncoming || !left { 1.0 } else { -1.0 };
+        let magnitude = ego_offset * expected_sign;
+        (parallel && (NEIGHBOUR_OFFSET_M.0..=NEIGHBOUR_OFFSET_M.1).contains(&magnitude))
+            .then_some((magnitude, Lane { path, id }))
+    })
 }
 
 /// The lanes crossing the ego's path from one side between `from` and `to` (arcs on the ego's
@@ -220,8 +243,7 @@ pub fn region_affordances(graph: &LaneGraph, region: &RegionRow) -> Affordances 
     for ahead in [5.0, 15.0, 25.0, 35.0, 50.0] {
         let (p, h) = path.pose_at(s0 + ahead);
         let at = Pose2::new(p[0], p[1], h);
-        let any =
-            |left: bool, oncoming: bool| !neighbour_lanes(graph, region, &path.lanes, at, left, oncoming).is_empty();
+        let any = |left: bool, oncoming: bool| has_neighbour_lane(graph, region, &path.lanes, at, left, oncoming);
         found.neighbour_left = found.neighbour_left || any(true, false);
         found.neighbour_right = found.neighbour_right || any(false, false);
         found.oncoming = found.oncoming || any(true, true);
