@@ -204,16 +204,18 @@ fn window_len(config: &ScorerConfig) -> usize {
     (config.driving_direction_horizon / crate::state::DT) as usize
 }
 
-/// Whether more than one lane holds a corner of the ego box, and whether one lane holds all
-/// four: the two facts NAVSIM's multiple-lanes area is made of.
+/// What the map says of the ego box's corners: whether more than one lane holds a corner,
+/// whether one lane holds all four (the two facts NAVSIM's multiple-lanes area is made of), and
+/// whether a corner is off the drivable area; each corner asked of the map once.
 #[inline]
-fn lanes_under_corners(map: &DrivableMap, corners: &[Point]) -> (bool, bool) {
+fn areas_under_corners(map: &DrivableMap, corners: &[Point]) -> CornerAreas {
     // Each lane holding a corner, with one bit per corner it holds.
     let mut held: [(u32, u8); 32] = [(0, 0); 32];
     let mut count = 0;
     let mut overflow = false;
+    let mut off_drivable = false;
     for (k, corner) in corners.iter().enumerate() {
-        map.for_each_lane_containing(*corner, |lane| {
+        off_drivable |= !map.lanes_and_drivable_at(*corner, |lane| {
             if let Some((_, corners_held)) = held[..count].iter_mut().find(|(l, _)| *l == lane) {
                 *corners_held |= 1 << k;
             } else if count < held.len() {
@@ -231,10 +233,20 @@ fn lanes_under_corners(map: &DrivableMap, corners: &[Point]) -> (bool, bool) {
             let polygon = &map.polygons[lane as usize];
             holds_all |= corners[1..].iter().all(|c| polygon.contains(*c));
         });
-        return (true, holds_all);
+        return CornerAreas { several_lanes: true, one_lane_holds_all: holds_all, off_drivable };
     }
     let all = (1u8 << corners.len()) - 1;
-    (count > 1, held[..count].iter().any(|(_, corners_held)| *corners_held == all))
+    CornerAreas {
+        several_lanes: count > 1,
+        one_lane_holds_all: held[..count].iter().any(|(_, corners_held)| *corners_held == all),
+        off_drivable,
+    }
+}
+
+struct CornerAreas {
+    several_lanes: bool,
+    one_lane_holds_all: bool,
+    off_drivable: bool,
 }
 
 /// Scores one simulated proposal.
@@ -252,9 +264,9 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let mut oncoming = [false; NUM_STATES];
     for t in 0..NUM_STATES {
         let corners = &coords[t][..4];
-        let (lanes_touched_more_than_one, some_lane_holds_all) = lanes_under_corners(map, corners);
-        multiple_lanes[t] = lanes_touched_more_than_one && !some_lane_holds_all;
-        non_drivable[t] = corners.iter().any(|c| !map.in_drivable_area(*c));
+        let areas = areas_under_corners(map, corners);
+        multiple_lanes[t] = areas.several_lanes && !areas.one_lane_holds_all;
+        non_drivable[t] = areas.off_drivable;
         oncoming[t] = !map.in_route_lane(coords[t][CENTER]);
     }
 

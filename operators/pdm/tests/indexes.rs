@@ -102,6 +102,15 @@ proptest! {
             prop_assert_eq!(indexed.in_route_lane(p), any(&plain.route_lanes, p), "route at {:?}", p);
             prop_assert_eq!(indexed.in_intersection(p), any(&plain.intersections, p), "intersection at {:?}", p);
             prop_assert_eq!(lanes_of(&indexed, p), brute_lanes(&plain, p), "lanes at {:?}", p);
+            // The ego corner's combined query: the same lanes, in the same order, and the same
+            // drivable-area answer, with and without the raster.
+            for map in [&indexed, &plain] {
+                let (mut each, mut combined) = (Vec::new(), Vec::new());
+                map.for_each_lane_containing(p, |l| each.push(l));
+                let drivable = map.lanes_and_drivable_at(p, |l| combined.push(l));
+                prop_assert_eq!(&combined, &each, "combined lanes at {:?}", p);
+                prop_assert_eq!(drivable, any(&plain.drivable, p), "combined drivable at {:?}", p);
+            }
             prop_assert_eq!(lanes_of(&plain, p), brute_lanes(&plain, p), "lanes (grid) at {:?}", p);
         }
     }

@@ -192,17 +192,21 @@ pub struct DrivableMap {
     /// Small maps are scanned linearly; the grids pay off from a few dozen polygons on.
     use_grid: bool,
     all_lanes: Vec<u32>,
-    /// Fine rasters of the lanes, route lanes, drivable area and intersections over the window
-    /// of [`DrivableMap::index_window`], when one was set.
-    rasters: Option<Box<Rasters>>,
+    /// Per polygon, the layers the scorer asks about that it belongs to ([`layer_bits`]).
+    layers: Vec<u8>,
+    /// One fine raster of every polygon of those layers over the window of
+    /// [`DrivableMap::index_window`], when one was set. One raster rather than one per layer:
+    /// an ego corner asks about lanes and the drivable area, and one cell's list answers both
+    /// (the lookups were the scorer's cache misses).
+    raster: Option<Box<Raster>>,
 }
 
-#[derive(Debug, Clone, PartialEq)]
-struct Rasters {
-    lanes: Raster,
-    route_lanes: Raster,
-    drivable: Raster,
-    intersections: Raster,
+/// The layers of [`DrivableMap`]'s queries, as bits of its per-polygon `layers`.
+mod layer_bits {
+    pub const LANE: u8 = 1;
+    pub const ROUTE_LANE: u8 = 2;
+    pub const DRIVABLE: u8 = 4;
+    pub const INTERSECTION: u8 = 8;
 }
 
 /// Cell size of the rasters, metres: small enough that most ego corners fall in cells no lane
@@ -226,6 +230,17 @@ impl DrivableMap {
             (Grid::new(&polygons, &drivable), Grid::new(&polygons, &intersections));
         let use_grid = polygons.len() > GRID_FROM_POLYGONS;
         let all_lanes = lanes.iter().map(|&i| i as u32).collect();
+        let mut layers = vec![0u8; polygons.len()];
+        for (members, bit) in [
+            (&lanes, layer_bits::LANE),
+            (&route_lanes, layer_bits::ROUTE_LANE),
+            (&drivable, layer_bits::DRIVABLE),
+            (&intersections, layer_bits::INTERSECTION),
+        ] {
+            for &i in members {
+                layers[i] |= bit;
+            }
+        }
         Self {
             polygons,
             lanes,
@@ -238,7 +253,8 @@ impl DrivableMap {
             intersection_grid,
             use_grid,
             all_lanes,
-            rasters: None,
+            layers,
+            raster: None,
         }
     }
 
@@ -246,35 +262,71 @@ impl DrivableMap {
     /// batch can reach), so that queries inside it mostly need no polygon test. Answers are the
     /// same with or without it; points outside the window are asked of the polygons.
     pub fn index_window(&mut self, window: &Aabb) {
-        let raster = |members: &[usize]| Raster::new(&self.polygons, members, window, RASTER_CELL_M);
-        self.rasters = Some(Box::new(Rasters {
-            lanes: raster(&self.lanes),
-            route_lanes: raster(&self.route_lanes),
-            drivable: raster(&self.drivable),
-            intersections: raster(&self.intersections),
-        }));
+        let members: Vec<usize> = (0..self.polygons.len()).filter(|&i| self.layers[i] != 0).collect();
+        self.raster = Some(Box::new(Raster::new(&self.polygons, &members, window, RASTER_CELL_M)));
     }
 
-    /// Whether a raster cell's entries hold `p`: an `Inside` entry does, a `Boundary` one when
-    /// its polygon's exact test says so.
+    /// The raster cell's entries for `p`, when `p` is inside the window.
     #[inline]
-    fn raster_contains(&self, entries: &[u32], p: Point) -> bool {
+    fn cell(&self, p: Point) -> Option<&[u32]> {
+        self.raster.as_ref().and_then(|r| r.at(p))
+    }
+
+    /// Whether a polygon of `layer` among a raster cell's entries holds `p`: an `Inside` entry
+    /// does, a `Boundary` one when its polygon's exact test says so.
+    #[inline]
+    fn raster_contains(&self, entries: &[u32], layer: u8, p: Point) -> bool {
         entries.iter().any(|&e| match Entry::unpack(e) {
-            Entry::Inside(_) => true,
-            Entry::Boundary(i) => self.polygons[i as usize].contains(p),
+            Entry::Inside(i) => self.layers[i as usize] & layer != 0,
+            Entry::Boundary(i) => self.layers[i as usize] & layer != 0 && self.polygons[i as usize].contains(p),
         })
+    }
+
+    /// An ego corner's two questions from one cell: calls `on_lane` as
+    /// [`DrivableMap::for_each_lane_containing`] does and returns
+    /// [`DrivableMap::in_drivable_area`]'s answer.
+    #[inline]
+    pub fn lanes_and_drivable_at(&self, p: Point, mut on_lane: impl FnMut(u32)) -> bool {
+        let Some(entries) = self.cell(p) else {
+            self.for_each_lane_containing(p, on_lane);
+            return self.in_drivable_area(p);
+        };
+        let mut drivable = false;
+        for &e in entries {
+            let (i, inside) = match Entry::unpack(e) {
+                Entry::Inside(i) => (i, true),
+                Entry::Boundary(i) => (i, false),
+            };
+            let layers = self.layers[i as usize];
+            let is_lane = layers & layer_bits::LANE != 0;
+            let is_drivable = layers & layer_bits::DRIVABLE != 0;
+            if !(is_lane || (is_drivable && !drivable)) {
+                continue;
+            }
+            if inside || self.polygons[i as usize].contains(p) {
+                if is_lane {
+                    on_lane(i);
+                }
+                drivable |= is_drivable;
+            }
+        }
+        drivable
     }
 
     /// Calls `f` with every lane polygon (index into `polygons`) whose strict interior holds
     /// `p`, each once, in increasing index order inside the raster and grid order outside it.
     #[inline]
     pub fn for_each_lane_containing(&self, p: Point, mut f: impl FnMut(u32)) {
-        if let Some(entries) = self.rasters.as_ref().and_then(|r| r.lanes.at(p)) {
+        if let Some(entries) = self.cell(p) {
             for &e in entries {
                 match Entry::unpack(e) {
-                    Entry::Inside(i) => f(i),
-                    Entry::Boundary(i) if self.polygons[i as usize].contains(p) => f(i),
-                    Entry::Boundary(_) => {}
+                    Entry::Inside(i) if self.layers[i as usize] & layer_bits::LANE != 0 => f(i),
+                    Entry::Boundary(i)
+                        if self.layers[i as usize] & layer_bits::LANE != 0 && self.polygons[i as usize].contains(p) =>
+                    {
+                        f(i)
+                    }
+                    _ => {}
                 }
             }
             return;
@@ -302,24 +354,24 @@ impl DrivableMap {
 
     #[inline]
     pub fn in_route_lane(&self, p: Point) -> bool {
-        match self.rasters.as_ref().and_then(|r| r.route_lanes.at(p)) {
-            Some(entries) => self.raster_contains(entries, p),
+        match self.cell(p) {
+            Some(entries) => self.raster_contains(entries, layer_bits::ROUTE_LANE, p),
             None => self.any_contains(&self.route_grid, &self.route_lanes, p),
         }
     }
 
     #[inline]
     pub fn in_drivable_area(&self, p: Point) -> bool {
-        match self.rasters.as_ref().and_then(|r| r.drivable.at(p)) {
-            Some(entries) => self.raster_contains(entries, p),
+        match self.cell(p) {
+            Some(entries) => self.raster_contains(entries, layer_bits::DRIVABLE, p),
             None => self.any_contains(&self.drivable_grid, &self.drivable, p),
         }
     }
 
     #[inline]
     pub fn in_intersection(&self, p: Point) -> bool {
-        match self.rasters.as_ref().and_then(|r| r.intersections.at(p)) {
-            Some(entries) => self.raster_contains(entries, p),
+        match self.cell(p) {
+            Some(entries) => self.raster_contains(entries, layer_bits::INTERSECTION, p),
             None => self.any_contains(&self.intersection_grid, &self.intersections, p),
         }
     }
