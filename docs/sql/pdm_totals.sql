@@ -36,7 +36,8 @@ CREATE OR REPLACE MACRO pdm_ep(masked, product, best, ep_threshold_m) AS
 
 CREATE OR REPLACE MACRO pdm_totals(run) AS TABLE
 WITH products AS (
-    SELECT *,
+    -- The stored pdm_closed_score is derived again below, with the other totals.
+    SELECT * EXCLUDE (pdm_closed_score),
         pdm_multiplicative(pdm_closed_no_at_fault_collisions, pdm_closed_drivable_area_compliance,
                            pdm_closed_driving_direction_compliance, ddc_multiplicative)
             AS pdm_closed_multiplicative_product,

@@ -173,6 +173,8 @@ for row in con.execute(query).fetchall():
         assert_eq!(sql[0], bits(&totals.multiplicative), "{}: multiplicative product", row.scenario_id);
         assert_eq!(sql[1], bits(&totals.ego_progress), "{}: EP", row.scenario_id);
         assert_eq!(sql[2], bits(&totals.score), "{}: score", row.scenario_id);
+        // The one stored total is the scorer's own, which the derivation reproduces.
+        assert_eq!(row.pdm_closed_score.to_bits(), totals.score[0].to_bits(), "{}: PDM-Closed", row.scenario_id);
     }
 }
 

@@ -80,6 +80,7 @@ mod tests {
                 comfort: 1.0,
                 progress_raw_m: 20.0,
             },
+            pdm_closed_score: 0.0,
             trajectories: Metrics {
                 no_at_fault_collisions: vec![1.0, 0.5],
                 drivable_area_compliance: vec![1.0, 1.0],

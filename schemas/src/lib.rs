@@ -49,7 +49,7 @@ pub use training::{EvaluationRow, TrainingLogRow};
 use arrow::datatypes::SchemaRef;
 
 /// Version of the table layouts below. Bump it whenever a column changes meaning or type.
-pub const SCHEMA_VERSION: &str = "3";
+pub const SCHEMA_VERSION: &str = "4";
 /// Parquet key-value metadata key naming the table a file belongs to.
 pub const META_TABLE: &str = "collisiongen.table";
 /// Parquet key-value metadata key carrying [`SCHEMA_VERSION`].

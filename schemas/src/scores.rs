@@ -118,6 +118,10 @@ pub struct PdmScoreRow {
     pub aggregation: Aggregation,
     /// The PDM-Closed reference trajectory's sub-scores (`pdm_closed_<metric>` columns).
     pub pdm_closed: Metrics<f64>,
+    /// PDM-Closed's PDM score in its batch under the run's aggregation: derivable from the
+    /// other columns (`operators::score_totals`), stored because it is one number per row and
+    /// readers comparing a scenario with its reference want it without the derivation.
+    pub pdm_closed_score: f64,
     /// Every vocabulary trajectory's sub-scores, k values per column.
     pub trajectories: Metrics<Vec<f64>>,
 }
@@ -139,6 +143,7 @@ fn score_schema(k: i32) -> SchemaRef {
     fields.extend(AGGREGATION_WEIGHTS.iter().map(|w| Field::new(*w, DataType::Float64, false)));
     fields.push(Field::new("ddc_multiplicative", DataType::Boolean, false));
     fields.extend(METRIC_NAMES.iter().map(|m| Field::new(format!("pdm_closed_{m}"), DataType::Float64, false)));
+    fields.push(Field::new("pdm_closed_score", DataType::Float64, false));
     fields.extend(
         METRIC_NAMES
             .iter()
@@ -194,6 +199,7 @@ impl Table for PdmScoreRow {
         for m in 0..METRIC_NAMES.len() {
             columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| *r.pdm_closed.named()[m].1))));
         }
+        columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.pdm_closed_score))));
         for m in 0..METRIC_NAMES.len() {
             let values =
                 Float64Array::from_iter_values(rows.iter().flat_map(|r| r.trajectories.named()[m].1.iter().copied()));
@@ -214,6 +220,7 @@ impl Table for PdmScoreRow {
         let multiplicative = c.bool("ddc_multiplicative")?;
         let closed: Vec<&Float64Array> =
             METRIC_NAMES.iter().map(|m| c.f64(&format!("pdm_closed_{m}"))).collect::<Result<_, _>>()?;
+        let closed_score = c.f64("pdm_closed_score")?;
         let lists: Vec<(&FixedSizeListArray, &Float64Array)> = METRIC_NAMES
             .iter()
             .map(|m| {
@@ -241,6 +248,7 @@ impl Table for PdmScoreRow {
                     ddc_multiplicative: multiplicative.value(i),
                 },
                 pdm_closed: Metrics::from_fn(|m| closed[m].value(i)),
+                pdm_closed_score: closed_score.value(i),
                 trajectories: Metrics::from_fn(|m| {
                     let (list, values) = lists[m];
                     let k = list.value_length() as usize;
@@ -353,6 +361,7 @@ mod tests {
                 ep_threshold_m: 0.1,
             },
             pdm_closed: Metrics { comfort: 0.5, progress_raw_m: 31.5, ..Default::default() },
+            pdm_closed_score: 0.75,
             trajectories: Metrics {
                 no_at_fault_collisions: v(0.0),
                 drivable_area_compliance: v(1.0),

@@ -172,6 +172,7 @@ impl<'a> Scorer<'a> {
             scorer: self.prepared.spec.scorer.formula.name().to_string(),
             aggregation: aggregation_of(&self.config),
             pdm_closed,
+            pdm_closed_score: scores.score[0],
             trajectories,
         }
     }
