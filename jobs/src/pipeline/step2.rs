@@ -211,11 +211,13 @@ fn split_reference(scores: &BatchScores) -> (Metrics<f64>, Metrics<Vec<f64>>) {
 }
 
 /// Gives a stored row another aggregation: its totals are derived from the sub-scores (the
-/// batch `[PDM-Closed, vocabulary…]` as scored), so only the aggregation and the formula's
-/// name change.
+/// batch `[PDM-Closed, vocabulary…]` as scored), so only the aggregation, the formula's name
+/// and the stored PDM-Closed total change.
 pub fn rederive(row: &mut PdmScoreRow, config: &ScorerConfig, formula: Formula) {
     row.aggregation = aggregation_of(config);
     row.scorer = formula.name().to_string();
+    // The one stored total follows the aggregation (derived as a fresh scoring computes it).
+    row.pdm_closed_score = totals(row).score[0];
 }
 
 /// Whether trajectory values satisfy a feasibility rule (see `feasibility.rule`).
