@@ -48,19 +48,6 @@ pub(super) fn neighbour_lanes(
     lanes.into_iter().map(|(_, lane)| lane).take(3).collect()
 }
 
-/// Whether [`neighbour_lanes`] finds any lane: the first that qualifies answers, without
-/// building the paths of the rest (region affordances ask this of every region).
-fn has_neighbour_lane(
-    graph: &LaneGraph,
-    region: &RegionRow,
-    ego_lanes: &[i64],
-    at: Pose2,
-    left: bool,
-    oncoming: bool,
-) -> bool {
-    neighbour_candidates(graph, region, ego_lanes, at, left, oncoming).next().is_some()
-}
-
 /// The lanes beside the ego at `at`, lazily, each with the ego's distance from it, in lane id
 /// order.
 fn neighbour_candidates<'a>(
@@ -243,7 +230,8 @@ pub fn region_affordances(graph: &LaneGraph, region: &RegionRow) -> Affordances 
     for ahead in [5.0, 15.0, 25.0, 35.0, 50.0] {
         let (p, h) = path.pose_at(s0 + ahead);
         let at = Pose2::new(p[0], p[1], h);
-        let any = |left: bool, oncoming: bool| has_neighbour_lane(graph, region, &path.lanes, at, left, oncoming);
+        let any = // The first neighbour that qualifies answers: the rest's paths are never built.
+            |left: bool, oncoming: bool| neighbour_candidates(graph, region, &path.lanes, at, left, oncoming).next().is_some();
         found.neighbour_left = found.neighbour_left || any(true, false);
         found.neighbour_right = found.neighbour_right || any(false, false);
         found.oncoming = found.oncoming || any(true, true);
