@@ -247,6 +247,7 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         speed_limit_mps,
         agents,
         vehicle,
+        extended: Default::default(),
     };
     scoring.validate().map_err(|e| format!("{} seen from `{}` at step {step}: {e}", scene.scene_id, track.track_id))?;
     Ok(scoring)

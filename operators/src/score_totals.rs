@@ -57,6 +57,7 @@ pub fn totals(row: &PdmScoreRow) -> Totals {
             time_to_collision_within_bound: &ttc,
             comfort: &comfort,
             progress_raw_m: &progress,
+            extended: None,
         },
         &scorer_config(row),
     )

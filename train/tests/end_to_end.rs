@@ -188,6 +188,7 @@ fn train_eval_and_report_on_a_pipeline_output() {
                 ),
                 comfort: &pair(c.comfort, t.comfort[e]),
                 progress_raw_m: &pair(c.progress_raw_m, t.progress_raw_m[e]),
+                extended: None,
             },
             &config,
         );
@@ -218,6 +219,7 @@ fn train_eval_and_report_on_a_pipeline_output() {
                 time_to_collision_within_bound: &same(c.time_to_collision_within_bound),
                 comfort: &same(c.comfort),
                 progress_raw_m: &same(c.progress_raw_m),
+                extended: None,
             },
             &config,
         );

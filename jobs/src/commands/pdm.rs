@@ -27,7 +27,11 @@ pub enum PdmCommand {
 /// Reads CASE.json in the layout of NAVSIM's reference cases (inputs: ego state, map polygons,
 /// route lanes, centerline, 2 Hz agents, proposals; optional expected outputs). Runs PDM-Closed,
 /// interpolates and simulates every proposal, scores them in one batch and/or pairwise with
-/// PDM-Closed, with the scorer of the case's navsim_version (v1.0 or v1.1) and scorer_config.
+/// PDM-Closed, with the scorer of the case's navsim_version (v1.0, v1.1, or v2.x for NAVSIM
+/// v2's EPDMS) and scorer_config. A v2 case also gives the ego past (history comfort), the red
+/// lights of its route connectors per step (traffic-light compliance) and the previous frame's
+/// ego (two-frame extended comfort); its outputs add those sub-scores, EPDMS with and without
+/// EC, and the previous frame's simulated states.
 ///
 /// Writes JSON with the case's keys (pdm_closed, intermediate with the simulated states,
 /// outputs.batch, outputs.pairwise_with_pdm_closed) to stdout, or to --out. When the case holds
@@ -35,6 +39,7 @@ pub enum PdmCommand {
 /// if any exceeds its tolerance (discrete sub-scores exact; states, EP and score 1e-9).
 ///
 /// Example: collisiongen pdm check tests/pdm_cases/static_obstacle.v1.1.json --mode batch --out /tmp/ours.json
+///          collisiongen pdm check tests/pdm_cases/v2/red_light_ahead.v2.json --mode batch
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct CheckArgs {

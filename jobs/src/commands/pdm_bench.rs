@@ -199,6 +199,7 @@ fn time_batch(
         centerline: &centerline,
         vehicle: scene.vehicle,
         config: Default::default(),
+        extended: &pdm::extended::ExtendedContext::NONE,
     };
     let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
     let t3 = Instant::now();

@@ -3,6 +3,7 @@
 
 use serde_json::{Map, Value, json};
 
+use crate::extended::{ExtendedInputs, PastPose, RedLights};
 use crate::geometry::Point;
 use crate::map::{Layer, MapPolygon};
 use crate::observation::{AgentTrack, ObjectType};
@@ -53,7 +54,10 @@ pub fn config_for(version: &str, scorer_config: Option<&Value>) -> Result<Scorer
     let mut config = match version {
         "v1.0" => ScorerConfig::navsim_v1_0(),
         "v1.1" | "" => ScorerConfig::navsim_v1_1(),
-        other => return Err(invalid(format!("navsim_version `{other}` is not supported; use v1.0 or v1.1"))),
+        v2 if v2.starts_with("v2.") => ScorerConfig::navsim_v2_epdms(),
+        other => {
+            return Err(invalid(format!("navsim_version `{other}` is not supported; use v1.0, v1.1 or v2.x")));
+        }
     };
     if let Some(Value::Object(map)) = scorer_config {
         let get = |k: &str| map.get(k).and_then(Value::as_f64);
@@ -69,10 +73,82 @@ pub fn config_for(version: &str, scorer_config: Option<&Value>) -> Result<Scorer
             driving_direction_compliance_threshold,
             driving_direction_violation_threshold,
             stopped_speed_threshold,
-            progress_distance_threshold
+            progress_distance_threshold,
+            lane_keeping_weight,
+            history_comfort_weight,
+            two_frame_extended_comfort_weight,
+            lane_keeping_deviation_limit,
+            lane_keeping_horizon_window,
+            future_collision_horizon_window
         );
     }
     Ok(config)
+}
+
+/// A past pose `{t, x, y, heading, vx, ax}` of the v2 layout.
+fn past_pose(v: &Value, what: &str) -> Result<PastPose, PdmError> {
+    let get = |key: &str| number(field(v, key, what)?, what);
+    Ok(PastPose {
+        t_s: get("t")?,
+        x: get("x")?,
+        y: get("y")?,
+        heading: get("heading")?,
+        vx: get("vx")?,
+        ax: get("ax")?,
+    })
+}
+
+/// The v2 layout's ego past, red lights and previous frame (`tests/pdm_cases/README.md`); empty
+/// for v1 cases. The previous frame must plan the same proposals: that is what EC compares.
+fn extended_inputs(inputs: &Value, proposals: &[Proposal]) -> Result<ExtendedInputs, PdmError> {
+    let list = |key: &str| inputs.get(key).and_then(Value::as_array).cloned().unwrap_or_default();
+    let ego_past = list("ego_past_2hz")
+        .iter()
+        .enumerate()
+        .map(|(i, p)| past_pose(p, &format!("ego_past_2hz[{i}]")))
+        .collect::<Result<_, _>>()?;
+    let mut connectors = Vec::new();
+    for (i, c) in list("route_lane_connectors").iter().enumerate() {
+        let what = format!("route_lane_connectors[{i}]");
+        let id = field(c, "id", &what)?.as_str().ok_or_else(|| invalid(format!("{what}: `id` must be a string")))?;
+        connectors.push((id.to_string(), points(field(c, "polygon", &what)?, &what)?));
+    }
+    let mut red_at_step = Vec::new();
+    for (t, step) in list("traffic_lights_10hz").iter().enumerate() {
+        let ids =
+            step.as_array().ok_or_else(|| invalid(format!("traffic_lights_10hz[{t}]: expected a list of ids")))?;
+        let mut red = Vec::new();
+        for id in ids {
+            let id = id.as_str().unwrap_or_default();
+            let index = connectors.iter().position(|(c, _)| c == id).ok_or_else(|| {
+                invalid(format!("traffic_lights_10hz[{t}]: `{id}` is not one of route_lane_connectors"))
+            })?;
+            red.push(index);
+        }
+        red_at_step.push(red);
+    }
+    let previous_ego = inputs.get("previous_frame_ego").map(|p| past_pose(p, "previous_frame_ego")).transpose()?;
+    if let Some(previous) = inputs.get("previous_frame_proposals_local_xyh") {
+        let same = previous.as_array().is_some_and(|plans| {
+            plans.len() == proposals.len()
+                && plans.iter().zip(proposals).all(|(plan, ours)| {
+                    plan.as_array().is_some_and(|poses| {
+                        poses.len() == ours.len()
+                            && poses.iter().zip(ours).all(|(pose, p)| {
+                                numbers(pose, "pose")
+                                    .is_ok_and(|c| c.len() == 3 && c[0] == p[0] && c[1] == p[1] && c[2] == p[2])
+                            })
+                    })
+                })
+        });
+        if !same {
+            return Err(invalid(
+                "previous_frame_proposals_local_xyh differ from proposals_local_xyh: EC compares each plan with \
+                 the same plan made 0.5 s earlier",
+            ));
+        }
+    }
+    Ok(ExtendedInputs { ego_past, red_lights: RedLights { connectors, red_at_step }, previous_ego })
 }
 
 pub fn ego_state(v: &Value) -> Result<(State, i64), PdmError> {
@@ -183,8 +259,18 @@ pub fn parse(document: Value) -> Result<Case, PdmError> {
         .map(|names| names.iter().map(|n| n.as_str().unwrap_or("").to_string()).collect())
         .unwrap_or_else(|| (0..proposals.len()).map(|i| format!("proposal_{i}")).collect());
     let vehicle = Vehicle::PACIFICA;
-    let scene =
-        Scene { ego, ego_time_us, map_polygons, route_lane_ids, centerline_xyh, speed_limit_mps, agents, vehicle };
+    let extended = extended_inputs(inputs, &proposals)?;
+    let scene = Scene {
+        ego,
+        ego_time_us,
+        map_polygons,
+        route_lane_ids,
+        centerline_xyh,
+        speed_limit_mps,
+        agents,
+        vehicle,
+        extended,
+    };
     scene.validate()?;
     Ok(Case {
         name: document.get("name").and_then(Value::as_str).unwrap_or("case").to_string(),
@@ -266,6 +352,9 @@ pub fn metrics_json(scores: &BatchScores) -> Value {
     m.insert("progress_raw_m".into(), list(&|i| json!(p[i].progress_raw_m)));
     m.insert("time_to_collision_within_bound".into(), list(&|i| json!(p[i].time_to_collision_within_bound)));
     m.insert("comfort".into(), list(&|i| json!(p[i].comfort)));
+    m.insert("traffic_light_compliance".into(), list(&|i| json!(p[i].traffic_light_compliance)));
+    m.insert("lane_keeping".into(), list(&|i| json!(p[i].lane_keeping)));
+    m.insert("history_comfort".into(), list(&|i| json!(p[i].history_comfort)));
     m.insert("multiplicative_product".into(), list(&|i| json!(scores.multiplicative_product[i])));
     m.insert("score".into(), list(&|i| json!(scores.score[i])));
     m.insert("collision_time_idx".into(), list(&|i| optional_index(p[i].collision_time_idx)));
@@ -281,7 +370,11 @@ pub fn states_json(states: &[[State; NUM_STATES]]) -> Value {
 }
 
 /// Keys whose values are discrete: they must match exactly.
-pub const DISCRETE_KEYS: [&str; 11] = [
+pub const DISCRETE_KEYS: [&str; 15] = [
+    "traffic_light_compliance",
+    "lane_keeping",
+    "history_comfort",
+    "two_frame_extended_comfort",
     "no_at_fault_collisions",
     "drivable_area_compliance",
     "driving_direction_compliance",
@@ -332,10 +425,11 @@ pub fn compare_metrics(prefix: &str, expected: &Value, actual: &Value, tolerance
     let Some(expected) = expected.as_object() else { return Vec::new() };
     expected
         .iter()
-        .filter_map(|(key, value)| {
-            let ours = actual.get(key)?;
+        .map(|(key, value)| {
             let tol = if DISCRETE_KEYS.contains(&key.as_str()) { 0.0 } else { tolerance };
-            Some(Difference { key: format!("{prefix}.{key}"), max_abs: max_difference(value, ours), tolerance: tol })
+            // A key we do not compute fails the comparison rather than passing unseen.
+            let max_abs = actual.get(key).and_then(|ours| max_difference(value, ours));
+            Difference { key: format!("{prefix}.{key}"), max_abs, tolerance: tol }
         })
         .collect()
 }

@@ -7,6 +7,7 @@ use crate::case::{Case, Difference, compare_metrics, max_difference, metrics_jso
 use crate::comfort;
 use crate::pdm_closed::{PdmClosedConfig, plan};
 use crate::scene::{Normalisation, evaluate};
+use crate::scorer::{BatchScores, ProposalMetrics, ScorerConfig, aggregate};
 
 /// Tolerance for states, EP, raw progress and scores; discrete sub-scores must match exactly.
 pub const TOLERANCE: f64 = 1e-9;
@@ -55,6 +56,18 @@ fn comfort_detail(simulated: &[[crate::state::State; crate::state::NUM_STATES]])
     json!({ "flags": flag_map, "filtered_signals": signal_map })
 }
 
+/// v2's two totals: navsim's per-frame `pdm_score` (EC left out, every row) and, per proposal
+/// (PDM-Closed's row excluded), EC and EPDMS with it.
+fn extended_outputs(scores: &BatchScores, config: &ScorerConfig) -> (Value, Value) {
+    let without: Vec<_> =
+        scores.proposals.iter().map(|p| ProposalMetrics { two_frame_extended_comfort: None, ..p.clone() }).collect();
+    let without_ec = aggregate(without, config).score;
+    let proposals = &scores.proposals[1..];
+    let ec: Vec<Value> =
+        proposals.iter().map(|p| p.two_frame_extended_comfort.map_or(Value::Null, |v| json!(v))).collect();
+    (json!(without_ec), json!({ "two_frame_extended_comfort": ec, "epdms": scores.score[1..] }))
+}
+
 fn compare(differences: &mut Vec<Difference>, key: &str, expected: Option<&Value>, actual: &Value, tolerance: f64) {
     if let Some(expected) = expected.filter(|v| !v.is_null()) {
         differences.push(Difference { key: key.to_string(), max_abs: max_difference(expected, actual), tolerance });
@@ -97,14 +110,39 @@ pub fn check(case: &Case, modes: &[Normalisation]) -> CheckReport {
         if let Some(m) = e.get("metrics") {
             differences.extend(compare_metrics("pdm_closed.metrics", m, &closed_metrics, TOLERANCE));
         }
+        // v2 cases keep the planner's 15 totals only.
+        compare(&mut differences, "pdm_closed.scores", e.get("scores"), &json!(closed.scores.score), TOLERANCE);
     }
 
     let mut outputs = serde_json::Map::new();
     let mut intermediate = Value::Null;
     for mode in modes {
         let evaluation = evaluate(&case.scene, &observation, &closed.states_41, &case.proposals, case.config, *mode);
-        let metrics = metrics_json(&evaluation.scores);
+        let mut metrics = metrics_json(&evaluation.scores);
         match mode {
+            Normalisation::Batch if case.config.extended => {
+                let (without_ec, proposals_only) = extended_outputs(&evaluation.scores, &case.config);
+                metrics["epdms_without_ec"] = without_ec;
+                let expected = doc.pointer("/outputs/batch");
+                if let Some(e) = expected.and_then(|e| e.get("metrics")) {
+                    differences.extend(compare_metrics("outputs.batch.metrics", e, &metrics, TOLERANCE));
+                }
+                if let Some(e) = expected.and_then(|e| e.get("proposals_only")) {
+                    differences.extend(compare_metrics("outputs.batch.proposals_only", e, &proposals_only, TOLERANCE));
+                }
+                outputs.insert("batch".into(), json!({ "metrics": metrics, "proposals_only": proposals_only }));
+                intermediate = json!({
+                    "interpolated_states": states_json(&evaluation.interpolated),
+                    "simulated_states": states_json(&evaluation.simulated),
+                    "previous_frame_simulated_states": states_json(&evaluation.previous_simulated),
+                });
+                if let Some(e) = doc.get("intermediate") {
+                    for key in ["interpolated_states", "simulated_states", "previous_frame_simulated_states"] {
+                        let (expected, ours) = (e.get(key), &intermediate[key]);
+                        compare(&mut differences, &format!("intermediate.{key}"), expected, ours, TOLERANCE);
+                    }
+                }
+            }
             Normalisation::Batch => {
                 let detail = comfort_detail(&evaluation.simulated);
                 let expected = doc.pointer("/outputs/batch");

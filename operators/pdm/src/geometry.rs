@@ -156,6 +156,26 @@ pub fn convex_intersects(a: &[Point], b: &[Point]) -> bool {
     point_in_convex_closed(a[0], b) || point_in_convex_closed(b[0], a)
 }
 
+/// Whether a convex polygon (the ego box) and any simple ring share a point, as shapely's
+/// `intersects`: an edge pair crosses or touches, or one lies inside the other. For red-light
+/// connector polygons, which need not be convex.
+pub fn convex_intersects_ring(convex: &[Point], ring: &[Point]) -> bool {
+    if ring.len() < 3 || !Aabb::of(convex).overlaps(&Aabb::of(ring)) {
+        return false;
+    }
+    let (nc, nr) = (convex.len(), ring.len());
+    for i in 0..nc {
+        let (a1, a2) = (convex[i], convex[(i + 1) % nc]);
+        for j in 0..nr {
+            if segments_intersect(a1, a2, ring[j], ring[(j + 1) % nr]) {
+                return true;
+            }
+        }
+    }
+    // No edges meet: either one holds the other whole, or they are apart.
+    point_strictly_inside(convex[0], ring) || point_in_convex_closed(ring[0], convex)
+}
+
 /// How clearly the separating-axis pre-test of [`convex_quads_intersect`] must decide before
 /// the exact test is skipped, in metres: far above the rounding of either test at map
 /// coordinates, far below anything a box's size could make matter.
@@ -332,6 +352,15 @@ impl Polyline {
 
     pub fn length(&self) -> f64 {
         *self.progress.last().unwrap_or(&0.0)
+    }
+
+    /// Distance from `p` to the nearest point of the line (shapely's `distance`).
+    pub fn distance(&self, p: Point) -> f64 {
+        match self.points.len() {
+            0 => f64::INFINITY,
+            1 => (p[0] - self.points[0][0]).hypot(p[1] - self.points[0][1]),
+            _ => self.points.windows(2).map(|w| point_segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min),
+        }
     }
 
     /// Arc length of the point of the line nearest to `p` (first nearest segment wins, as GEOS

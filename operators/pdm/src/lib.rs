@@ -11,6 +11,8 @@
 //! * [`scorer`]: NC, DAC, DDC, TTC, EP, comfort and the aggregation, configurable between
 //!   NAVSIM v1.1 (default), v1.0 and the paper's formula.
 //! * [`comfort`]: scipy's Savitzky–Golay filter and the six comfort checks.
+//! * [`extended`]: NAVSIM v2's extended PDM score (EPDMS): traffic-light compliance, lane
+//!   keeping, history comfort, two-frame extended comfort, and the inputs they read.
 //! * [`idm`] and [`pdm_closed`]: the IDM policy and the PDM-Closed planner.
 //! * [`scene`]: a scoring scene independent of any file format; [`case`] reads the reference
 //!   case layout into one.
@@ -20,6 +22,7 @@ pub mod case;
 pub mod cells;
 pub mod check;
 pub mod comfort;
+pub mod extended;
 pub mod geometry;
 pub mod idm;
 pub mod map;

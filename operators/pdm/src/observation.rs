@@ -241,7 +241,7 @@ pub fn box_corners(x: f64, y: f64, heading: f64, length: f64, width: f64) -> [Po
 pub const GT_STEPS: usize = 51;
 
 /// scipy `interp1d(kind='linear')` evaluated at one point inside the range.
-fn interp_linear(times: &[f64], values: &[f64], t: f64) -> f64 {
+pub(crate) fn interp_linear(times: &[f64], values: &[f64], t: f64) -> f64 {
     let hi = times.partition_point(|&x| x < t).clamp(1, times.len() - 1);
     let lo = hi - 1;
     let slope = (values[hi] - values[lo]) / (times[hi] - times[lo]);

@@ -2,6 +2,7 @@
 //! constant-velocity forecast, simulated, scored, the best one chosen and unrolled to 5 s.
 //! Also [`Path`], NAVSIM's `PDMPath`, and a plain IDM planner along the centerline.
 
+use crate::extended::ExtendedContext;
 use crate::geometry::{Aabb, Point, Polyline, convex_distance, convex_intersects, point_segment_distance};
 use crate::idm::{IdmPolicy, Leader, step};
 use crate::map::DrivableMap;
@@ -10,7 +11,7 @@ use crate::scene::Scene;
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, score_batch};
 use crate::simulate::{SimulatorConfig, simulate};
 use crate::state::{NUM_STATES, STATE_SIZE, State, Vehicle, ego_coords, idx, normalize_angle, unwrap};
-use crate::trajectory::{TimedState, sample_41};
+use crate::trajectory::{TimedState, sample_41, sample_into};
 
 /// NAVSIM's `PDMPath`: a discrete path of (x, y, heading), heading unwrapped, with arc length.
 #[derive(Debug, Clone, PartialEq)]
@@ -455,12 +456,18 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
         .collect();
     let map: DrivableMap = scene.drivable_map();
     let line = centerline.line.clone();
+    // Under v2 the planner scores its proposals with no red light, no ego past (HC = 1) and no
+    // previous frame: that is how the v2 reference cases were made (their PDM-Closed drives
+    // through a red connector that the scorer then charges), so PDM-Closed is v1's planner with
+    // v2's sub-scores and totals.
+    let extended = ExtendedContext::NONE;
     let ctx = ScoringContext {
         observation: &observation,
         map: &map,
         centerline: &line,
         vehicle: scene.vehicle,
         config: config.scorer,
+        extended: &extended,
     };
     let scores = score_batch(&ctx, &simulated);
     let mut selected = 0;
@@ -473,13 +480,16 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
     for t in NUM_STATES..steps {
         generator.step_batch(&mut unroll, lateral, &[selected], t);
     }
-    let trajectory_51 = unroll.states[selected].clone();
-    let timed: Vec<TimedState> = trajectory_51
+    let timed: Vec<TimedState> = unroll.states[selected]
         .iter()
         .enumerate()
         .map(|(k, s)| TimedState { time_us: scene.ego_time_us + k as i64 * 100_000, state: *s })
         .collect();
     let states_41 = sample_41(&timed, scene.ego_time_us);
+    // NAVSIM reads the planner's trajectory back at int((k · 0.1 + t0) · 1e6) µs: off the
+    // unrolled states by a microsecond where that product rounds down.
+    let mut trajectory_51 = vec![[0.0; STATE_SIZE]; steps];
+    sample_into(&timed, scene.ego_time_us, &mut trajectory_51);
     PdmClosedResult { unroll, simulated, scores, selected, trajectory_51, states_41 }
 }
 

@@ -2,6 +2,7 @@
 
 use rayon::prelude::*;
 
+use crate::extended::{ExtendedContext, ExtendedInputs, comfort::two_frame_extended_comfort, previous_frame_start};
 use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
@@ -26,6 +27,8 @@ pub struct Scene {
     pub speed_limit_mps: Option<f64>,
     pub agents: Vec<AgentTrack>,
     pub vehicle: Vehicle,
+    /// The ego past, red lights and previous frame NAVSIM v2's metrics read (empty for v1).
+    pub extended: ExtendedInputs,
 }
 
 fn finite(values: &[f64]) -> bool {
@@ -93,6 +96,25 @@ impl Scene {
     pub fn logged_observation(&self) -> Observation {
         from_logged_tracks(&self.agents)
     }
+
+    /// What v2's metrics read of this scene under `config` (nothing unless it is extended).
+    pub fn extended_context(&self, config: &ScorerConfig) -> ExtendedContext {
+        if config.extended { ExtendedContext::new(&self.extended, self.ego_time_us) } else { ExtendedContext::NONE }
+    }
+
+    /// The previous frame's simulated plan of `proposal` (v2's EC), when the scene has a
+    /// previous frame and the configuration is extended.
+    pub fn previous_frame_simulation(
+        &self,
+        proposal: &Proposal,
+        config: &ScorerConfig,
+        simulator: &SimulatorConfig,
+    ) -> Option<[State; NUM_STATES]> {
+        let previous = self.extended.previous_ego.as_ref().filter(|_| config.extended)?;
+        let (start, start_time_us) = previous_frame_start(previous, self.ego_time_us);
+        let interpolated = proposal_states(&start, start_time_us, proposal);
+        Some(simulate(&start, &interpolated, &self.vehicle, simulator))
+    }
 }
 
 /// Batches of at least this many proposals get the map's rasters (`DrivableMap::index_window`):
@@ -127,6 +149,8 @@ pub enum Normalisation {
 pub struct Evaluation {
     pub interpolated: Vec<[State; NUM_STATES]>,
     pub simulated: Vec<[State; NUM_STATES]>,
+    /// v2: each proposal's plan made 0.5 s earlier, simulated (empty without a previous frame).
+    pub previous_simulated: Vec<[State; NUM_STATES]>,
     /// Batch mode: one entry per row of `[PDM-Closed, proposals…]`. Pairwise mode: one per
     /// proposal (PDM-Closed's own row of each pair dropped).
     pub scores: BatchScores,
@@ -150,12 +174,27 @@ pub fn evaluate(
         .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
     let simulated: Vec<[State; NUM_STATES]> =
         interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
+    let previous_simulated: Vec<[State; NUM_STATES]> =
+        proposals.par_iter().filter_map(|p| scene.previous_frame_simulation(p, &config, &simulator)).collect();
     let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
-    let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
-    let metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
+    let extended = scene.extended_context(&config);
+    let ctx = ScoringContext {
+        observation,
+        map: &map,
+        centerline: &centerline,
+        vehicle: scene.vehicle,
+        config,
+        extended: &extended,
+    };
+    let mut metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
+    if !previous_simulated.is_empty() {
+        for (m, (now, before)) in metrics[1..].iter_mut().zip(simulated[1..].iter().zip(&previous_simulated)) {
+            m.two_frame_extended_comfort = Some(two_frame_extended_comfort(now, before));
+        }
+    }
     let scores = normalise(metrics, &config, mode);
-    Evaluation { interpolated, simulated, scores }
+    Evaluation { interpolated, simulated, previous_simulated, scores }
 }
 
 /// Proposals simulated and scored together by [`evaluate_scores`]: a chunk's states stay in
@@ -176,7 +215,15 @@ pub fn evaluate_scores(
     let simulator = SimulatorConfig::default();
     let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
-    let ctx = ScoringContext { observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+    let extended = scene.extended_context(&config);
+    let ctx = ScoringContext {
+        observation,
+        map: &map,
+        centerline: &centerline,
+        vehicle: scene.vehicle,
+        config,
+        extended: &extended,
+    };
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
     let chunks: Vec<Vec<_>> = proposals
         .par_chunks(CHUNK)
@@ -185,7 +232,12 @@ pub fn evaluate_scores(
                 .iter()
                 .map(|p| {
                     let interpolated = proposal_states(&scene.ego, scene.ego_time_us, p);
-                    score_proposal(&ctx, &simulate(&scene.ego, &interpolated, &scene.vehicle, &simulator))
+                    let simulated = simulate(&scene.ego, &interpolated, &scene.vehicle, &simulator);
+                    let mut metrics = score_proposal(&ctx, &simulated);
+                    metrics.two_frame_extended_comfort = scene
+                        .previous_frame_simulation(p, &config, &simulator)
+                        .map(|before| two_frame_extended_comfort(&simulated, &before));
+                    metrics
                 })
                 .collect()
         })

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::comfort;
+use crate::extended::{self, ExtendedContext};
 use crate::geometry::{Aabb, Point, Polyline, convex_quads_intersect, segment_intersects_convex};
 use crate::map::DrivableMap;
 use crate::observation::Observation;
@@ -33,6 +34,18 @@ pub struct ScorerConfig {
     pub ddc_multiplicative: bool,
     /// Compatibility with v1.0's DDC, whose 1 s window slides over the proposal axis.
     pub ddc_v10_window_bug: bool,
+    /// NAVSIM v2's extended PDM score (`crate::extended`): TLC multiplies, LK, HC and EC are
+    /// weighted, C is reported but not weighted, DDC multiplies and skips intersections, TTC
+    /// looks at steps 0 … 31, EP is clipped and not zeroed by the product.
+    pub extended: bool,
+    pub lane_keeping_weight: f64,
+    pub history_comfort_weight: f64,
+    pub two_frame_extended_comfort_weight: f64,
+    /// LK's band around the centerline, metres, and how long the ego may stay outside it.
+    pub lane_keeping_deviation_limit: f64,
+    pub lane_keeping_horizon_window: f64,
+    /// TTC's projection horizon, seconds (v1 hard-codes 1 s).
+    pub future_collision_horizon_window: f64,
 }
 
 impl Default for ScorerConfig {
@@ -55,7 +68,20 @@ impl ScorerConfig {
             progress_distance_threshold: 5.0,
             ddc_multiplicative: false,
             ddc_v10_window_bug: false,
+            extended: false,
+            lane_keeping_weight: 2.0,
+            history_comfort_weight: 2.0,
+            two_frame_extended_comfort_weight: 2.0,
+            lane_keeping_deviation_limit: 0.5,
+            lane_keeping_horizon_window: 2.0,
+            future_collision_horizon_window: 1.0,
         }
+    }
+
+    /// NAVSIM v2's EPDMS: NC·DAC·DDC·TLC·(5·EP + 5·TTC + 2·LK + 2·HC + 2·EC)/16 (navsim v2.1.2
+    /// and v2.2 `PDMScorerConfig` defaults).
+    pub fn navsim_v2_epdms() -> Self {
+        Self { extended: true, ddc_multiplicative: true, comfortable_weight: 0.0, ..Self::navsim_v1_1() }
     }
 
     /// NAVSIM v1.0: DDC multiplicative with its proposal-axis window, EP threshold 0.1 m.
@@ -87,26 +113,29 @@ pub enum Formula {
     /// The paper's NC·DAC·DDC·(5·TTC + 2·C + 5·EP)/12.
     #[serde(rename = "paper")]
     Paper,
+    /// NAVSIM v2's extended PDM score, NC·DAC·DDC·TLC·(5·EP + 5·TTC + 2·LK + 2·HC + 2·EC)/16.
+    #[serde(rename = "navsim_v2_epdms")]
+    NavsimV2Epdms,
 }
 
 impl Formula {
-    pub const ALL: [Formula; 3] = [Formula::NavsimV1_1, Formula::NavsimV1_0, Formula::Paper];
+    pub const ALL: [Formula; 4] = [Formula::NavsimV1_1, Formula::NavsimV1_0, Formula::Paper, Formula::NavsimV2Epdms];
 
-    /// The name tables and specs use (`navsim_v1_1`, `navsim_v1_0`, `paper`).
+    /// The name tables and specs use (`navsim_v1_1`, `navsim_v1_0`, `paper`, `navsim_v2_epdms`).
     pub fn name(self) -> &'static str {
         match self {
             Formula::NavsimV1_1 => "navsim_v1_1",
             Formula::NavsimV1_0 => "navsim_v1_0",
             Formula::Paper => "paper",
+            Formula::NavsimV2Epdms => "navsim_v2_epdms",
         }
     }
 
     /// The formula a name gives, or an error listing the names.
     pub fn parse(name: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|f| f.name() == name)
-            .ok_or_else(|| format!("unknown score formula `{name}`: use navsim_v1_1, navsim_v1_0 or paper"))
+        Self::ALL.into_iter().find(|f| f.name() == name).ok_or_else(|| {
+            format!("unknown score formula `{name}`: use navsim_v1_1, navsim_v1_0, paper or navsim_v2_epdms")
+        })
     }
 
     /// Its scorer configuration.
@@ -115,6 +144,7 @@ impl Formula {
             Formula::NavsimV1_1 => ScorerConfig::navsim_v1_1(),
             Formula::NavsimV1_0 => ScorerConfig::navsim_v1_0(),
             Formula::Paper => ScorerConfig::paper(),
+            Formula::NavsimV2Epdms => ScorerConfig::navsim_v2_epdms(),
         }
     }
 }
@@ -132,6 +162,8 @@ pub struct ScoringContext<'a> {
     pub centerline: &'a Polyline,
     pub vehicle: Vehicle,
     pub config: ScorerConfig,
+    /// Red lights and the ego past, for v2's metrics ([`ExtendedContext::NONE`] otherwise).
+    pub extended: &'a ExtendedContext,
 }
 
 /// The sub-scores of one proposal, before batch normalisation.
@@ -153,6 +185,13 @@ pub struct ProposalMetrics {
     /// Distance driven in oncoming lanes per step (for v1.0's batch-dependent DDC).
     pub oncoming_progress: [f64; NUM_STATES],
     pub comfort_flags: comfort::ComfortFlags,
+    /// v2's metrics; 1 (and EC absent) when the configuration is not extended.
+    pub traffic_light_compliance: f64,
+    pub lane_keeping: f64,
+    pub history_comfort: f64,
+    /// EC against the previous frame's plan; `None` without a previous frame (its weight then
+    /// drops out of the total).
+    pub two_frame_extended_comfort: Option<f64>,
 }
 
 /// Scores of a batch, every list in proposal order.
@@ -322,10 +361,10 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
 
     let dac = if non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
 
-    // DDC (v1.1: a 1 s window over time, per proposal).
+    // DDC (v1.1: a 1 s window over time, per proposal; v2 leaves intersections out).
     let mut oncoming_progress = [0.0; NUM_STATES];
     for t in 1..NUM_STATES {
-        if oncoming[t] {
+        if oncoming[t] && !(config.extended && map.in_intersection(coords[t][CENTER])) {
             let (a, b) = (coords[t - 1][CENTER], coords[t][CENTER]);
             oncoming_progress[t] = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
         }
@@ -345,7 +384,11 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let mut ttc = 1.0f64;
     let mut ttc_time_idx = None;
     let mut ttc_ignored: Vec<u32> = observation.collided.clone();
-    for t in 0..NUM_STATES {
+    // NAVSIM projects the box 0, 0.3, 0.6 and 0.9 s ahead; v2 stops where the last projection
+    // would leave the horizon, v1 reads the observation's 5 s.
+    let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
+    let ttc_steps = if config.extended { NUM_STATES - (projection_steps - 1) / 3 * 3 } else { NUM_STATES };
+    for t in 0..ttc_steps {
         let s = &states[t];
         let speed = s[idx::VX].hypot(s[idx::VY]);
         if speed < config.stopped_speed_threshold {
@@ -354,7 +397,7 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
         let (sin, cos) = s[idx::HEADING].sin_cos();
         let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
         let mut in_intersection: Option<bool> = None;
-        for f in [0usize, 3, 6, 9] {
+        for f in (0..if config.extended { projection_steps } else { 10 }).step_by(3) {
             let delta_t = f as f64 * crate::state::DT;
             let projected: [Point; 4] =
                 std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
@@ -386,6 +429,17 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let comfort_flags = comfort::flags(&signals);
     let comfort = if comfort_flags.iter().all(|f| *f) { 1.0 } else { 0.0 };
 
+    let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
+        let steps = extended::lane_keeping_steps(config.lane_keeping_horizon_window);
+        (
+            extended::traffic_light_compliance(&coords, &ctx.extended.red_lights),
+            extended::lane_keeping(&coords, map, ctx.centerline, config.lane_keeping_deviation_limit, steps),
+            ctx.extended.history.as_ref().map_or(1.0, |h| h.comfort(states, &ctx.vehicle)),
+        )
+    } else {
+        (1.0, 1.0, 1.0)
+    };
+
     ProposalMetrics {
         no_at_fault_collisions: nc,
         drivable_area_compliance: dac,
@@ -400,6 +454,10 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
         ego_area_oncoming: oncoming,
         oncoming_progress,
         comfort_flags,
+        traffic_light_compliance,
+        lane_keeping,
+        history_comfort,
+        two_frame_extended_comfort: None,
     }
 }
 
@@ -428,6 +486,8 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
     let (nc, dac) = (column(|p| p.no_at_fault_collisions), column(|p| p.drivable_area_compliance));
     let (ttc, comfort) = (column(|p| p.time_to_collision_within_bound), column(|p| p.comfort));
     let progress = column(|p| p.progress_raw_m);
+    let (tlc, lk) = (column(|p| p.traffic_light_compliance), column(|p| p.lane_keeping));
+    let (hc, ec) = (column(|p| p.history_comfort), column(|p| p.two_frame_extended_comfort.unwrap_or(f64::NAN)));
     let sub_scores = SubScores {
         no_at_fault_collisions: &nc,
         drivable_area_compliance: &dac,
@@ -435,6 +495,12 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
         time_to_collision_within_bound: &ttc,
         comfort: &comfort,
         progress_raw_m: &progress,
+        extended: Some(ExtendedSubScores {
+            traffic_light_compliance: &tlc,
+            lane_keeping: &lk,
+            history_comfort: &hc,
+            two_frame_extended_comfort: &ec,
+        }),
     };
     let Totals { multiplicative, ego_progress, score } = totals(&sub_scores, config);
     BatchScores {
@@ -455,6 +521,18 @@ pub struct SubScores<'a> {
     pub time_to_collision_within_bound: &'a [f64],
     pub comfort: &'a [f64],
     pub progress_raw_m: &'a [f64],
+    /// v2's sub-scores, which an extended configuration's totals need.
+    pub extended: Option<ExtendedSubScores<'a>>,
+}
+
+/// v2's sub-scores of a batch, proposal order.
+#[derive(Clone, Copy)]
+pub struct ExtendedSubScores<'a> {
+    pub traffic_light_compliance: &'a [f64],
+    pub lane_keeping: &'a [f64],
+    pub history_comfort: &'a [f64],
+    /// NaN where a row has no previous frame: EC's weight drops out of that row's total.
+    pub two_frame_extended_comfort: &'a [f64],
 }
 
 /// The multiplicative product, EP and PDM score of a batch.
@@ -469,6 +547,9 @@ pub struct Totals {
 /// order of operations, so that totals re-derived under another formula (weights, DDC
 /// multiplicative or not, the EP threshold) equal a fresh scoring's to the last bit.
 pub fn totals(s: &SubScores, config: &ScorerConfig) -> Totals {
+    if config.extended {
+        return extended_totals(s, config);
+    }
     let n = s.no_at_fault_collisions.len();
     let multiplicative: Vec<f64> = (0..n)
         .map(|i| {
@@ -493,6 +574,46 @@ pub fn totals(s: &SubScores, config: &ScorerConfig) -> Totals {
                 + config.comfortable_weight * s.comfort[i];
             if weighted_ddc {
                 weighted += ddc_weight * s.driving_direction_compliance[i];
+            }
+            multiplicative[i] * (weighted / weight_sum)
+        })
+        .collect();
+    Totals { multiplicative, ego_progress, score }
+}
+
+/// v2's totals, in navsim's order of operations: the product NC·DAC·TLC·DDC (`MultiMetricIndex`
+/// order), EP = clip(raw / max(raw · product), 0, 1) (1 for all when that maximum is at most the
+/// threshold), and the weighted sum 5·EP + 5·TTC + 2·LK + 2·HC (+ 2·EC) added left to right, as
+/// `compute_final_scores` does per row, over the weights of the metrics present.
+fn extended_totals(s: &SubScores, config: &ScorerConfig) -> Totals {
+    let n = s.no_at_fault_collisions.len();
+    let v2 = s.extended.expect("an extended configuration's totals need v2's sub-scores");
+    let multiplicative: Vec<f64> = (0..n)
+        .map(|i| {
+            s.no_at_fault_collisions[i]
+                * s.drivable_area_compliance[i]
+                * v2.traffic_light_compliance[i]
+                * s.driving_direction_compliance[i]
+        })
+        .collect();
+    let masked_max = (0..n).map(|i| s.progress_raw_m[i] * multiplicative[i]).fold(f64::NEG_INFINITY, f64::max);
+    let ego_progress: Vec<f64> = if masked_max > config.progress_distance_threshold {
+        s.progress_raw_m.iter().map(|r| (r / masked_max).clamp(0.0, 1.0)).collect()
+    } else {
+        vec![1.0; n]
+    };
+    let score = (0..n)
+        .map(|i| {
+            let mut weighted = config.progress_weight * ego_progress[i]
+                + config.ttc_weight * s.time_to_collision_within_bound[i]
+                + config.lane_keeping_weight * v2.lane_keeping[i]
+                + config.history_comfort_weight * v2.history_comfort[i];
+            let mut weight_sum =
+                config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
+            let ec = v2.two_frame_extended_comfort[i];
+            if !ec.is_nan() {
+                weighted += config.two_frame_extended_comfort_weight * ec;
+                weight_sum += config.two_frame_extended_comfort_weight;
             }
             multiplicative[i] * (weighted / weight_sum)
         })

@@ -52,6 +52,12 @@ fn interpolate(a: &TimedState, b: &TimedState, time_us: i64) -> State {
 /// µs rounding (`int(t · 1e6)`) and clipping to the trajectory's span.
 pub fn sample_41(trajectory: &[TimedState], t0_us: i64) -> [State; NUM_STATES] {
     let mut out = [[0.0; STATE_SIZE]; NUM_STATES];
+    sample_into(trajectory, t0_us, &mut out);
+    out
+}
+
+/// [`sample_41`] for any number of 0.1 s steps (one per slot of `out`).
+pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
     let (start, end) = (trajectory[0].time_us, trajectory[trajectory.len() - 1].time_us);
     let t0_s = t0_us as f64 * 1e-6;
     for (k, slot) in out.iter_mut().enumerate() {
@@ -60,7 +66,6 @@ pub fn sample_41(trajectory: &[TimedState], t0_us: i64) -> [State; NUM_STATES] {
         let hi = trajectory.partition_point(|s| s.time_us < t_us).clamp(1, trajectory.len() - 1);
         *slot = interpolate(&trajectory[hi - 1], &trajectory[hi], t_us);
     }
-    out
 }
 
 /// The tracker input for a proposal of 40 ego-frame poses at 0.1 … 4.0 s: the initial ego
@@ -77,14 +82,16 @@ pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[
     first[idx::ANGULAR_VELOCITY] = 0.0;
     first[idx::ANGULAR_ACCELERATION] = 0.0;
     trajectory.push(TimedState { time_us: initial_time_us, state: first });
+    let initial_time_s = initial_time_us as f64 * 1e-6;
     for (k, pose) in absolute.iter().enumerate() {
-        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt, then int(t · 1e6).
-        let t = k as f64 * interval + interval;
+        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
+        // seconds, then `TimePoint(int(t · 1e6))`.
+        let t = (k as f64 * interval + interval) + initial_time_s;
         let mut state = [0.0; STATE_SIZE];
         state[idx::X] = pose[0];
         state[idx::Y] = pose[1];
         state[idx::HEADING] = pose[2];
-        trajectory.push(TimedState { time_us: initial_time_us + (t * 1e6) as i64, state });
+        trajectory.push(TimedState { time_us: (t * 1e6) as i64, state });
     }
     sample_41(&trajectory, initial_time_us)
 }

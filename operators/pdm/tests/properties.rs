@@ -37,6 +37,7 @@ fn scene(speed: f64, agents: Vec<AgentTrack>) -> Scene {
         speed_limit_mps: Some(15.0),
         agents,
         vehicle: Vehicle::PACIFICA,
+        extended: Default::default(),
     }
 }
 
@@ -131,7 +132,7 @@ proptest! {
         let map = scene.drivable_map();
         let centerline = scene.centerline();
         let config = ScorerConfig::default();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE };
         let simulated: Vec<_> = proposals
             .iter()
             .map(|p| simulate(&scene.ego, &proposal_states(&scene.ego, 0, p), &scene.vehicle, &SimulatorConfig::default()))
@@ -201,7 +202,7 @@ proptest! {
         prop_assert_eq!(&kept.scores, &streamed);
         let map = scene.drivable_map();
         let centerline = scene.centerline();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE };
         let plain = aggregate(kept.simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
         if !pairwise {
             prop_assert_eq!(&plain, &streamed);

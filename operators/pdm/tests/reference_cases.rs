@@ -40,6 +40,59 @@ fn every_reference_case_reproduces_in_both_modes() {
     assert_eq!(versions.into_iter().collect::<Vec<_>>(), vec!["v1.0".to_string(), "v1.1".to_string()]);
 }
 
+/// NAVSIM v2's EPDMS cases (tests/pdm_cases/v2: red lights, lane keeping, history comfort,
+/// two-frame extended comfort, seeded random scenes with intersections and agents): every
+/// sub-score, both totals, PDM-Closed's 15 totals and every simulated state, the previous
+/// frame's included, reproduce from the inputs alone.
+#[test]
+fn every_v2_reference_case_reproduces() {
+    let mut files = Vec::new();
+    for dir in [cases_dir().join("v2"), cases_dir().join("v2/random")] {
+        for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "json") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    assert_eq!(files.len(), 5, "{files:?}");
+    let (mut red_light_failures, mut lane_keeping_failures, mut history_failures, mut ec_failures) = (0, 0, 0, 0);
+    for file in files {
+        let case = pdm::case::read(&file).unwrap();
+        assert!(case.navsim_version.starts_with("v2.") && case.config.extended, "{}", file.display());
+        let report = check(&case, &[Normalisation::Batch]);
+        let keys: Vec<&str> = report.differences.iter().map(|d| d.key.as_str()).collect();
+        for key in [
+            "pdm_closed.scores",
+            "outputs.batch.metrics.traffic_light_compliance",
+            "outputs.batch.metrics.lane_keeping",
+            "outputs.batch.metrics.history_comfort",
+            "outputs.batch.metrics.epdms_without_ec",
+            "outputs.batch.proposals_only.two_frame_extended_comfort",
+            "outputs.batch.proposals_only.epdms",
+            "intermediate.previous_frame_simulated_states",
+        ] {
+            assert!(keys.contains(&key), "{}: {key} not compared", file.display());
+        }
+        for d in &report.differences {
+            assert!(d.ok(), "{}: {} differs by {:?} (tolerance {})", file.display(), d.key, d.max_abs, d.tolerance);
+        }
+        let metrics = &report.output["outputs"]["batch"]["metrics"];
+        let zeros = |v: &serde_json::Value| v.as_array().unwrap().iter().filter(|x| x.as_f64() == Some(0.0)).count();
+        red_light_failures += zeros(&metrics["traffic_light_compliance"]);
+        lane_keeping_failures += zeros(&metrics["lane_keeping"]);
+        history_failures += zeros(&metrics["history_comfort"]);
+        ec_failures += zeros(&report.output["outputs"]["batch"]["proposals_only"]["two_frame_extended_comfort"]);
+    }
+    // The cases exercise every new metric both ways, so a metric stuck at 1 cannot pass.
+    for (name, failures) in
+        [("TLC", red_light_failures), ("LK", lane_keeping_failures), ("HC", history_failures), ("EC", ec_failures)]
+    {
+        assert!(failures > 0, "no trajectory fails {name}");
+    }
+}
+
 /// NAVSIM v1.1's own scorer on real scenes (tests/pdm_cases/real: the logged Argoverse 2 scene of
 /// `pdm bench` and three generated intersection candidates, exported by `pdm bench --export` and
 /// scored by NAVSIM through tests/pdm_speed/navsim_timing.py): ours gives the same numbers.

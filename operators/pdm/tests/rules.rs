@@ -28,6 +28,7 @@ fn road(ego_y: f64, speed: f64, agents: Vec<AgentTrack>) -> Scene {
         speed_limit_mps: Some(15.0),
         agents,
         vehicle: Vehicle::PACIFICA,
+        extended: Default::default(),
     }
 }
 

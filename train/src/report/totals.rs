@@ -64,6 +64,7 @@ pub fn score_rows(rows: &[EvaluationRow]) -> Result<Vec<Scored<'_>>> {
                 time_to_collision_within_bound: &ttc,
                 comfort: &comfort,
                 progress_raw_m: &progress_raw_m,
+                extended: None,
             };
             let (p, n) = (totals(&sub, &paper), totals(&sub, &navsim));
             Ok(Scored {
