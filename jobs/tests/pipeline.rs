@@ -61,12 +61,77 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
     let spec = small_spec(dir.path());
     let out = dir.path().join("out");
     small_run(&spec, &out, "2", &[]);
+    let stdout = the_readme_queries_run(&out, dir.path());
+    the_totals_macro_is_the_rust_derivation(&out);
+
+    let kept = stdout.lines().last().unwrap().trim_start_matches("ok ").to_string();
+    let picture = dir.path().join("best_worst");
+    let drawn = ok(&["render", out.to_str().unwrap(), "--scenario", &kept, "--to", picture.to_str().unwrap()]);
+    assert!(drawn.contains("best #") && drawn.contains("worst #"), "{drawn}");
+    assert_eq!(&std::fs::read(picture.with_extension("png")).unwrap()[1..4], b"PNG");
+    the_animation_has_a_frame_per_step_and_is_deterministic(&out, &kept, dir.path());
+
+    let inspected = ok(&["inspect", out.to_str().unwrap()]);
+    for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {
+        assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
+    }
+}
+
+/// `--set scorer.formula=navsim_v2_epdms`: NAVSIM v2's tensors (TLC, LK, HC, EC) are written, the
+/// README's queries read the run, the macro's EPDMS is the Rust derivation's to the bit, and
+/// `rescore` refuses to turn v2 sub-scores into a v1 formula's totals.
+#[test]
+fn an_epdms_run_writes_v2_tensors_the_readme_queries_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let out = dir.path().join("out");
+    small_run(&spec, &out, "2", &["--set", "scorer.formula=navsim_v2_epdms"]);
+    the_readme_queries_run(&out, dir.path());
+    the_totals_macro_is_the_rust_derivation(&out);
+    let rows = schemas::Output::open_text(out.to_str().unwrap()).unwrap().read_table::<schemas::PdmScoreRow>().unwrap();
+    let mut zeros = [0usize; 3];
+    let (mut with_ec, mut with_past) = (0, 0);
+    for row in &rows {
+        assert_eq!(row.scorer, "navsim_v2_epdms");
+        assert!(row.aggregation.extended);
+        let v2 = row.extended.as_ref().expect("v2 tensors in every row");
+        for (count, values) in
+            zeros.iter_mut().zip([&v2.traffic_light_compliance, &v2.lane_keeping, &v2.history_comfort])
+        {
+            assert_eq!(values.len(), row.vocabulary_size());
+            assert!(values.iter().all(|v| *v == 0.0 || *v == 1.0), "{}", row.scenario_id);
+            *count += values.iter().filter(|v| **v == 0.0).count();
+        }
+        // Logged scenes have an ego past and a previous frame once the log reaches back far
+        // enough; generated candidates start at their first frame and have neither.
+        let logged = row.dataset == "regular";
+        assert!(logged || v2.two_frame_extended_comfort.is_none(), "{}", row.scenario_id);
+        with_ec += usize::from(v2.two_frame_extended_comfort.is_some());
+        with_past += usize::from(logged && v2.history_comfort.iter().any(|v| *v == 0.0));
+        if !logged {
+            assert!(v2.history_comfort.iter().all(|v| *v == 1.0), "{}: no past, HC = 1", row.scenario_id);
+        }
+    }
+    assert_eq!(zeros[0], 0, "Argoverse 2 records no signal states: no red light, TLC = 1");
+    assert!(zeros[1] > 0, "some vocabulary trajectories leave their lane for 2 s");
+    assert!(with_ec > 0 && with_past > 0, "EC {with_ec}, a failing HC in {with_past} logged scenes");
+    let refused = Command::new(env!("CARGO_BIN_EXE_collisiongen"))
+        .args(["rescore", out.to_str().unwrap(), "--set", "scorer.formula=navsim_v1_1"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("differ in simulation"), "{stderr}");
+}
+
+/// Runs the SQL blocks of the README's "Querying the outputs" section on `out` with the totals
+/// macro loaded; returns the script's output, whose last line names a kept collision scenario.
+fn the_readme_queries_run(out: &std::path::Path, dir: &std::path::Path) -> String {
     let readme = std::fs::read_to_string(root().join("README.md")).unwrap();
     let section = readme.split("## Querying the outputs").nth(1).expect("README has a query section");
     let queries: Vec<&str> =
         section.split("```sql").skip(1).map(|block| block.split("```").next().unwrap().trim()).collect();
     assert_eq!(queries.len(), 3, "three queries in the README");
-    let script = dir.path().join("queries.py");
+    let script = dir.join("queries.py");
     std::fs::write(
         &script,
         "import duckdb, json, sys\nout, queries, macros = sys.argv[1], json.loads(sys.argv[2]), sys.argv[3]\n\
@@ -84,21 +149,9 @@ fn the_readme_queries_run_on_a_run_and_inspect_reports_it() {
         .arg(root().join("docs/sql/pdm_totals.sql"))
         .output()
         .expect("python3 runs");
-    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stdout = String::from_utf8_lossy(&output.stdout).to_string();
     assert!(output.status.success() && stdout.contains("ok"), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
-    the_totals_macro_is_the_rust_derivation(&out);
-
-    let kept = stdout.lines().last().unwrap().trim_start_matches("ok ").to_string();
-    let picture = dir.path().join("best_worst");
-    let drawn = ok(&["render", out.to_str().unwrap(), "--scenario", &kept, "--to", picture.to_str().unwrap()]);
-    assert!(drawn.contains("best #") && drawn.contains("worst #"), "{drawn}");
-    assert_eq!(&std::fs::read(picture.with_extension("png")).unwrap()[1..4], b"PNG");
-    the_animation_has_a_frame_per_step_and_is_deterministic(&out, &kept, dir.path());
-
-    let inspected = ok(&["inspect", out.to_str().unwrap()]);
-    for expected in ["pdm_scores", "step 1:", "step 2 (collision)", "collision", "regular", "errors:"] {
-        assert!(inspected.contains(expected), "inspect lacks {expected:?}:\n{inspected}");
-    }
+    stdout
 }
 
 /// `render --animate`: an APNG with one frame per step of the scenario (its `num_steps`), the

@@ -18,6 +18,7 @@
 
 use std::collections::{BTreeSet, HashMap};
 
+use pdm::extended::{ExtendedInputs, PastPose};
 use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType};
 use pdm::scene::Scene;
@@ -93,17 +94,12 @@ fn near(ring: &[Point2], centre: Point2, radius: f64) -> bool {
     ring.iter().any(|p| (p[0] - centre[0]).abs() <= radius && (p[1] - centre[1]).abs() <= radius)
 }
 
-/// Builds the scoring scene of `scene` at `step`, with track `ego` as the ego.
-pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> Result<Scene, String> {
-    let track = scene.tracks.get(ego).ok_or_else(|| format!("{}: no track {ego}", scene.scene_id))?;
-    if !track.valid.get(step).copied().unwrap_or(false) {
-        return Err(format!("{}: track {} is not observed at step {step}", scene.scene_id, track.track_id));
-    }
-    let vehicle = Vehicle::PACIFICA;
+/// The ego's rear-axle state at `step`: the box centre moved back along the heading, velocity
+/// and acceleration (a central difference of velocities) in the body frame.
+fn ego_state_at(scene: &SceneRow, track: &schemas::TrackRow, step: usize, vehicle: &Vehicle) -> State {
     let heading = track.heading[step];
     let (sin, cos) = heading.sin_cos();
     let r = vehicle.rear_axle_to_center();
-    let rear_axle = [track.x[step] - r * cos, track.y[step] - r * sin];
     let body = |vx: f64, vy: f64| [vx * cos + vy * sin, -vx * sin + vy * cos];
     let velocity = body(track.vx[step], track.vy[step]);
     let acceleration = match (step.checked_sub(1), step + 1 < track.valid.len()) {
@@ -113,14 +109,60 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         }
         _ => [0.0, 0.0],
     };
-    let mut ego_state: State = [0.0; pdm::state::STATE_SIZE];
-    ego_state[idx::X] = rear_axle[0];
-    ego_state[idx::Y] = rear_axle[1];
-    ego_state[idx::HEADING] = heading;
-    ego_state[idx::VX] = velocity[0];
-    ego_state[idx::VY] = velocity[1];
-    ego_state[idx::AX] = acceleration[0];
-    ego_state[idx::AY] = acceleration[1];
+    let mut state: State = [0.0; pdm::state::STATE_SIZE];
+    state[idx::X] = track.x[step] - r * cos;
+    state[idx::Y] = track.y[step] - r * sin;
+    state[idx::HEADING] = heading;
+    state[idx::VX] = velocity[0];
+    state[idx::VY] = velocity[1];
+    state[idx::AX] = acceleration[0];
+    state[idx::AY] = acceleration[1];
+    state
+}
+
+/// Seconds of recorded ego past NAVSIM v2's metric cache keeps (4 frames at 2 Hz).
+const EGO_PAST_S: f64 = 1.5;
+
+/// The ego's logged past at 2 Hz up to now (NAVSIM's `past_human_trajectory`, for v2's history
+/// comfort) and its pose 0.5 s ago (where the previous frame's plans start, for EC); empty when
+/// the log does not reach that far back (a generated candidate starts at its first frame).
+fn ego_past(scene: &SceneRow, track: &schemas::TrackRow, step: usize, vehicle: &Vehicle) -> ExtendedInputs {
+    let t0 = scene.step_time_s[step];
+    let pose_at = |t_s: f64| -> Option<PastPose> {
+        let k = step_at(scene, t0 + t_s).filter(|k| track.valid[*k])?;
+        let s = ego_state_at(scene, track, k, vehicle);
+        Some(PastPose { t_s, x: s[idx::X], y: s[idx::Y], heading: s[idx::HEADING], vx: s[idx::VX], ax: s[idx::AX] })
+    };
+    let frames = (EGO_PAST_S / 0.5).round() as usize;
+    let past: Option<Vec<PastPose>> = (0..=frames).map(|j| pose_at(0.5 * j as f64 - EGO_PAST_S)).collect();
+    ExtendedInputs { ego_past: past.unwrap_or_default(), red_lights: Default::default(), previous_ego: pose_at(-0.5) }
+}
+
+/// The scene with an intersection area for v2's DDC, LK and TTC: each intersection lane's
+/// polygon also as an `INTERSECTION` polygon. Argoverse 2 and the other formats mark
+/// intersection lanes, not junction polygons; a point is in this area exactly when it is in the
+/// union of those lanes. v1 scoring keeps the scene as NAVSIM v1 caches it.
+pub fn with_intersection_areas(mut scene: Scene) -> Scene {
+    let areas: Vec<MapPolygon> = scene
+        .map_polygons
+        .iter()
+        .filter(|p| p.layer == Layer::LaneConnector)
+        .map(|p| MapPolygon::new(format!("intersection_{}", p.token), Layer::Intersection, p.ring.clone()))
+        .collect();
+    scene.map_polygons.extend(areas);
+    scene
+}
+
+/// Builds the scoring scene of `scene` at `step`, with track `ego` as the ego.
+pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> Result<Scene, String> {
+    let track = scene.tracks.get(ego).ok_or_else(|| format!("{}: no track {ego}", scene.scene_id))?;
+    if !track.valid.get(step).copied().unwrap_or(false) {
+        return Err(format!("{}: track {} is not observed at step {step}", scene.scene_id, track.track_id));
+    }
+    let vehicle = Vehicle::PACIFICA;
+    let ego_state = ego_state_at(scene, track, step, &vehicle);
+    let rear_axle = [ego_state[idx::X], ego_state[idx::Y]];
+    let heading = ego_state[idx::HEADING];
 
     // Objects at 2 Hz over the next 5 s.
     let t0 = scene.step_time_s[step];
@@ -247,7 +289,7 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         speed_limit_mps,
         agents,
         vehicle,
-        extended: Default::default(),
+        extended: ego_past(scene, track, step, &vehicle),
     };
     scoring.validate().map_err(|e| format!("{} seen from `{}` at step {step}: {e}", scene.scene_id, track.track_id))?;
     Ok(scoring)

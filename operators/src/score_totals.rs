@@ -7,7 +7,7 @@
 //! `rescore` and the training crate turn them into totals, and `docs/sql/pdm_totals.sql` is
 //! the same derivation for DuckDB (a test checks the two agree to the bit).
 
-use pdm::scorer::{Formula, ScorerConfig, SubScores, Totals};
+use pdm::scorer::{ExtendedSubScores, Formula, ScorerConfig, SubScores, Totals};
 use schemas::{Aggregation, PdmScoreRow};
 
 /// The aggregation a scorer configuration applies, as `pdm_scores` stores it.
@@ -19,6 +19,10 @@ pub fn aggregation_of(config: &ScorerConfig) -> Aggregation {
         ddc_weight: config.driving_direction_weight,
         ddc_multiplicative: config.ddc_multiplicative,
         ep_threshold_m: config.progress_distance_threshold,
+        extended: config.extended,
+        lane_keeping_weight: config.lane_keeping_weight,
+        history_comfort_weight: config.history_comfort_weight,
+        two_frame_extended_comfort_weight: config.two_frame_extended_comfort_weight,
     }
 }
 
@@ -34,6 +38,10 @@ pub fn scorer_config(row: &PdmScoreRow) -> ScorerConfig {
     config.driving_direction_weight = a.ddc_weight;
     config.ddc_multiplicative = a.ddc_multiplicative;
     config.progress_distance_threshold = a.ep_threshold_m;
+    config.extended = a.extended;
+    config.lane_keeping_weight = a.lane_keeping_weight;
+    config.history_comfort_weight = a.history_comfort_weight;
+    config.two_frame_extended_comfort_weight = a.two_frame_extended_comfort_weight;
     config
 }
 
@@ -49,6 +57,19 @@ pub fn totals(row: &PdmScoreRow) -> Totals {
     let ttc = with_reference(c.time_to_collision_within_bound, &t.time_to_collision_within_bound);
     let comfort = with_reference(c.comfort, &t.comfort);
     let progress = with_reference(c.progress_raw_m, &t.progress_raw_m);
+    // v2's sub-scores, EC NaN where a row (PDM-Closed's always) has none.
+    let extended = row.pdm_closed_extended.as_ref().zip(row.extended.as_ref()).map(|(c, t)| {
+        let ec = |closed: Option<f64>, values: Option<&Vec<f64>>| match values {
+            Some(v) => with_reference(closed.unwrap_or(f64::NAN), v),
+            None => vec![f64::NAN; t.lane_keeping.len() + 1],
+        };
+        [
+            with_reference(c.traffic_light_compliance, &t.traffic_light_compliance),
+            with_reference(c.lane_keeping, &t.lane_keeping),
+            with_reference(c.history_comfort, &t.history_comfort),
+            ec(c.two_frame_extended_comfort, t.two_frame_extended_comfort.as_ref()),
+        ]
+    });
     pdm::scorer::totals(
         &SubScores {
             no_at_fault_collisions: &nc,
@@ -57,7 +78,12 @@ pub fn totals(row: &PdmScoreRow) -> Totals {
             time_to_collision_within_bound: &ttc,
             comfort: &comfort,
             progress_raw_m: &progress,
-            extended: None,
+            extended: extended.as_ref().map(|[tlc, lk, hc, ec]| ExtendedSubScores {
+                traffic_light_compliance: tlc,
+                lane_keeping: lk,
+                history_comfort: hc,
+                two_frame_extended_comfort: ec,
+            }),
         },
         &scorer_config(row),
     )

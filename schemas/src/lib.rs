@@ -42,14 +42,14 @@ pub use parquet_io::{decode_parquet, encode_parquet};
 pub use regions::RegionRow;
 pub use reviews::{Decision, ReviewRow, latest_decisions};
 pub use scenes::{SceneRow, TrackRow};
-pub use scores::{Aggregation, Metrics, PdmScoreRow, Step2VerdictRow};
+pub use scores::{Aggregation, ExtendedMetrics, Metrics, PdmScoreRow, Step2VerdictRow};
 pub use store::{Location, LocationError, Output, OutputError};
 pub use training::{EvaluationRow, TrainingLogRow};
 
 use arrow::datatypes::SchemaRef;
 
 /// Version of the table layouts below. Bump it whenever a column changes meaning or type.
-pub const SCHEMA_VERSION: &str = "4";
+pub const SCHEMA_VERSION: &str = "5";
 /// Parquet key-value metadata key naming the table a file belongs to.
 pub const META_TABLE: &str = "collisiongen.table";
 /// Parquet key-value metadata key carrying [`SCHEMA_VERSION`].

@@ -8,6 +8,11 @@
 //! pure function of these columns (`operators::score_totals` in Rust, the `pdm_totals` DuckDB
 //! macro of `docs/sql/pdm_totals.sql`), so a row costs 6 tensors instead of 9 and a new formula
 //! never disagrees with a stored total.
+//!
+//! Runs with NAVSIM v2's extended score (`scorer.formula = "navsim_v2_epdms"`) add four
+//! tensors, traffic-light compliance, lane keeping, history comfort and two-frame extended
+//! comfort; they are NULL in rows of v1 formulas (not scored), and EC is NULL where the scene has
+//! no previous frame (its weight then drops out of the total, as NAVSIM's one-stage scoring does).
 
 use std::sync::Arc;
 
@@ -53,6 +58,35 @@ const METRIC_NAMES: [&str; 6] = [
 /// each under 1 KB per row, as a byte would.
 const CONTINUOUS_METRIC: &str = "progress_raw_m";
 
+/// NAVSIM v2's sub-scores, generic like [`Metrics`]; each is 1 or 0.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExtendedMetrics<T> {
+    /// TLC: the ego stays off every red on-route connector.
+    pub traffic_light_compliance: T,
+    /// LK: the ego is not off the centerline by more than 0.5 m for 2 s outside intersections.
+    pub lane_keeping: T,
+    /// HC: v2's comfort checks on the recorded ego past followed by the plan.
+    pub history_comfort: T,
+    /// EC: the plan against the same plan made 0.5 s earlier; `None` where the scene has no
+    /// previous frame (and always for PDM-Closed, whose earlier plan is not made).
+    pub two_frame_extended_comfort: Option<T>,
+}
+
+const EXTENDED_NAMES: [&str; 4] =
+    ["traffic_light_compliance", "lane_keeping", "history_comfort", "two_frame_extended_comfort"];
+
+impl<T> ExtendedMetrics<T> {
+    /// Column names in table order, with the field each one holds (EC may be absent).
+    pub fn named(&self) -> [(&'static str, Option<&T>); 4] {
+        [
+            ("traffic_light_compliance", Some(&self.traffic_light_compliance)),
+            ("lane_keeping", Some(&self.lane_keeping)),
+            ("history_comfort", Some(&self.history_comfort)),
+            ("two_frame_extended_comfort", self.two_frame_extended_comfort.as_ref()),
+        ]
+    }
+}
+
 impl<T> Metrics<T> {
     /// Column names in table order, with the field each one holds.
     pub fn named(&self) -> [(&'static str, &T); 6] {
@@ -91,14 +125,37 @@ pub struct Aggregation {
     pub ddc_multiplicative: bool,
     /// Below this best masked progress (metres) EP is 1 for every admissible trajectory.
     pub ep_threshold_m: f64,
+    /// NAVSIM v2's aggregation (EPDMS): the product NC·DAC·TLC·DDC, EP clipped to [0, 1], the
+    /// weighted sum of EP, TTC, LK, HC and EC (C and `ddc_weight` unused).
+    pub extended: bool,
+    pub lane_keeping_weight: f64,
+    pub history_comfort_weight: f64,
+    pub two_frame_extended_comfort_weight: f64,
 }
 
-const AGGREGATION_WEIGHTS: [&str; 5] =
-    ["progress_weight", "ttc_weight", "comfort_weight", "ddc_weight", "ep_threshold_m"];
+const AGGREGATION_WEIGHTS: [&str; 8] = [
+    "progress_weight",
+    "ttc_weight",
+    "comfort_weight",
+    "ddc_weight",
+    "ep_threshold_m",
+    "lane_keeping_weight",
+    "history_comfort_weight",
+    "two_frame_extended_comfort_weight",
+];
 
 impl Aggregation {
-    fn weights(&self) -> [f64; 5] {
-        [self.progress_weight, self.ttc_weight, self.comfort_weight, self.ddc_weight, self.ep_threshold_m]
+    fn weights(&self) -> [f64; 8] {
+        [
+            self.progress_weight,
+            self.ttc_weight,
+            self.comfort_weight,
+            self.ddc_weight,
+            self.ep_threshold_m,
+            self.lane_keeping_weight,
+            self.history_comfort_weight,
+            self.two_frame_extended_comfort_weight,
+        ]
     }
 }
 
@@ -124,6 +181,9 @@ pub struct PdmScoreRow {
     pub pdm_closed_score: f64,
     /// Every vocabulary trajectory's sub-scores, k values per column.
     pub trajectories: Metrics<Vec<f64>>,
+    /// v2's sub-scores of PDM-Closed and of every trajectory (EPDMS runs only).
+    pub pdm_closed_extended: Option<ExtendedMetrics<f64>>,
+    pub extended: Option<ExtendedMetrics<Vec<f64>>>,
 }
 
 impl PdmScoreRow {
@@ -142,13 +202,13 @@ fn score_schema(k: i32) -> SchemaRef {
     ];
     fields.extend(AGGREGATION_WEIGHTS.iter().map(|w| Field::new(*w, DataType::Float64, false)));
     fields.push(Field::new("ddc_multiplicative", DataType::Boolean, false));
+    fields.push(Field::new("extended_metrics", DataType::Boolean, false));
     fields.extend(METRIC_NAMES.iter().map(|m| Field::new(format!("pdm_closed_{m}"), DataType::Float64, false)));
+    fields.extend(EXTENDED_NAMES.iter().map(|m| Field::new(format!("pdm_closed_{m}"), DataType::Float64, true)));
     fields.push(Field::new("pdm_closed_score", DataType::Float64, false));
-    fields.extend(
-        METRIC_NAMES
-            .iter()
-            .map(|m| Field::new(*m, DataType::FixedSizeList(item_field(DataType::Float64, false), k), false)),
-    );
+    let list = || DataType::FixedSizeList(item_field(DataType::Float64, false), k);
+    fields.extend(METRIC_NAMES.iter().map(|m| Field::new(*m, list(), false)));
+    fields.extend(EXTENDED_NAMES.iter().map(|m| Field::new(*m, list(), true)));
     Arc::new(Schema::new(fields))
 }
 
@@ -170,7 +230,8 @@ impl Table for PdmScoreRow {
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError> {
         let k = rows.first().map_or(0, |r| r.vocabulary_size());
         for row in rows {
-            for (name, values) in row.trajectories.named() {
+            let extended = row.extended.iter().flat_map(|e| e.named()).filter_map(|(name, v)| Some((name, v?)));
+            for (name, values) in row.trajectories.named().into_iter().chain(extended) {
                 if values.len() != k {
                     return Err(SchemaError::Shape {
                         table: Self::NAME,
@@ -196,8 +257,14 @@ impl Table for PdmScoreRow {
             columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.aggregation.weights()[w]))));
         }
         columns.push(Arc::new(BooleanArray::from_iter(rows.iter().map(|r| Some(r.aggregation.ddc_multiplicative)))));
+        columns.push(Arc::new(BooleanArray::from_iter(rows.iter().map(|r| Some(r.aggregation.extended)))));
         for m in 0..METRIC_NAMES.len() {
             columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| *r.pdm_closed.named()[m].1))));
+        }
+        for m in 0..EXTENDED_NAMES.len() {
+            columns.push(Arc::new(Float64Array::from_iter(
+                rows.iter().map(|r| r.pdm_closed_extended.as_ref().and_then(|e| e.named()[m].1.copied())),
+            )));
         }
         columns.push(Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.pdm_closed_score))));
         for m in 0..METRIC_NAMES.len() {
@@ -210,6 +277,24 @@ impl Table for PdmScoreRow {
                 None,
             )?));
         }
+        for m in 0..EXTENDED_NAMES.len() {
+            // A row without the tensor is a null list; its k slots are filled with NaN, unread.
+            fn tensor(r: &PdmScoreRow, m: usize) -> Option<&Vec<f64>> {
+                r.extended.as_ref().and_then(|e| e.named()[m].1)
+            }
+            let values = Float64Array::from_iter_values(rows.iter().flat_map(|r| match tensor(r, m) {
+                Some(values) => values.clone(),
+                None => vec![f64::NAN; k],
+            }));
+            let validity =
+                arrow::buffer::NullBuffer::from(rows.iter().map(|r| tensor(r, m).is_some()).collect::<Vec<_>>());
+            columns.push(Arc::new(FixedSizeListArray::try_new(
+                item_field(DataType::Float64, false),
+                k as i32,
+                Arc::new(values),
+                Some(validity),
+            )?));
+        }
         Ok(RecordBatch::try_new(score_schema(k as i32), columns)?)
     }
     fn from_batch(batch: &RecordBatch) -> Result<Vec<Self>, SchemaError> {
@@ -218,11 +303,15 @@ impl Table for PdmScoreRow {
             (c.str("scenario_id")?, c.str("dataset")?, c.str("vocabulary_id")?, c.str("scorer")?);
         let weights: Vec<&Float64Array> = AGGREGATION_WEIGHTS.iter().map(|w| c.f64(w)).collect::<Result<_, _>>()?;
         let multiplicative = c.bool("ddc_multiplicative")?;
+        let extended = c.bool("extended_metrics")?;
         let closed: Vec<&Float64Array> =
             METRIC_NAMES.iter().map(|m| c.f64(&format!("pdm_closed_{m}"))).collect::<Result<_, _>>()?;
+        let closed_extended: Vec<&Float64Array> =
+            EXTENDED_NAMES.iter().map(|m| c.f64(&format!("pdm_closed_{m}"))).collect::<Result<_, _>>()?;
         let closed_score = c.f64("pdm_closed_score")?;
         let lists: Vec<(&FixedSizeListArray, &Float64Array)> = METRIC_NAMES
             .iter()
+            .chain(EXTENDED_NAMES.iter())
             .map(|m| {
                 let bad = || SchemaError::Column { table: Self::NAME, column: m.to_string() };
                 let list = batch
@@ -233,30 +322,64 @@ impl Table for PdmScoreRow {
                 Ok((list, values))
             })
             .collect::<Result<_, SchemaError>>()?;
-        Ok((0..batch.num_rows())
-            .map(|i| PdmScoreRow {
-                scenario_id: id.value(i).to_string(),
-                dataset: dataset.value(i).to_string(),
-                vocabulary_id: vocabulary.value(i).to_string(),
-                scorer: scorer.value(i).to_string(),
-                aggregation: Aggregation {
-                    progress_weight: weights[0].value(i),
-                    ttc_weight: weights[1].value(i),
-                    comfort_weight: weights[2].value(i),
-                    ddc_weight: weights[3].value(i),
-                    ep_threshold_m: weights[4].value(i),
-                    ddc_multiplicative: multiplicative.value(i),
-                },
-                pdm_closed: Metrics::from_fn(|m| closed[m].value(i)),
-                pdm_closed_score: closed_score.value(i),
-                trajectories: Metrics::from_fn(|m| {
-                    let (list, values) = lists[m];
-                    let k = list.value_length() as usize;
-                    let start = (list.offset() + i) * k;
-                    values.values()[start..start + k].to_vec()
-                }),
+        let tensor = |m: usize, i: usize| -> Option<Vec<f64>> {
+            let (list, values) = lists[m];
+            let k = list.value_length() as usize;
+            let start = (list.offset() + i) * k;
+            list.is_valid(i).then(|| values.values()[start..start + k].to_vec())
+        };
+        let scalar = |m: usize, i: usize| closed_extended[m].is_valid(i).then(|| closed_extended[m].value(i));
+        let extended_of = |i: usize| -> Result<Option<(ExtendedMetrics<f64>, ExtendedMetrics<Vec<f64>>)>, SchemaError> {
+            if !extended.value(i) {
+                return Ok(None);
+            }
+            let n = METRIC_NAMES.len();
+            let missing = |column: &str| SchemaError::Shape {
+                table: Self::NAME,
+                message: format!("row {i}: an extended (EPDMS) row without `{column}`"),
+            };
+            let closed = ExtendedMetrics {
+                traffic_light_compliance: scalar(0, i).ok_or_else(|| missing("pdm_closed_traffic_light_compliance"))?,
+                lane_keeping: scalar(1, i).ok_or_else(|| missing("pdm_closed_lane_keeping"))?,
+                history_comfort: scalar(2, i).ok_or_else(|| missing("pdm_closed_history_comfort"))?,
+                two_frame_extended_comfort: scalar(3, i),
+            };
+            let trajectories = ExtendedMetrics {
+                traffic_light_compliance: tensor(n, i).ok_or_else(|| missing("traffic_light_compliance"))?,
+                lane_keeping: tensor(n + 1, i).ok_or_else(|| missing("lane_keeping"))?,
+                history_comfort: tensor(n + 2, i).ok_or_else(|| missing("history_comfort"))?,
+                two_frame_extended_comfort: tensor(n + 3, i),
+            };
+            Ok(Some((closed, trajectories)))
+        };
+        (0..batch.num_rows())
+            .map(|i| {
+                let (pdm_closed_extended, extended_tensors) = extended_of(i)?.unzip();
+                Ok(PdmScoreRow {
+                    scenario_id: id.value(i).to_string(),
+                    dataset: dataset.value(i).to_string(),
+                    vocabulary_id: vocabulary.value(i).to_string(),
+                    scorer: scorer.value(i).to_string(),
+                    aggregation: Aggregation {
+                        progress_weight: weights[0].value(i),
+                        ttc_weight: weights[1].value(i),
+                        comfort_weight: weights[2].value(i),
+                        ddc_weight: weights[3].value(i),
+                        ep_threshold_m: weights[4].value(i),
+                        ddc_multiplicative: multiplicative.value(i),
+                        extended: extended.value(i),
+                        lane_keeping_weight: weights[5].value(i),
+                        history_comfort_weight: weights[6].value(i),
+                        two_frame_extended_comfort_weight: weights[7].value(i),
+                    },
+                    pdm_closed: Metrics::from_fn(|m| closed[m].value(i)),
+                    pdm_closed_score: closed_score.value(i),
+                    trajectories: Metrics::from_fn(|m| tensor(m, i).unwrap_or_default()),
+                    pdm_closed_extended,
+                    extended: extended_tensors,
+                })
             })
-            .collect())
+            .collect()
     }
 }
 
@@ -359,6 +482,7 @@ mod tests {
                 ddc_weight: 0.0,
                 ddc_multiplicative: true,
                 ep_threshold_m: 0.1,
+                ..Default::default()
             },
             pdm_closed: Metrics { comfort: 0.5, progress_raw_m: 31.5, ..Default::default() },
             pdm_closed_score: 0.75,
@@ -370,7 +494,44 @@ mod tests {
                 comfort: v(4.0),
                 progress_raw_m: v(6.0).into_iter().map(|p| p / 3.0).collect(),
             },
+            pdm_closed_extended: None,
+            extended: None,
         }
+    }
+
+    /// A row of an EPDMS run, EC present or not.
+    fn extended_row(id: &str, k: usize, with_previous_frame: bool) -> PdmScoreRow {
+        let mut r = row(id, k);
+        r.scorer = "navsim_v2_epdms".into();
+        r.aggregation.extended = true;
+        let v = |offset: f64| (0..k).map(|i| ((i as f64 + offset) % 2.0).floor()).collect::<Vec<_>>();
+        r.pdm_closed_extended = Some(ExtendedMetrics {
+            traffic_light_compliance: 1.0,
+            lane_keeping: 0.0,
+            history_comfort: 1.0,
+            two_frame_extended_comfort: None,
+        });
+        r.extended = Some(ExtendedMetrics {
+            traffic_light_compliance: v(0.0),
+            lane_keeping: v(1.0),
+            history_comfort: v(0.5),
+            two_frame_extended_comfort: with_previous_frame.then(|| v(1.5)),
+        });
+        r
+    }
+
+    #[test]
+    fn extended_tensors_round_trip_null_where_absent() {
+        let rows = vec![extended_row("a", 6, true), extended_row("b", 6, false), row("c", 6)];
+        let bytes = rows_to_parquet(&rows).unwrap();
+        assert_eq!(rows_from_parquet::<PdmScoreRow>(bytes).unwrap(), rows);
+        // An EPDMS row that lost a tensor is refused, not read as unscored.
+        let mut broken = extended_row("d", 6, true);
+        broken.aggregation.extended = true;
+        broken.extended = None;
+        let bytes = rows_to_parquet(&[broken]).unwrap();
+        let error = rows_from_parquet::<PdmScoreRow>(bytes).unwrap_err();
+        assert!(error.to_string().contains("traffic_light_compliance"), "{error}");
     }
 
     #[test]

@@ -54,6 +54,6 @@ meta = dict(
         f"select key, value from parquet_kv_metadata('{out}/lanes/part-ingest.parquet')"
     ).fetchall()
 )
-assert meta["collisiongen.table"] == "lanes" and meta["collisiongen.schema_version"] == "4", meta
+assert meta["collisiongen.table"] == "lanes" and meta["collisiongen.schema_version"] == "5", meta
 print("metadata:", meta["collisiongen.table"], meta["collisiongen.schema_version"])
 print("ok")

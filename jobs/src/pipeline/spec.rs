@@ -221,7 +221,8 @@ impl Default for Vocabulary {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scorer {
-    /// The base formula: `navsim_v1_1` (default), `navsim_v1_0` or `paper`.
+    /// The base formula: `navsim_v1_1` (default), `navsim_v1_0`, `paper`, or `navsim_v2_epdms`
+    /// (NAVSIM v2's extended score: TLC, LK, HC and EC tensors are written beside the others).
     pub formula: Formula,
     /// Overrides of the base formula's aggregation (absent: the base's). These change only
     /// totals, which are re-derived from the stored sub-scores without simulating again.
@@ -233,6 +234,11 @@ pub struct Scorer {
     pub ddc_multiplicative: Option<bool>,
     /// Below this best masked progress (metres), EP is 1 for every admissible trajectory.
     pub ep_threshold_m: Option<f64>,
+    /// `navsim_v2_epdms` only: the weights of lane keeping, history comfort and two-frame
+    /// extended comfort (2 each).
+    pub lane_keeping_weight: Option<f64>,
+    pub history_comfort_weight: Option<f64>,
+    pub ec_weight: Option<f64>,
 }
 
 impl Default for Scorer {
@@ -245,6 +251,9 @@ impl Default for Scorer {
             ddc_weight: None,
             ddc_multiplicative: None,
             ep_threshold_m: None,
+            lane_keeping_weight: None,
+            history_comfort_weight: None,
+            ec_weight: None,
         }
     }
 }
@@ -258,6 +267,9 @@ impl Scorer {
             (&mut config.comfortable_weight, self.comfort_weight, "comfort_weight"),
             (&mut config.driving_direction_weight, self.ddc_weight, "ddc_weight"),
             (&mut config.progress_distance_threshold, self.ep_threshold_m, "ep_threshold_m"),
+            (&mut config.lane_keeping_weight, self.lane_keeping_weight, "lane_keeping_weight"),
+            (&mut config.history_comfort_weight, self.history_comfort_weight, "history_comfort_weight"),
+            (&mut config.two_frame_extended_comfort_weight, self.ec_weight, "ec_weight"),
         ];
         for (field, value, name) in weights {
             if let Some(value) = value {
@@ -270,8 +282,30 @@ impl Scorer {
         if let Some(multiplicative) = self.ddc_multiplicative {
             config.ddc_multiplicative = multiplicative;
         }
-        if config.progress_weight + config.ttc_weight + config.comfortable_weight <= 0.0 {
-            bail!("scorer: the progress, TTC and comfort weights sum to 0");
+        let v2_only = [
+            ("lane_keeping_weight", self.lane_keeping_weight.is_some()),
+            ("history_comfort_weight", self.history_comfort_weight.is_some()),
+            ("ec_weight", self.ec_weight.is_some()),
+        ];
+        if config.extended {
+            if self.comfort_weight.is_some() || self.ddc_weight.is_some() || self.ddc_multiplicative.is_some() {
+                bail!(
+                    "scorer: navsim_v2_epdms has no comfort_weight, ddc_weight or ddc_multiplicative (DDC multiplies; \
+                     C is reported, not weighted): set lane_keeping_weight, history_comfort_weight or ec_weight"
+                );
+            }
+            let sum =
+                config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
+            if sum <= 0.0 {
+                bail!("scorer: the progress, TTC, lane-keeping and history-comfort weights sum to 0");
+            }
+        } else {
+            if let Some((name, _)) = v2_only.iter().find(|(_, set)| *set) {
+                bail!("scorer.{name} weights a NAVSIM v2 metric: it needs scorer.formula = \"navsim_v2_epdms\"");
+            }
+            if config.progress_weight + config.ttc_weight + config.comfortable_weight <= 0.0 {
+                bail!("scorer: the progress, TTC and comfort weights sum to 0");
+            }
         }
         Ok(config)
     }
@@ -280,14 +314,23 @@ impl Scorer {
     /// stored rows with the same simulation key are reused, their totals re-derived.
     pub fn simulation_key(&self) -> Result<String> {
         let c = self.config()?;
-        Ok(format!(
+        let base = format!(
             "{}:{}:{}:{}:{}",
             c.driving_direction_horizon,
             c.driving_direction_compliance_threshold,
             c.driving_direction_violation_threshold,
             c.stopped_speed_threshold,
             c.ddc_v10_window_bug
-        ))
+        );
+        // v2 changes DDC and TTC in simulation and adds metrics; v1 keys stay as they were.
+        Ok(if c.extended {
+            format!(
+                "{base}:v2:{}:{}:{}",
+                c.lane_keeping_deviation_limit, c.lane_keeping_horizon_window, c.future_collision_horizon_window
+            )
+        } else {
+            base
+        })
     }
 
     /// A name of the whole configuration, for part keys.

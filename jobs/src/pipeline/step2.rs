@@ -13,7 +13,7 @@ use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use operators::score_totals::{aggregation_of, totals};
 use pdm::scene::{Normalisation, evaluate_scores};
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
-use schemas::{CandidateRow, ErrorRow, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
+use schemas::{CandidateRow, ErrorRow, ExtendedMetrics, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
 
 use super::prepare::Prepared;
@@ -151,8 +151,16 @@ impl<'a> Scorer<'a> {
 
     /// Simulates and scores `[PDM-Closed, vocabulary…]` on the scene.
     pub fn score(&self, scoring: &ScoringScene) -> PdmScoreRow {
-        let scene = &scoring.scene;
-        let closed = pdm::pdm_closed::plan(scene, &Default::default());
+        // v2 skips intersections in DDC and LK: the scene gets its intersection areas, and
+        // PDM-Closed chooses by v2's totals as NAVSIM v2's planner does.
+        let extended_scene;
+        let (scene, closed_config) = if self.config.extended {
+            extended_scene = operators::pdm_scene::with_intersection_areas(scoring.scene.clone());
+            (&extended_scene, pdm::pdm_closed::PdmClosedConfig { scorer: self.config, ..Default::default() })
+        } else {
+            (&scoring.scene, Default::default())
+        };
+        let closed = pdm::pdm_closed::plan(scene, &closed_config);
         let observation = scene.logged_observation();
         let scores = self.threads.install(|| {
             evaluate_scores(
@@ -165,6 +173,7 @@ impl<'a> Scorer<'a> {
             )
         });
         let (pdm_closed, trajectories) = split_reference(&scores);
+        let (pdm_closed_extended, extended) = if self.config.extended { split_extended(&scores) } else { (None, None) };
         PdmScoreRow {
             scenario_id: scoring.scenario_id.clone(),
             dataset: scoring.dataset.to_string(),
@@ -174,8 +183,30 @@ impl<'a> Scorer<'a> {
             pdm_closed,
             pdm_closed_score: scores.score[0],
             trajectories,
+            pdm_closed_extended,
+            extended,
         }
     }
+}
+
+/// v2's sub-scores of row 0 and rows 1… of a batch (EC absent where the scene has no
+/// previous frame, and always for PDM-Closed).
+fn split_extended(scores: &BatchScores) -> (Option<ExtendedMetrics<f64>>, Option<ExtendedMetrics<Vec<f64>>>) {
+    let p = &scores.proposals;
+    let rest = &p[1..];
+    let closed = ExtendedMetrics {
+        traffic_light_compliance: p[0].traffic_light_compliance,
+        lane_keeping: p[0].lane_keeping,
+        history_comfort: p[0].history_comfort,
+        two_frame_extended_comfort: p[0].two_frame_extended_comfort,
+    };
+    let trajectories = ExtendedMetrics {
+        traffic_light_compliance: rest.iter().map(|m| m.traffic_light_compliance).collect(),
+        lane_keeping: rest.iter().map(|m| m.lane_keeping).collect(),
+        history_comfort: rest.iter().map(|m| m.history_comfort).collect(),
+        two_frame_extended_comfort: rest.iter().map(|m| m.two_frame_extended_comfort).collect(),
+    };
+    (Some(closed), Some(trajectories))
 }
 
 /// Row 0 of a batch (PDM-Closed) and rows 1… (the vocabulary) as table sub-scores.

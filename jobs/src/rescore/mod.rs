@@ -35,7 +35,8 @@ use views::{Measure, Views, delta_since};
 /// accepts the step-1 filter (filter.lane_deviation_m = D_thres, filter.heading_deviation_deg =
 /// Θ_thres, filter.involvement), the score aggregation (scorer.progress_weight, ttc_weight,
 /// comfort_weight, ddc_weight, ddc_multiplicative, ep_threshold_m, formula between navsim_v1_1
-/// and paper), the feasibility rule (feasibility.rule, min_score) and the splits. Nothing is
+/// and paper; for an EPDMS run lane_keeping_weight, history_comfort_weight, ec_weight), the
+/// feasibility rule (feasibility.rule, min_score) and the splits. Nothing is
 /// generated or measured again; a trajectory is simulated only for a scenario that newly
 /// passes step 1 and has no stored score row. Prints, per prompt set, how many scenarios entered
 /// or left each stage; writes the new version of step1_verdicts, pdm_scores, step2_verdicts,
@@ -96,7 +97,7 @@ fn changed_keys(old: &JobSpec, new: &JobSpec) -> Result<Vec<String>> {
     }
     if old.scorer.simulation_key()? != new.scorer.simulation_key()? {
         bail!(
-            "scorer.formula {} → {}: the DDC of NAVSIM v1.0 is computed during simulation; run `collisiongen run` to simulate with it",
+            "scorer.formula {} → {}: the sub-scores differ in simulation (NAVSIM v1.0's DDC; v2's DDC, TTC and its extended metrics), not only in aggregation; run `collisiongen run` with the new formula to simulate with it",
             old.scorer.formula,
             new.scorer.formula
         );

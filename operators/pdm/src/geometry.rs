@@ -354,13 +354,23 @@ impl Polyline {
         *self.progress.last().unwrap_or(&0.0)
     }
 
-    /// Distance from `p` to the nearest point of the line (shapely's `distance`).
-    pub fn distance(&self, p: Point) -> f64 {
-        match self.points.len() {
-            0 => f64::INFINITY,
-            1 => (p[0] - self.points[0][0]).hypot(p[1] - self.points[0][1]),
-            _ => self.points.windows(2).map(|w| point_segment_distance(p, w[0], w[1])).fold(f64::INFINITY, f64::min),
+    /// Whether some point of the line lies within `limit` of `p` (shapely's
+    /// `distance(p, line) <= limit`). Runs of segments whose bounding box is farther than the
+    /// limit are skipped, and the first segment within it answers.
+    pub fn within(&self, p: Point, limit: f64) -> bool {
+        if self.points.len() < 2 {
+            return self.points.first().is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) <= limit);
         }
+        self.chunks.iter().enumerate().any(|(c, aabb)| {
+            let dx = (aabb.min[0] - p[0]).max(p[0] - aabb.max[0]).max(0.0);
+            let dy = (aabb.min[1] - p[1]).max(p[1] - aabb.max[1]).max(0.0);
+            if (dx * dx + dy * dy).sqrt() > limit {
+                return false;
+            }
+            let first = c * CHUNK;
+            (first..(first + CHUNK).min(self.segment_lengths.len()))
+                .any(|i| point_segment_distance(p, self.points[i], self.points[i + 1]) <= limit)
+        })
     }
 
     /// Arc length of the point of the line nearest to `p` (first nearest segment wins, as GEOS

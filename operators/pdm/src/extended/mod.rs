@@ -121,7 +121,7 @@ pub fn lane_keeping(
         if map.in_intersection(centre) {
             continue;
         }
-        if centerline.distance(centre) > deviation_limit_m {
+        if !centerline.within(centre, deviation_limit_m) {
             consecutive += 1;
         } else {
             consecutive = 0;
