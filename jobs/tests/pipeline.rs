@@ -107,7 +107,7 @@ fn an_epdms_run_writes_v2_tensors_the_readme_queries_read() {
         let logged = row.dataset == "regular";
         assert!(logged || v2.two_frame_extended_comfort.is_none(), "{}", row.scenario_id);
         with_ec += usize::from(v2.two_frame_extended_comfort.is_some());
-        with_past += usize::from(logged && v2.history_comfort.iter().any(|v| *v == 0.0));
+        with_past += usize::from(logged && v2.history_comfort.contains(&0.0));
         if !logged {
             assert!(v2.history_comfort.iter().all(|v| *v == 1.0), "{}: no past, HC = 1", row.scenario_id);
         }
@@ -144,7 +144,7 @@ fn the_readme_queries_run(out: &std::path::Path, dir: &std::path::Path) -> Strin
     .unwrap();
     let output = Command::new("python3")
         .arg(&script)
-        .arg(&out)
+        .arg(out)
         .arg(serde_json::to_string(&queries).unwrap())
         .arg(root().join("docs/sql/pdm_totals.sql"))
         .output()

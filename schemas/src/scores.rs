@@ -329,7 +329,7 @@ impl Table for PdmScoreRow {
             list.is_valid(i).then(|| values.values()[start..start + k].to_vec())
         };
         let scalar = |m: usize, i: usize| closed_extended[m].is_valid(i).then(|| closed_extended[m].value(i));
-        let extended_of = |i: usize| -> Result<Option<(ExtendedMetrics<f64>, ExtendedMetrics<Vec<f64>>)>, SchemaError> {
+        let extended_of = |i: usize| -> Result<Option<ExtendedPair>, SchemaError> {
             if !extended.value(i) {
                 return Ok(None);
             }
@@ -382,6 +382,9 @@ impl Table for PdmScoreRow {
             .collect()
     }
 }
+
+/// PDM-Closed's and the trajectories' v2 sub-scores of one row.
+type ExtendedPair = (ExtendedMetrics<f64>, ExtendedMetrics<Vec<f64>>);
 
 /// The step-2 verdict of one scenario (`step2_verdicts`).
 #[derive(Debug, Clone, PartialEq)]
