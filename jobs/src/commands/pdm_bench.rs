@@ -71,6 +71,11 @@ pub struct BenchArgs {
     /// NAVSIM's own code on the same scenes.
     #[arg(long)]
     pub export: Option<PathBuf>,
+    /// Also write the real scenes in NAVSIM v2's case layout (`<name>.v2.inputs.json`: the ego
+    /// past, the previous frame, intersection areas, PDM-Closed under EPDMS) into this folder,
+    /// for tests/pdm_cases/navsim_v2_cases.py to score with navsim v2's own code.
+    #[arg(long)]
+    pub export_v2: Option<PathBuf>,
 }
 
 /// A real scene to time: (name, scene, observation, PDM-Closed row).
@@ -142,7 +147,7 @@ fn real_scene(args: &BenchArgs) -> Result<RealScene> {
 }
 
 /// Writes the real scenes as case documents, one file per scene named after its table row.
-fn export_scenes(folder: &std::path::Path, scenes: &[RealScene]) -> Result<()> {
+fn export_scenes(folder: &std::path::Path, scenes: &[RealScene], v2: bool) -> Result<()> {
     std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
     for (name, scene, _, reference) in scenes {
         let slug: String = name
@@ -153,8 +158,20 @@ fn export_scenes(folder: &std::path::Path, scenes: &[RealScene]) -> Result<()> {
             .filter(|part| !part.is_empty())
             .collect::<Vec<_>>()
             .join("_");
-        let path = folder.join(format!("{slug}.inputs.json"));
-        let document = pdm::case::scene_document(name, scene, reference);
+        let document = if v2 {
+            let mut scene = operators::pdm_scene::with_intersection_areas(scene.clone());
+            // nuPlan's time points cannot be negative and the ego past lies before the scene's
+            // start: the exported scene starts at 2 s, as navsim's own v2 cases do.
+            scene.ego_time_us = 2_000_000;
+            let config = pdm::pdm_closed::PdmClosedConfig {
+                scorer: pdm::scorer::ScorerConfig::navsim_v2_epdms(),
+                ..Default::default()
+            };
+            pdm::case::scene_document_v2(name, &scene, &pdm::pdm_closed::plan(&scene, &config).states_41)
+        } else {
+            pdm::case::scene_document(name, scene, reference)
+        };
+        let path = folder.join(format!("{slug}{}.inputs.json", if v2 { ".v2" } else { "" }));
         std::fs::write(&path, serde_json::to_vec(&document)?).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("collisiongen pdm bench: wrote {}", path.display());
     }
@@ -345,7 +362,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         real.extend(run_scenes(out, args.run_scenes)?);
     }
     if let Some(folder) = &args.export {
-        export_scenes(folder, &real)?;
+        export_scenes(folder, &real, false)?;
+    }
+    if let Some(folder) = &args.export_v2 {
+        export_scenes(folder, &real, true)?;
     }
     for (name, scene, observation, reference) in &real {
         for &k in &args.k {

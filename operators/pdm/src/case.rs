@@ -325,6 +325,33 @@ pub fn scene_document(name: &str, scene: &Scene, reference: &[State; NUM_STATES]
     })
 }
 
+/// [`scene_document`] in NAVSIM v2's layout (`navsim_version` v2.2): with the scene's ego past,
+/// previous frame and red lights, for `tests/pdm_cases/navsim_v2_cases.py` to score with navsim
+/// v2's own code. `reference` is PDM-Closed's row under v2.
+pub fn scene_document_v2(name: &str, scene: &Scene, reference: &[State; NUM_STATES]) -> Value {
+    let mut document = scene_document(name, scene, reference);
+    document["navsim_version"] = json!("v2.2");
+    let pose = |p: &PastPose| json!({"t": p.t_s, "x": p.x, "y": p.y, "heading": p.heading, "vx": p.vx, "ax": p.ax});
+    let extended = &scene.extended;
+    let inputs = &mut document["inputs"];
+    inputs["ego_past_2hz"] = Value::Array(extended.ego_past.iter().map(pose).collect());
+    if let Some(previous) = &extended.previous_ego {
+        inputs["previous_frame_ego"] = pose(previous);
+    }
+    let lights = &extended.red_lights;
+    inputs["route_lane_connectors"] =
+        Value::Array(lights.connectors.iter().map(|(id, ring)| json!({"id": id, "polygon": ring})).collect());
+    inputs["traffic_lights_10hz"] = Value::Array(
+        (0..NUM_STATES)
+            .map(|t| {
+                let red = lights.red_at_step.get(t).map(Vec::as_slice).unwrap_or_default();
+                json!(red.iter().map(|&i| &lights.connectors[i].0).collect::<Vec<_>>())
+            })
+            .collect(),
+    );
+    document
+}
+
 pub fn read(path: &std::path::Path) -> Result<Case, PdmError> {
     let text = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
     let document: Value =

@@ -41,13 +41,15 @@ fn every_reference_case_reproduces_in_both_modes() {
 }
 
 /// NAVSIM v2's EPDMS cases (tests/pdm_cases/v2: red lights, lane keeping, history comfort,
-/// two-frame extended comfort, seeded random scenes with intersections and agents): every
-/// sub-score, both totals, PDM-Closed's 15 totals and every simulated state, the previous
+/// two-frame extended comfort, seeded random scenes with intersections and agents; v2/real:
+/// the logged Argoverse 2 scene with its ego past and previous frame and three generated
+/// intersection candidates, scored by navsim v2.2 through tests/pdm_cases/navsim_v2_cases.py):
+/// every sub-score, both totals, PDM-Closed's 15 totals and every simulated state, the previous
 /// frame's included, reproduce from the inputs alone.
 #[test]
 fn every_v2_reference_case_reproduces() {
     let mut files = Vec::new();
-    for dir in [cases_dir().join("v2"), cases_dir().join("v2/random")] {
+    for dir in [cases_dir().join("v2"), cases_dir().join("v2/random"), cases_dir().join("v2/real")] {
         for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "json") {
@@ -56,13 +58,17 @@ fn every_v2_reference_case_reproduces() {
         }
     }
     files.sort();
-    assert_eq!(files.len(), 5, "{files:?}");
+    assert_eq!(files.len(), 9, "{files:?}");
     let (mut red_light_failures, mut lane_keeping_failures, mut history_failures, mut ec_failures) = (0, 0, 0, 0);
     for file in files {
         let case = pdm::case::read(&file).unwrap();
         assert!(case.navsim_version.starts_with("v2.") && case.config.extended, "{}", file.display());
         let report = check(&case, &[Normalisation::Batch]);
         let keys: Vec<&str> = report.differences.iter().map(|d| d.key.as_str()).collect();
+        // The real scenes' PDM-Closed row is ours (navsim scored the batch behind it); a scene
+        // without a previous frame has no EC.
+        let real = file.parent().is_some_and(|d| d.ends_with("real"));
+        let has_previous_frame = case.scene.extended.previous_ego.is_some();
         for key in [
             "pdm_closed.scores",
             "outputs.batch.metrics.traffic_light_compliance",
@@ -73,7 +79,11 @@ fn every_v2_reference_case_reproduces() {
             "outputs.batch.proposals_only.epdms",
             "intermediate.previous_frame_simulated_states",
         ] {
-            assert!(keys.contains(&key), "{}: {key} not compared", file.display());
+            let expected = !(real && key.starts_with("pdm_closed"))
+                && (has_previous_frame || !(key.contains("proposals_only") || key.contains("previous_frame")));
+            if expected {
+                assert!(keys.contains(&key), "{}: {key} not compared", file.display());
+            }
         }
         for d in &report.differences {
             assert!(d.ok(), "{}: {} differs by {:?} (tolerance {})", file.display(), d.key, d.max_abs, d.tolerance);
