@@ -44,7 +44,7 @@ pub use reviews::{Decision, ReviewRow, latest_decisions};
 pub use scenes::{SceneRow, TrackRow};
 pub use scores::{Aggregation, ExtendedMetrics, Metrics, PdmScoreRow, Step2VerdictRow};
 pub use store::{Location, LocationError, Output, OutputError};
-pub use training::{EvaluationRow, TrainingLogRow};
+pub use training::{EPDMS_COLUMNS, EpdmsScores, EvaluationRow, TrainingLogRow};
 
 use arrow::datatypes::SchemaRef;
 

@@ -38,6 +38,69 @@ pub struct EvaluationRow {
     /// With the `pdm_closed` row of the same scene it gives EP and the total under any formula
     /// (`pdm::scorer::totals` on the pair). `None` in evaluations written before it existed.
     pub progress_m: Option<f64>,
+    /// NAVSIM v2's extended score of the same scene (`safefusion eval --epdms`), `None` otherwise.
+    pub epdms: Option<EpdmsScores>,
+}
+
+/// A planner's NAVSIM v2 evaluation on one scene (`epdms_<metric>` columns and `epdms`): v2's
+/// sub-scores in the pair `[PDM-Closed under EPDMS, planner]`, on a logged scene after navsim
+/// v2.2's human-penalty filter, and the total NC·DAC·DDC·TLC·(5·EP + 5·TTC + 2·LK + 2·HC)/14
+/// (no previous frame of the planner exists here: EC's weight drops out, as in navsim's
+/// one-stage scoring).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpdmsScores {
+    pub no_at_fault_collisions: f64,
+    pub drivable_area_compliance: f64,
+    pub driving_direction_compliance: f64,
+    pub traffic_light_compliance: f64,
+    pub ego_progress: f64,
+    pub time_to_collision_within_bound: f64,
+    pub lane_keeping: f64,
+    pub history_comfort: f64,
+    pub score: f64,
+}
+
+/// The v2 columns of `evaluations`, in order (`epdms_` + sub-score, then the total `epdms`).
+pub const EPDMS_COLUMNS: [&str; 9] = [
+    "epdms_no_at_fault_collisions",
+    "epdms_drivable_area_compliance",
+    "epdms_driving_direction_compliance",
+    "epdms_traffic_light_compliance",
+    "epdms_ego_progress",
+    "epdms_time_to_collision_within_bound",
+    "epdms_lane_keeping",
+    "epdms_history_comfort",
+    "epdms",
+];
+
+impl EpdmsScores {
+    fn values(&self) -> [f64; 9] {
+        [
+            self.no_at_fault_collisions,
+            self.drivable_area_compliance,
+            self.driving_direction_compliance,
+            self.traffic_light_compliance,
+            self.ego_progress,
+            self.time_to_collision_within_bound,
+            self.lane_keeping,
+            self.history_comfort,
+            self.score,
+        ]
+    }
+
+    fn from_values(v: [f64; 9]) -> Self {
+        Self {
+            no_at_fault_collisions: v[0],
+            drivable_area_compliance: v[1],
+            driving_direction_compliance: v[2],
+            traffic_light_compliance: v[3],
+            ego_progress: v[4],
+            time_to_collision_within_bound: v[5],
+            lane_keeping: v[6],
+            history_comfort: v[7],
+            score: v[8],
+        }
+    }
 }
 
 impl Table for EvaluationRow {
@@ -53,6 +116,7 @@ impl Table for EvaluationRow {
         ];
         fields.extend(EVALUATION_METRICS.iter().map(|m| Field::new(*m, DataType::Float64, false)));
         fields.push(Field::new("progress_m", DataType::Float64, true));
+        fields.extend(EPDMS_COLUMNS.iter().map(|m| Field::new(*m, DataType::Float64, true)));
         Arc::new(Schema::new(fields))
     }
     fn to_batch(rows: &[Self]) -> Result<RecordBatch, SchemaError> {
@@ -71,6 +135,9 @@ impl Table for EvaluationRow {
                 .map(|m| Arc::new(Float64Array::from_iter_values(rows.iter().map(|r| r.metric(m)))) as ArrayRef),
         );
         columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.progress_m))) as ArrayRef);
+        for m in 0..EPDMS_COLUMNS.len() {
+            columns.push(Arc::new(Float64Array::from_iter(rows.iter().map(|r| r.epdms.map(|e| e.values()[m])))));
+        }
         Ok(RecordBatch::try_new(Self::schema(), columns)?)
     }
     fn from_batch(batch: &RecordBatch) -> Result<Vec<Self>, SchemaError> {
@@ -82,6 +149,12 @@ impl Table for EvaluationRow {
         // Added later as a nullable column: older evaluations read without it.
         let progress =
             if batch.schema().column_with_name("progress_m").is_some() { Some(c.f64("progress_m")?) } else { None };
+        // Added later too: evaluations without EPDMS read with `epdms` None.
+        let epdms: Option<Vec<&Float64Array>> = if batch.schema().column_with_name("epdms").is_some() {
+            Some(EPDMS_COLUMNS.iter().map(|m| c.f64(m)).collect::<Result<_, _>>()?)
+        } else {
+            None
+        };
         Ok((0..batch.num_rows())
             .map(|i| EvaluationRow {
                 planner: planner.value(i).to_string(),
@@ -98,6 +171,10 @@ impl Table for EvaluationRow {
                 comfort: metrics[5].value(i),
                 score: metrics[6].value(i),
                 progress_m: progress.filter(|p| !arrow::array::Array::is_null(*p, i)).map(|p| p.value(i)),
+                epdms: epdms
+                    .as_ref()
+                    .filter(|columns| arrow::array::Array::is_valid(columns[8], i))
+                    .map(|columns| EpdmsScores::from_values(std::array::from_fn(|m| columns[m].value(i)))),
             })
             .collect())
     }
@@ -220,6 +297,17 @@ mod tests {
                 comfort: 1.0,
                 score: 0.48,
                 progress_m: Some(12.5),
+                epdms: Some(EpdmsScores {
+                    no_at_fault_collisions: 1.0,
+                    drivable_area_compliance: 1.0,
+                    driving_direction_compliance: 1.0,
+                    traffic_light_compliance: 0.0,
+                    ego_progress: 0.5,
+                    time_to_collision_within_bound: 1.0,
+                    lane_keeping: 0.0,
+                    history_comfort: 1.0,
+                    score: 0.0,
+                }),
             },
             EvaluationRow { planner: "idm".into(), vocabulary_entry: None, ..Default::default() },
         ];

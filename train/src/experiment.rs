@@ -38,6 +38,8 @@ pub struct ExperimentOptions {
     pub ablation_seeds: usize,
     pub ablations: bool,
     pub scorer: pdm::scorer::Formula,
+    /// Also evaluate with NAVSIM v2's EPDMS.
+    pub epdms: bool,
     /// Evaluate at most this many test scenes per dataset.
     pub eval_limit: Option<usize>,
     pub progress: bool,
@@ -180,8 +182,15 @@ fn evaluate_and_report(
     let mut planners: Vec<&dyn Planner> = learned.iter().map(|l| l as &dyn Planner).collect();
     planners.extend([&PdmClosed as &dyn Planner, &Idm, &ConstantVelocity]);
     eprintln!("evaluating {} planners on the test splits", planners.len());
-    let summary =
-        evaluate_planners(output, &planners, &["test"], options.scorer.config(), options.eval_limit, options.progress)?;
+    let summary = evaluate_planners(
+        output,
+        &planners,
+        &["test"],
+        options.scorer.config(),
+        options.epdms,
+        options.eval_limit,
+        options.progress,
+    )?;
     eprintln!("  {} scenes in {:.1} s ({} skipped)", summary.scenes, summary.seconds, summary.skipped.len());
     write_evaluations(&options.out, &summary.rows)?;
 

@@ -80,6 +80,10 @@ enum Command {
         /// Scorer formula: navsim_v1_1, navsim_v1_0 or paper.
         #[arg(long, default_value = "navsim_v1_1", value_parser = Formula::parse)]
         scorer: Formula,
+        /// Also score every scene as NAVSIM v2 evaluates it (EPDMS with v2's sub-scores and its
+        /// human-penalty filter on logged scenes): the `epdms_*` columns and a table in REPORT.md.
+        #[arg(long)]
+        epdms: bool,
         /// At most this many scenes per dataset.
         #[arg(long)]
         limit: Option<usize>,
@@ -134,6 +138,9 @@ enum Command {
         /// Scorer formula: navsim_v1_1, navsim_v1_0 or paper.
         #[arg(long, default_value = "navsim_v1_1", value_parser = Formula::parse)]
         scorer: Formula,
+        /// Also evaluate with NAVSIM v2's EPDMS (see `safefusion eval --epdms`).
+        #[arg(long)]
+        epdms: bool,
         /// Evaluate at most this many test scenes per dataset.
         #[arg(long)]
         eval_limit: Option<usize>,
@@ -206,7 +213,7 @@ fn run(cli: Cli) -> Result<()> {
                 summary.last_loss
             );
         }
-        Command::Eval { data, out, learned, baselines, splits, scorer, limit } => {
+        Command::Eval { data, out, learned, baselines, splits, scorer, epdms, limit } => {
             let output = open(&data)?;
             let mut models = Vec::new();
             for spec in &learned {
@@ -236,7 +243,7 @@ fn run(cli: Cli) -> Result<()> {
                 planners.push(&PdmClosed);
             }
             let splits: Vec<&str> = splits.iter().map(String::as_str).collect();
-            let summary = evaluate_planners(&output, &planners, &splits, scorer.config(), limit, progress)?;
+            let summary = evaluate_planners(&output, &planners, &splits, scorer.config(), epdms, limit, progress)?;
             let files = write_evaluations(&out, &summary.rows)?;
             println!(
                 "evaluated {} planners on {} scenes in {:.1} s ({} skipped); wrote {}",
@@ -284,6 +291,7 @@ fn run(cli: Cli) -> Result<()> {
             ablation_seeds,
             no_ablations,
             scorer,
+            epdms,
             eval_limit,
         } => {
             let config = config(&path, &overrides)?;
@@ -303,6 +311,7 @@ fn run(cli: Cli) -> Result<()> {
                 ablation_seeds,
                 ablations: !no_ablations,
                 scorer,
+                epdms,
                 eval_limit,
                 progress,
             })?;

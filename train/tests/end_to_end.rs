@@ -148,8 +148,24 @@ fn train_eval_and_report_on_a_pipeline_output() {
         &format!("tuned={}", tuned.display()),
         "--splits",
         "train,test",
+        "--epdms",
     ]);
     let rows = read_evaluations(&eval).unwrap();
+    // NAVSIM v2's columns: every row has them, and EPDMS is NC·DAC·DDC·TLC·(5·EP + 5·TTC +
+    // 2·LK + 2·HC)/14 of the row's own v2 sub-scores (EC has no plan of the previous frame).
+    for row in &rows {
+        let e = row.epdms.unwrap_or_else(|| panic!("{} on {}: no EPDMS", row.planner, row.scenario_id));
+        let product = e.no_at_fault_collisions
+            * e.drivable_area_compliance
+            * e.driving_direction_compliance
+            * e.traffic_light_compliance;
+        let weighted = 5.0 * e.ego_progress
+            + 5.0 * e.time_to_collision_within_bound
+            + 2.0 * e.lane_keeping
+            + 2.0 * e.history_comfort;
+        assert_eq!(e.score, product * (weighted / 14.0), "{} on {}", row.planner, row.scenario_id);
+    }
+    assert!(rows.iter().any(|r| r.epdms.unwrap().lane_keeping == 0.0), "some planner leaves its lane for 2 s");
     let planners: std::collections::BTreeSet<&str> = rows.iter().map(|r| r.planner.as_str()).collect();
     assert_eq!(
         planners.into_iter().collect::<Vec<_>>(),
@@ -245,6 +261,7 @@ fn train_eval_and_report_on_a_pipeline_output() {
         assert!(stdout.contains(title), "the report lacks {title}:\n{stdout}");
     }
     assert!(stdout.contains("| pdm_closed |"), "{stdout}");
+    assert!(stdout.contains("## NAVSIM v2's extended score (EPDMS)") && stdout.contains("### EPDMS, regular test"));
     let report = eval.join("report");
     assert!(report.join("REPORT.md").exists());
     for metric in ["nc", "dac", "ddc", "ttc", "ep", "c", "total_paper", "total_navsim_v1_1"] {

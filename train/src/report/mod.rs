@@ -11,6 +11,7 @@
 //! interval of the difference of two planners' paper totals.
 
 mod charts;
+mod epdms;
 pub mod stats;
 pub mod totals;
 mod typeset;
@@ -210,6 +211,7 @@ pub fn report(rows: &[EvaluationRow], options: &ReportOptions) -> Result<Report>
         let title = "Mixing ablations, regular test (Table VII)";
         table(&mut markdown, title, "", &summarise(&options.ablations, of("regular")));
     }
+    epdms::section(&mut markdown, &planners, &test);
     charts_section(&mut markdown);
     Ok(Report { markdown, collision, regular, hard, comparisons })
 }

@@ -143,3 +143,119 @@ pub fn lane_keeping_steps(horizon_window_s: f64) -> usize {
 pub fn previous_frame_start(previous: &PastPose, current_time_us: i64) -> (State, i64) {
     (comfort::past_state(previous), current_time_us + (previous.t_s * 1e6).round() as i64)
 }
+
+/// One trajectory's EPDMS and the sub-scores it is made of, as navsim v2's evaluation reports
+/// them for the pair `[PDM-Closed, planner]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Epdms {
+    pub no_at_fault_collisions: f64,
+    pub drivable_area_compliance: f64,
+    pub driving_direction_compliance: f64,
+    pub traffic_light_compliance: f64,
+    pub ego_progress: f64,
+    pub time_to_collision_within_bound: f64,
+    pub lane_keeping: f64,
+    pub history_comfort: f64,
+    /// `None`: no previous frame, EC's weight drops out.
+    pub two_frame_extended_comfort: Option<f64>,
+    pub multiplicative: f64,
+    pub score: f64,
+}
+
+impl Epdms {
+    /// Row `i` of a batch scored under an extended configuration.
+    pub fn of(scores: &crate::scorer::BatchScores, i: usize) -> Self {
+        let p = &scores.proposals[i];
+        Self {
+            no_at_fault_collisions: p.no_at_fault_collisions,
+            drivable_area_compliance: p.drivable_area_compliance,
+            driving_direction_compliance: scores.driving_direction_compliance[i],
+            traffic_light_compliance: p.traffic_light_compliance,
+            ego_progress: scores.ego_progress[i],
+            time_to_collision_within_bound: p.time_to_collision_within_bound,
+            lane_keeping: p.lane_keeping,
+            history_comfort: p.history_comfort,
+            two_frame_extended_comfort: p.two_frame_extended_comfort,
+            multiplicative: scores.multiplicative_product[i],
+            score: scores.score[i],
+        }
+    }
+
+    /// navsim v2.2's human-penalty filter for an original (logged) scene: each sub-score the
+    /// logged human trajectory fails (is 0 when scored alone, without the ego past, so never HC)
+    /// is set to 1; the product and the total follow, EP keeps its pair normalisation
+    /// (`navsim/evaluate/pdm_score.py`, v2.2). `human` is the human trajectory's row.
+    pub fn forgiving(self, human: &Epdms, config: &crate::scorer::ScorerConfig) -> Self {
+        let forgive = |own: f64, theirs: f64| if theirs == 0.0 { 1.0 } else { own };
+        let mut out = Self {
+            no_at_fault_collisions: forgive(self.no_at_fault_collisions, human.no_at_fault_collisions),
+            drivable_area_compliance: forgive(self.drivable_area_compliance, human.drivable_area_compliance),
+            driving_direction_compliance: forgive(
+                self.driving_direction_compliance,
+                human.driving_direction_compliance,
+            ),
+            traffic_light_compliance: forgive(self.traffic_light_compliance, human.traffic_light_compliance),
+            ego_progress: forgive(self.ego_progress, human.ego_progress),
+            time_to_collision_within_bound: forgive(
+                self.time_to_collision_within_bound,
+                human.time_to_collision_within_bound,
+            ),
+            lane_keeping: forgive(self.lane_keeping, human.lane_keeping),
+            ..self
+        };
+        out.multiplicative = out.no_at_fault_collisions
+            * out.drivable_area_compliance
+            * out.driving_direction_compliance
+            * out.traffic_light_compliance;
+        let mut weighted = config.progress_weight * out.ego_progress
+            + config.ttc_weight * out.time_to_collision_within_bound
+            + config.lane_keeping_weight * out.lane_keeping
+            + config.history_comfort_weight * out.history_comfort;
+        let mut weight_sum =
+            config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
+        if let Some(ec) = out.two_frame_extended_comfort {
+            weighted += config.two_frame_extended_comfort_weight * ec;
+            weight_sum += config.two_frame_extended_comfort_weight;
+        }
+        out.score = out.multiplicative * (weighted / weight_sum);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(ddc: f64, ttc: f64, hc: f64) -> Epdms {
+        Epdms {
+            no_at_fault_collisions: 1.0,
+            drivable_area_compliance: 1.0,
+            driving_direction_compliance: ddc,
+            traffic_light_compliance: 1.0,
+            ego_progress: 0.5,
+            time_to_collision_within_bound: ttc,
+            lane_keeping: 1.0,
+            history_comfort: hc,
+            two_frame_extended_comfort: None,
+            multiplicative: ddc,
+            score: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_human_filter_forgives_what_the_human_fails_and_never_history_comfort() {
+        let config = crate::scorer::ScorerConfig::navsim_v2_epdms();
+        // The human drove into oncoming traffic (DDC 0) and had a TTC infraction; so did the planner.
+        let human = row(0.0, 0.0, 0.0);
+        let forgiven = row(0.0, 0.0, 0.0).forgiving(&human, &config);
+        assert_eq!((forgiven.driving_direction_compliance, forgiven.time_to_collision_within_bound), (1.0, 1.0));
+        assert_eq!(forgiven.history_comfort, 0.0, "HC is scored without the past for the human: never forgiven");
+        assert_eq!(forgiven.multiplicative, 1.0);
+        assert_eq!(forgiven.score, (5.0 * 0.5 + 5.0 * 1.0 + 2.0 * 1.0 + 2.0 * 0.0) / 14.0);
+        // A human that fails nothing forgives nothing; 0.5 is not a failure.
+        let clean = row(0.5, 1.0, 1.0);
+        let kept = row(0.5, 0.0, 1.0).forgiving(&clean, &config);
+        assert_eq!((kept.driving_direction_compliance, kept.time_to_collision_within_bound), (0.5, 0.0));
+        assert_eq!(kept.score, 0.5 * ((5.0 * 0.5 + 2.0 * 1.0 + 2.0 * 1.0) / 14.0));
+    }
+}
