@@ -193,6 +193,30 @@ fn any_sequence_of_changes_ends_where_a_fresh_run_with_the_final_settings_does()
     }
 }
 
+/// NAVSIM v2's weights are aggregation too: an EPDMS run rescored with other LK, HC and EC
+/// weights and a score floor ends where a fresh EPDMS run with them does.
+#[test]
+fn an_epdms_run_rescored_with_other_v2_weights_ends_where_a_fresh_run_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let v2 = ["--set", "scorer.formula=navsim_v2_epdms"];
+    let changes = ["scorer.lane_keeping_weight=0", "scorer.history_comfort_weight=4", "feasibility.min_score=0.5"];
+    let out = dir.path().join("rescored");
+    small_run(&spec, &out, "1", &v2);
+    for change in changes {
+        rescore(&out, &[change]);
+    }
+    let fresh = dir.path().join("fresh");
+    let mut extra = v2.to_vec();
+    for change in changes {
+        extra.extend(["--set", change]);
+    }
+    small_run(&spec, &fresh, "2", &extra);
+    assert_eq!(current_tables(&out), current_tables(&fresh));
+    let rows = schemas::Output::open_text(out.to_str().unwrap()).unwrap().read_table::<schemas::PdmScoreRow>().unwrap();
+    assert!(rows.iter().all(|r| r.aggregation.extended && r.aggregation.lane_keeping_weight == 0.0));
+}
+
 #[test]
 fn an_interrupted_rescore_finishes_when_run_again() {
     let dir = tempfile::tempdir().unwrap();

@@ -152,11 +152,13 @@ impl<'a> Scorer<'a> {
     /// Simulates and scores `[PDM-Closed, vocabulary…]` on the scene.
     pub fn score(&self, scoring: &ScoringScene) -> PdmScoreRow {
         // v2 skips intersections in DDC and LK: the scene gets its intersection areas, and
-        // PDM-Closed chooses by v2's totals as NAVSIM v2's planner does.
+        // PDM-Closed chooses by v2's default totals as NAVSIM v2's planner does (as v1 runs plan
+        // with v1.1's: the run's weights are aggregation, re-derivable by `rescore`).
         let extended_scene;
         let (scene, closed_config) = if self.config.extended {
             extended_scene = operators::pdm_scene::with_intersection_areas(scoring.scene.clone());
-            (&extended_scene, pdm::pdm_closed::PdmClosedConfig { scorer: self.config, ..Default::default() })
+            let scorer = ScorerConfig::navsim_v2_epdms();
+            (&extended_scene, pdm::pdm_closed::PdmClosedConfig { scorer, ..Default::default() })
         } else {
             (&scoring.scene, Default::default())
         };

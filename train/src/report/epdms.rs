@@ -9,8 +9,11 @@ use schemas::{EpdmsScores, EvaluationRow};
 use super::planner_of;
 use super::stats::MeanSd;
 
+/// How a column is read off a row's v2 scores.
+type Column = fn(&EpdmsScores) -> f64;
+
 /// The v2 columns, with their headers.
-const COLUMNS: [(&str, fn(&EpdmsScores) -> f64); 9] = [
+const COLUMNS: [(&str, Column); 9] = [
     ("NC", |e| e.no_at_fault_collisions),
     ("DAC", |e| e.drivable_area_compliance),
     ("DDC", |e| e.driving_direction_compliance),
