@@ -110,9 +110,10 @@ fn an_epdms_run_writes_v2_tensors_the_readme_queries_read() {
         with_past += usize::from(logged && v2.history_comfort.contains(&0.0));
         if !logged {
             assert!(v2.history_comfort.iter().all(|v| *v == 1.0), "{}: no past, HC = 1", row.scenario_id);
+            // A generated candidate has no signal phase: no red light.
+            assert!(v2.traffic_light_compliance.iter().all(|v| *v == 1.0), "{}: TLC", row.scenario_id);
         }
     }
-    assert_eq!(zeros[0], 0, "Argoverse 2 records no signal states: no red light, TLC = 1");
     assert!(zeros[1] > 0, "some vocabulary trajectories leave their lane for 2 s");
     assert!(with_ec > 0 && with_past > 0, "EC {with_ec}, a failing HC in {with_past} logged scenes");
     let refused = Command::new(env!("CARGO_BIN_EXE_collisiongen"))

@@ -18,12 +18,12 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use pdm::extended::{ExtendedInputs, PastPose};
+use pdm::extended::{ExtendedInputs, PastPose, RedLights};
 use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType};
 use pdm::scene::Scene;
 use pdm::state::{State, Vehicle, idx};
-use schemas::{CandidateRow, DrivableAreaRow, LaneRow, Point2, SceneRow};
+use schemas::{CandidateRow, DrivableAreaRow, LaneRow, Point2, SceneRow, TrafficLightRow};
 
 use crate::geom::{cumulative_length, point_at, wrap_angle};
 use crate::lane_index::LaneIndex;
@@ -41,13 +41,29 @@ pub struct MapContext<'a> {
     pub drivable_areas: &'a [DrivableAreaRow],
     pub index: LaneIndex,
     by_id: HashMap<i64, usize>,
+    /// Intersection lane → the lights governing its entry (empty: no signal states).
+    lights: HashMap<i64, Vec<&'a TrafficLightRow>>,
 }
 
 impl<'a> MapContext<'a> {
     pub fn new(lanes: &'a [LaneRow], drivable_areas: &'a [DrivableAreaRow]) -> Self {
         let index = LaneIndex::build(lanes, is_vehicle_lane);
         let by_id = lanes.iter().enumerate().map(|(i, l)| (l.lane_id, i)).collect();
-        Self { lanes, drivable_areas, index, by_id }
+        Self { lanes, drivable_areas, index, by_id, lights: HashMap::new() }
+    }
+
+    /// The map's traffic lights (`traffic_lights` rows of this map), for NAVSIM v2's red lights.
+    pub fn with_traffic_lights(mut self, lights: &'a [TrafficLightRow]) -> Self {
+        for light in lights {
+            self.lights.entry(light.lane_id).or_default().push(light);
+        }
+        self
+    }
+
+    /// Whether the entry of intersection lane `lane_id` is red at `time_s`: when any light
+    /// governing it is (a left-turn arrow and a round light both stop a left turn at red).
+    fn is_red(&self, lane_id: i64, time_s: f64) -> bool {
+        self.lights.get(&lane_id).is_some_and(|lights| lights.iter().any(|l| l.is_red_at(time_s)))
     }
 
     fn lane(&self, id: i64) -> Option<&'a LaneRow> {
@@ -136,6 +152,30 @@ fn ego_past(scene: &SceneRow, track: &schemas::TrackRow, step: usize, vehicle: &
     let frames = (EGO_PAST_S / 0.5).round() as usize;
     let past: Option<Vec<PastPose>> = (0..=frames).map(|j| pose_at(0.5 * j as f64 - EGO_PAST_S)).collect();
     ExtendedInputs { ego_past: past.unwrap_or_default(), red_lights: Default::default(), previous_ego: pose_at(-0.5) }
+}
+
+/// The red lights of a logged scene over the 4 s horizon: every on-route intersection lane with
+/// a light, red at step k when its light is red at the log's time `t0 + 0.1 k` (NAVSIM's
+/// `traffic_light_data` per step on the route's lane connectors). A generated candidate has no
+/// signal phase of its own: no red light.
+fn red_lights(scene: &SceneRow, step: usize, map: &MapContext, route: &BTreeSet<i64>) -> RedLights {
+    if scene.source == "candidate" || map.lights.is_empty() {
+        return RedLights::default();
+    }
+    let t0 = scene.step_time_s[step];
+    let mut lights = RedLights::default();
+    for &lane_id in route.iter().filter(|id| map.lights.contains_key(id)) {
+        let Some(lane) = map.lane(lane_id).filter(|l| l.is_intersection) else { continue };
+        let index = lights.connectors.len();
+        lights.connectors.push((format!("lane_{lane_id}"), lane_polygon(lane)));
+        lights.red_at_step.resize(pdm::state::NUM_STATES, Vec::new());
+        for (k, red) in lights.red_at_step.iter_mut().enumerate() {
+            if map.is_red(lane_id, t0 + k as f64 * pdm::state::DT) {
+                red.push(index);
+            }
+        }
+    }
+    lights
 }
 
 /// The scene with an intersection area for v2's DDC, LK and TTC: each intersection lane's
@@ -261,6 +301,7 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         }
     }
     let route_lane_ids = route.iter().map(|id| format!("lane_{id}")).collect();
+    let red_lights = red_lights(scene, step, map, &route);
     let mut points: Vec<Point2> = Vec::new();
     for id in &chain {
         let lane = map.lane(*id).expect("route lane");
@@ -289,7 +330,7 @@ pub fn scene_at(scene: &SceneRow, ego: usize, step: usize, map: &MapContext) -> 
         speed_limit_mps,
         agents,
         vehicle,
-        extended: ego_past(scene, track, step, &vehicle),
+        extended: ExtendedInputs { red_lights, ..ego_past(scene, track, step, &vehicle) },
     };
     scoring.validate().map_err(|e| format!("{} seen from `{}` at step {step}: {e}", scene.scene_id, track.track_id))?;
     Ok(scoring)

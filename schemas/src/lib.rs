@@ -26,6 +26,7 @@ pub mod regions;
 pub mod reviews;
 pub mod scenes;
 pub mod scores;
+pub mod signals;
 pub mod store;
 pub mod training;
 
@@ -43,6 +44,7 @@ pub use regions::RegionRow;
 pub use reviews::{Decision, ReviewRow, latest_decisions};
 pub use scenes::{SceneRow, TrackRow};
 pub use scores::{Aggregation, ExtendedMetrics, Metrics, PdmScoreRow, Step2VerdictRow};
+pub use signals::TrafficLightRow;
 pub use store::{Location, LocationError, Output, OutputError};
 pub use training::{EPDMS_COLUMNS, EpdmsScores, EvaluationRow, TrainingLogRow};
 

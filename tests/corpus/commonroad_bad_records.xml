@@ -6,6 +6,8 @@
     <successor ref="99"/>
     <adjacentLeft ref="2" drivingDir="opposite"/>
     <laneletType>urban</laneletType>
+    <trafficLightRef ref="7"/>
+    <trafficLightRef ref="8"/>
   </lanelet>
   <lanelet id="2">
     <leftBound><point><x>50</x><y>5.25</y></point><point><x>0</x><y>5.25</y></point></leftBound>
@@ -19,6 +21,15 @@
     <leftBound><point><x>0</x><y>1.75</y></point><point><x>50</x><y>1.75</y></point></leftBound>
   </lanelet>
   <lanelet id="five"/>
+  <trafficLight id="7">
+    <cycle><cycleElement><duration>10</duration><color>red</color></cycleElement><cycleElement><duration>10</duration><color>green</color></cycleElement></cycle>
+  </trafficLight>
+  <trafficLight id="9">
+    <cycle><cycleElement><duration>ten</duration><color>red</color></cycleElement></cycle>
+  </trafficLight>
+  <trafficLight id="10">
+    <cycle><cycleElement><duration>10</duration><color>purple</color></cycleElement></cycle>
+  </trafficLight>
   <dynamicObstacle id="100">
     <type>car</type>
     <shape><rectangle><length>4.5</length><width>1.8</width></rectangle></shape>

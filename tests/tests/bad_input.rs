@@ -74,6 +74,12 @@ fn every_broken_file_is_reported_and_the_rest_lands() {
     assert_error(&c, cr, "obstacle 100 state 2");
     assert_error(&c, cr, "obstacle 101");
     assert_error(&c, cr, "obstacle 102");
+    // Traffic lights: a non-integer duration, an unknown colour and a reference to a light the
+    // file lacks are error rows naming the light or lanelet; the map and scene stand.
+    assert_error(&c, cr, "trafficLight 9");
+    assert_error(&c, cr, "no positive integer <duration>");
+    assert_error(&c, cr, "unknown colour `purple`");
+    assert_error(&c, cr, "refers to traffic light 8, which is not in the file");
     assert_eq!(lanes_of(&c, "commonroad:ZAM_BadRecords-1_1_T-1"), vec![1, 2]);
     let scene = c.scenes.iter().find(|s| s.scene_id == "commonroad:ZAM_BadRecords-1_1_T-1").unwrap();
     assert_eq!(scene.tracks.len(), 1);

@@ -321,3 +321,31 @@ fn neighbour_directions_are_set() {
     assert!(lanes.iter().any(|l| l.map_id.starts_with("commonroad:") && l.left_neighbor_same_direction == Some(false)));
     assert!(lanes.iter().any(|l| l.map_id.starts_with("lanelet2:") && l.left_neighbor_same_direction == Some(false)));
 }
+
+/// CommonRoad's signal programs: on USA_Lanker-1_11 (NGSIM Lankershim), lanelet 3440's stop
+/// line holds light 11114 (straightRight) and light 11115 (left); its left successor 3667 is
+/// governed by 11115 alone, with 11115's cycle (green 170, yellow 30, red 800 steps from step
+/// 430, 0.1 s steps). Every row names an intersection lane that follows its stop lane.
+#[test]
+fn commonroad_traffic_lights_govern_the_successors_in_their_direction() {
+    let ingested = shipped();
+    let map = "commonroad:USA_Lanker-1_11_T-1";
+    let lights: Vec<_> = ingested.traffic_lights.iter().filter(|l| l.map_id == map).collect();
+    assert!(lights.len() > 20, "{} rows", lights.len());
+    let lanes: std::collections::HashMap<i64, &LaneRow> =
+        ingested.lanes.iter().filter(|l| l.map_id == map).map(|l| (l.lane_id, l)).collect();
+    for light in &lights {
+        assert!(lanes[&light.lane_id].is_intersection, "{light:?}");
+        assert!(lanes[&light.stop_lane_id].successors.contains(&light.lane_id), "{light:?}");
+    }
+    let governing: Vec<_> = lights.iter().filter(|l| l.lane_id == 3667 && l.stop_lane_id == 3440).collect();
+    assert_eq!(governing.len(), 1, "{governing:?}");
+    let left = governing[0];
+    assert_eq!((left.light_id, left.direction.as_str()), (11115, "left"));
+    assert_eq!(left.cycle_colors, ["green", "yellow", "red"]);
+    assert_eq!((left.cycle_durations_steps.clone(), left.time_offset_steps, left.dt_s), (vec![170, 30, 800], 430, 0.1));
+    assert!(!left.is_red_at(43.0) && !left.is_red_at(62.9) && left.is_red_at(63.0) && left.is_red_at(142.9));
+    assert!(!left.is_red_at(143.0), "the cycle starts again after 1000 steps");
+    // Argoverse 2 records no signal states.
+    assert!(ingested.traffic_lights.iter().all(|l| l.map_id.starts_with("commonroad:")));
+}

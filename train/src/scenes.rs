@@ -80,10 +80,11 @@ pub fn members(output: &Output) -> Result<Vec<Member>> {
         .collect()
 }
 
-/// Lanes and drivable areas by map.
+/// Lanes, drivable areas and traffic lights by map.
 pub struct MapLayers {
     pub lanes: HashMap<String, Vec<LaneRow>>,
     pub drivable_areas: HashMap<String, Vec<DrivableAreaRow>>,
+    pub traffic_lights: HashMap<String, Vec<schemas::TrafficLightRow>>,
 }
 
 impl MapLayers {
@@ -96,7 +97,11 @@ impl MapLayers {
         for area in read::<DrivableAreaRow>(output)? {
             drivable_areas.entry(area.map_id.clone()).or_default().push(area);
         }
-        Ok(Self { lanes, drivable_areas })
+        let mut traffic_lights: HashMap<String, Vec<schemas::TrafficLightRow>> = HashMap::new();
+        for light in read::<schemas::TrafficLightRow>(output)? {
+            traffic_lights.entry(light.map_id.clone()).or_default().push(light);
+        }
+        Ok(Self { lanes, drivable_areas, traffic_lights })
     }
 
     pub fn contexts(&self) -> HashMap<&str, MapContext<'_>> {
@@ -104,7 +109,8 @@ impl MapLayers {
             .iter()
             .map(|(map, lanes)| {
                 let areas = self.drivable_areas.get(map).map_or(&[][..], |a| a.as_slice());
-                (map.as_str(), MapContext::new(lanes, areas))
+                let lights = self.traffic_lights.get(map).map_or(&[][..], |l| l.as_slice());
+                (map.as_str(), MapContext::new(lanes, areas).with_traffic_lights(lights))
             })
             .collect()
     }

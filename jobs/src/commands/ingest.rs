@@ -23,7 +23,7 @@ use crate::summary::TextTable;
 /// one already read (the same recording in another format version) is read once; the repeat
 /// becomes an `errors` row. `collisiongen data` prints what a folder holds without writing.
 ///
-/// Writes the tables maps, lanes, drivable_areas, crosswalks, scenes and errors as zstd Parquet
+/// Writes the tables maps, lanes, drivable_areas, crosswalks, traffic_lights, scenes and errors as zstd Parquet
 /// under OUT (one folder per table) and OUT/manifest.json. A bad record becomes a row of
 /// `errors` naming the file, the record and the reason; the rest of the input still lands.
 ///
@@ -79,6 +79,12 @@ pub fn run(args: IngestArgs) -> Result<()> {
     run.record(
         "crosswalks",
         output.commit_part::<CrosswalkRow>(None, "ingest", &ingested.crosswalks, IfPresent::Replace)?.summary(),
+    );
+    run.record(
+        "traffic_lights",
+        output
+            .commit_part::<schemas::TrafficLightRow>(None, "ingest", &ingested.traffic_lights, IfPresent::Replace)?
+            .summary(),
     );
     run.record(
         "scenes",

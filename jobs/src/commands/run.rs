@@ -16,7 +16,8 @@ use crate::summary::TextTable;
 /// feasibility rule, splits and output location; every key has a default (the paper's where
 /// it gives one): see jobs/specs/demo.toml. Tables written to the output, each as zstd
 /// Parquet parts (Hive folders shard=NNNN / bucket=NNNN):
-///   maps lanes drivable_areas crosswalks scenes regions   the ingested inputs
+///   maps lanes drivable_areas crosswalks traffic_lights    the ingested inputs
+///   scenes regions
 ///   vocabulary regular_samples                            what step 2 scores
 ///   candidates step1_measures step1_verdicts              the pool and step 1
 ///   pdm_scores step2_verdicts                             step 2 (score tensors, verdicts)

@@ -33,11 +33,12 @@ use prepare::Prepared;
 use spec::JobSpec;
 
 /// Tables a run owns: after it, each holds exactly the parts this run committed.
-pub const RUN_TABLES: [&str; 17] = [
+pub const RUN_TABLES: [&str; 18] = [
     "maps",
     "lanes",
     "drivable_areas",
     "crosswalks",
+    "traffic_lights",
     "scenes",
     "regions",
     "generator_fit",
@@ -73,6 +74,7 @@ fn commit_inputs(output: &Output, ledger: &Mutex<Ledger>, prepared: &Prepared) -
     commit::<LaneRow>(output, ledger, None, key, &i.lanes)?;
     commit::<DrivableAreaRow>(output, ledger, None, key, &i.drivable_areas)?;
     commit::<CrosswalkRow>(output, ledger, None, key, &i.crosswalks)?;
+    commit::<schemas::TrafficLightRow>(output, ledger, None, key, &i.traffic_lights)?;
     commit::<SceneRow>(output, ledger, None, key, &i.scenes)?;
     commit::<RegionRow>(output, ledger, None, key, &prepared.world.regions)?;
     let fit = prepared.world.decoder_fit_rows();

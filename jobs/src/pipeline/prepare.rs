@@ -46,6 +46,7 @@ pub struct Prepared {
     pub world: World,
     pub ingested: operators::ingest::Ingested,
     pub drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>>,
+    pub traffic_lights_by_map: BTreeMap<String, Vec<schemas::TrafficLightRow>>,
     pub prompts: Vec<PromptEntry>,
     pub slots: Vec<Slot>,
     pub regular: Vec<schemas::RegularSampleRow>,
@@ -150,6 +151,10 @@ impl Prepared {
         for area in &ingested.drivable_areas {
             drivable_areas_by_map.entry(area.map_id.clone()).or_default().push(area.clone());
         }
+        let mut traffic_lights_by_map: BTreeMap<String, Vec<schemas::TrafficLightRow>> = BTreeMap::new();
+        for light in &ingested.traffic_lights {
+            traffic_lights_by_map.entry(light.map_id.clone()).or_default().push(light.clone());
+        }
 
         // Prompts of every set, interpreted once.
         let sets = spec.prompts.sets.clone();
@@ -232,6 +237,7 @@ impl Prepared {
             world,
             ingested,
             drivable_areas_by_map,
+            traffic_lights_by_map,
             prompts,
             slots,
             regular,

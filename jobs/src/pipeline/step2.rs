@@ -86,7 +86,8 @@ impl<'a> Scorer<'a> {
             .iter()
             .map(|(map, lanes)| {
                 let areas = prepared.drivable_areas_by_map.get(map).map_or(&[][..], |a| a.as_slice());
-                (map.as_str(), MapContext::new(lanes, areas))
+                let lights = prepared.traffic_lights_by_map.get(map).map_or(&[][..], |l| l.as_slice());
+                (map.as_str(), MapContext::new(lanes, areas).with_traffic_lights(lights))
             })
             .collect();
         let threads = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().expect("a thread pool");

@@ -175,5 +175,5 @@ pub fn parse(bytes: &[u8], source_file: &str, map_id: &str) -> Result<(MapData, 
         lane_count: lanes.len() as u32,
         drivable_area_count: drivable_areas.len() as u32,
     };
-    Ok((MapData { map: Some(map), lanes, drivable_areas, crosswalks }, problems.errors))
+    Ok((MapData { map: Some(map), lanes, drivable_areas, crosswalks, traffic_lights: Vec::new() }, problems.errors))
 }

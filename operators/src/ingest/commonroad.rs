@@ -6,6 +6,8 @@
 //!   Intersection lanes are the successors of an `<intersection>`'s incomings; files without
 //!   intersection elements get them inferred from crossing centerlines.
 //! * Each vehicle lanelet's polygon is a drivable-area row (the format has no separate layer).
+//! * Traffic lights (2020a): the intersection lanes each governs, with its cycle
+//!   (`commonroad_signals`).
 //! * Obstacles (`<obstacle>` with a `<role>` in 2017a–2018b, `<dynamicObstacle>` /
 //!   `<staticObstacle>` in 2020a): rectangle shapes, initial state plus trajectory; velocity is
 //!   along the orientation. In 2017a and 2018a a state's `<time>` is in seconds and the
@@ -292,6 +294,7 @@ pub fn parse(bytes: &[u8], source_file: &str) -> Result<(MapData, Option<SceneRo
         lane.is_intersection = in_intersection.contains(&lane.lane_id);
     }
     let lanes = finalize(lanes, !has_intersections, &mut problems);
+    let traffic_lights = super::commonroad_signals::traffic_lights(root, &map_id, dt_s, &lanes, &mut problems);
     let drivable_areas = lanelet_drivable_areas(&lanes);
     let map = MapRow {
         map_id: map_id.clone(),
@@ -315,7 +318,8 @@ pub fn parse(bytes: &[u8], source_file: &str) -> Result<(MapData, Option<SceneRo
             }
         }
     }
-    Ok((MapData { map: Some(map), lanes, drivable_areas, crosswalks: Vec::new() }, scene, problems.errors))
+    let data = MapData { map: Some(map), lanes, drivable_areas, crosswalks: Vec::new(), traffic_lights };
+    Ok((data, scene, problems.errors))
 }
 
 fn parse_scene(

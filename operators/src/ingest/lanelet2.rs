@@ -328,7 +328,10 @@ pub fn parse(bytes: &[u8], source_file: &str) -> Result<(MapData, Vec<ErrorRow>)
         lane_count: lanes.len() as u32,
         drivable_area_count: drivable_areas.len() as u32,
     };
-    Ok((MapData { map: Some(map), lanes, drivable_areas, crosswalks: Vec::new() }, problems.errors))
+    Ok((
+        MapData { map: Some(map), lanes, drivable_areas, crosswalks: Vec::new(), traffic_lights: Vec::new() },
+        problems.errors,
+    ))
 }
 
 #[cfg(test)]

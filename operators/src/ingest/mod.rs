@@ -11,13 +11,14 @@ pub mod av2_forecasting;
 pub mod av2_log;
 pub mod av2_map;
 pub mod commonroad;
+pub mod commonroad_signals;
 pub mod discover;
 pub mod lane_graph;
 pub mod lanelet2;
 pub mod object_types;
 pub mod tracks;
 
-use schemas::{CrosswalkRow, DrivableAreaRow, ErrorRow, LaneRow, MapRow, SceneRow};
+use schemas::{CrosswalkRow, DrivableAreaRow, ErrorRow, LaneRow, MapRow, SceneRow, TrafficLightRow};
 
 pub use discover::{IngestOptions, LogFormat, ingest_dir};
 
@@ -78,6 +79,8 @@ pub struct MapData {
     pub lanes: Vec<LaneRow>,
     pub drivable_areas: Vec<DrivableAreaRow>,
     pub crosswalks: Vec<CrosswalkRow>,
+    /// Signal programs, where the format records them (CommonRoad).
+    pub traffic_lights: Vec<TrafficLightRow>,
 }
 
 /// Everything an ingest run produced, in deterministic order.
@@ -87,6 +90,7 @@ pub struct Ingested {
     pub lanes: Vec<LaneRow>,
     pub drivable_areas: Vec<DrivableAreaRow>,
     pub crosswalks: Vec<CrosswalkRow>,
+    pub traffic_lights: Vec<TrafficLightRow>,
     pub scenes: Vec<SceneRow>,
     pub errors: Vec<ErrorRow>,
 }
@@ -99,6 +103,7 @@ impl Ingested {
         self.lanes.extend(data.lanes);
         self.drivable_areas.extend(data.drivable_areas);
         self.crosswalks.extend(data.crosswalks);
+        self.traffic_lights.extend(data.traffic_lights);
     }
 
     /// Sorts every table by its key so that the output does not depend on the order files were
@@ -111,6 +116,9 @@ impl Ingested {
         self.lanes.dedup_by(|a, b| a.map_id == b.map_id && a.lane_id == b.lane_id);
         self.drivable_areas.dedup_by(|a, b| a.map_id == b.map_id && a.area_id == b.area_id);
         self.crosswalks.dedup_by(|a, b| a.map_id == b.map_id && a.crosswalk_id == b.crosswalk_id);
+        let light_key = |l: &TrafficLightRow| (l.map_id.clone(), l.lane_id, l.light_id, l.stop_lane_id);
+        self.traffic_lights.sort_by_key(light_key);
+        self.traffic_lights.dedup_by(|a, b| light_key(a) == light_key(b));
         self.scenes.sort_by(|a, b| a.scene_id.cmp(&b.scene_id));
         self.errors.sort();
     }
