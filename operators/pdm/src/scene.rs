@@ -176,17 +176,8 @@ pub fn evaluate(
         interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
     let previous_simulated: Vec<[State; NUM_STATES]> =
         proposals.par_iter().filter_map(|p| scene.previous_frame_simulation(p, &config, &simulator)).collect();
-    let map = scene.drivable_map_for(reference, proposals);
-    let centerline = scene.centerline();
-    let extended = scene.extended_context(&config);
-    let ctx = ScoringContext {
-        observation,
-        map: &map,
-        centerline: &centerline,
-        vehicle: scene.vehicle,
-        config,
-        extended: &extended,
-    };
+    let inputs = BatchInputs::new(scene, reference, proposals, &config);
+    let ctx = inputs.context(scene, observation, config);
     let mut metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
     if !previous_simulated.is_empty() {
         for (m, (now, before)) in metrics[1..].iter_mut().zip(simulated[1..].iter().zip(&previous_simulated)) {
@@ -195,6 +186,35 @@ pub fn evaluate(
     }
     let scores = normalise(metrics, &config, mode);
     Evaluation { interpolated, simulated, previous_simulated, scores }
+}
+
+/// What scoring one batch on a scene reads besides the observation, built once per batch: the
+/// map (rastered over the batch's reach), the centerline and v2's red lights and ego past.
+struct BatchInputs {
+    map: DrivableMap,
+    centerline: Polyline,
+    extended: ExtendedContext,
+}
+
+impl BatchInputs {
+    fn new(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal], config: &ScorerConfig) -> Self {
+        Self {
+            map: scene.drivable_map_for(reference, proposals),
+            centerline: scene.centerline(),
+            extended: scene.extended_context(config),
+        }
+    }
+
+    fn context<'a>(&'a self, scene: &Scene, observation: &'a Observation, config: ScorerConfig) -> ScoringContext<'a> {
+        ScoringContext {
+            observation,
+            map: &self.map,
+            centerline: &self.centerline,
+            vehicle: scene.vehicle,
+            config,
+            extended: &self.extended,
+        }
+    }
 }
 
 /// Proposals simulated and scored together by [`evaluate_scores`]: a chunk's states stay in
@@ -213,17 +233,8 @@ pub fn evaluate_scores(
     mode: Normalisation,
 ) -> BatchScores {
     let simulator = SimulatorConfig::default();
-    let map = scene.drivable_map_for(reference, proposals);
-    let centerline = scene.centerline();
-    let extended = scene.extended_context(&config);
-    let ctx = ScoringContext {
-        observation,
-        map: &map,
-        centerline: &centerline,
-        vehicle: scene.vehicle,
-        config,
-        extended: &extended,
-    };
+    let inputs = BatchInputs::new(scene, reference, proposals, &config);
+    let ctx = inputs.context(scene, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
     let chunks: Vec<Vec<_>> = proposals
         .par_chunks(CHUNK)
