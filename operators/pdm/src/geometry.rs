@@ -141,19 +141,19 @@ pub fn point_in_convex_closed(p: Point, poly: &[Point]) -> bool {
     sign != 0.0
 }
 
+/// Whether an edge of ring `a` crosses or touches an edge of ring `b`.
+fn edges_meet(a: &[Point], b: &[Point]) -> bool {
+    let (na, nb) = (a.len(), b.len());
+    (0..na).any(|i| {
+        let (a1, a2) = (a[i], a[(i + 1) % na]);
+        (0..nb).any(|j| segments_intersect(a1, a2, b[j], b[(j + 1) % nb]))
+    })
+}
+
 /// Whether two convex polygons share a point (touching counts): an edge pair crosses or
 /// touches, or one lies inside the other.
 pub fn convex_intersects(a: &[Point], b: &[Point]) -> bool {
-    let (na, nb) = (a.len(), b.len());
-    for i in 0..na {
-        let (a1, a2) = (a[i], a[(i + 1) % na]);
-        for j in 0..nb {
-            if segments_intersect(a1, a2, b[j], b[(j + 1) % nb]) {
-                return true;
-            }
-        }
-    }
-    point_in_convex_closed(a[0], b) || point_in_convex_closed(b[0], a)
+    edges_meet(a, b) || point_in_convex_closed(a[0], b) || point_in_convex_closed(b[0], a)
 }
 
 /// Whether a convex polygon (the ego box) and any simple ring share a point, as shapely's
@@ -163,17 +163,8 @@ pub fn convex_intersects_ring(convex: &[Point], ring: &[Point]) -> bool {
     if ring.len() < 3 || !Aabb::of(convex).overlaps(&Aabb::of(ring)) {
         return false;
     }
-    let (nc, nr) = (convex.len(), ring.len());
-    for i in 0..nc {
-        let (a1, a2) = (convex[i], convex[(i + 1) % nc]);
-        for j in 0..nr {
-            if segments_intersect(a1, a2, ring[j], ring[(j + 1) % nr]) {
-                return true;
-            }
-        }
-    }
     // No edges meet: either one holds the other whole, or they are apart.
-    point_strictly_inside(convex[0], ring) || point_in_convex_closed(ring[0], convex)
+    edges_meet(convex, ring) || point_strictly_inside(convex[0], ring) || point_in_convex_closed(ring[0], convex)
 }
 
 /// How clearly the separating-axis pre-test of [`convex_quads_intersect`] must decide before

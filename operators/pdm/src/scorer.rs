@@ -604,21 +604,29 @@ fn extended_totals(s: &SubScores, config: &ScorerConfig) -> Totals {
     };
     let score = (0..n)
         .map(|i| {
-            let mut weighted = config.progress_weight * ego_progress[i]
-                + config.ttc_weight * s.time_to_collision_within_bound[i]
-                + config.lane_keeping_weight * v2.lane_keeping[i]
-                + config.history_comfort_weight * v2.history_comfort[i];
-            let mut weight_sum =
-                config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
-            let ec = v2.two_frame_extended_comfort[i];
-            if !ec.is_nan() {
-                weighted += config.two_frame_extended_comfort_weight * ec;
-                weight_sum += config.two_frame_extended_comfort_weight;
-            }
-            multiplicative[i] * (weighted / weight_sum)
+            let ec = Some(v2.two_frame_extended_comfort[i]).filter(|ec| !ec.is_nan());
+            let (ttc, lk, hc) = (s.time_to_collision_within_bound[i], v2.lane_keeping[i], v2.history_comfort[i]);
+            multiplicative[i] * epdms_weighted(config, ego_progress[i], ttc, lk, hc, ec)
         })
         .collect();
     Totals { multiplicative, ego_progress, score }
+}
+
+/// v2's weighted average: 5·EP + 5·TTC + 2·LK + 2·HC (+ 2·EC) added left to right, as navsim's
+/// `compute_final_scores` does per row, over the weights of the metrics present (EC `None`: its
+/// weight drops out).
+pub fn epdms_weighted(config: &ScorerConfig, ep: f64, ttc: f64, lk: f64, hc: f64, ec: Option<f64>) -> f64 {
+    let mut weighted = config.progress_weight * ep
+        + config.ttc_weight * ttc
+        + config.lane_keeping_weight * lk
+        + config.history_comfort_weight * hc;
+    let mut weight_sum =
+        config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
+    if let Some(ec) = ec {
+        weighted += config.two_frame_extended_comfort_weight * ec;
+        weight_sum += config.two_frame_extended_comfort_weight;
+    }
+    weighted / weight_sum
 }
 
 /// Scores a batch of simulated proposals in one call (EP normalised over all of them).

@@ -207,17 +207,15 @@ impl Epdms {
             * out.drivable_area_compliance
             * out.driving_direction_compliance
             * out.traffic_light_compliance;
-        let mut weighted = config.progress_weight * out.ego_progress
-            + config.ttc_weight * out.time_to_collision_within_bound
-            + config.lane_keeping_weight * out.lane_keeping
-            + config.history_comfort_weight * out.history_comfort;
-        let mut weight_sum =
-            config.progress_weight + config.ttc_weight + config.lane_keeping_weight + config.history_comfort_weight;
-        if let Some(ec) = out.two_frame_extended_comfort {
-            weighted += config.two_frame_extended_comfort_weight * ec;
-            weight_sum += config.two_frame_extended_comfort_weight;
-        }
-        out.score = out.multiplicative * (weighted / weight_sum);
+        out.score = out.multiplicative
+            * crate::scorer::epdms_weighted(
+                config,
+                out.ego_progress,
+                out.time_to_collision_within_bound,
+                out.lane_keeping,
+                out.history_comfort,
+                out.two_frame_extended_comfort,
+            );
         out
     }
 }
