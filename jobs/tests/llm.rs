@@ -15,14 +15,18 @@ struct FakeLlm {
 
 impl FakeLlm {
     fn start(log: &std::path::Path) -> Self {
-        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        let child = Command::new("python3")
+        // The server binds a free port itself and prints it: a port picked here and released
+        // before the server bound it could be taken meanwhile by another test's server.
+        let mut child = Command::new("python3")
             .arg(root().join("jobs/tests/support/fake_llm.py"))
-            .arg(port.to_string())
             .arg(log)
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .spawn()
             .unwrap();
+        let mut first_line = String::new();
+        std::io::BufRead::read_line(&mut std::io::BufReader::new(child.stdout.take().unwrap()), &mut first_line)
+            .unwrap();
+        let port: u16 = first_line.trim().parse().unwrap_or_else(|_| panic!("the fake server printed {first_line:?}"));
         let started = Instant::now();
         while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
             assert!(started.elapsed() < Duration::from_secs(20), "the fake server did not start");

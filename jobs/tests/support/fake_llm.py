@@ -1,12 +1,15 @@
 """A small server that speaks OpenAI's chat-completions endpoint, for the `llm` interpreter's
 tests: it logs every request (one JSON line each) and answers with the assistant turn of the
 first in-context example, fenced as chat models like to, or with a malformed answer when the
-prompt asks for one."""
+prompt asks for one.
+
+It binds a free port itself and prints it as its first line: a port picked by the test and
+released before this process bound it could be taken meanwhile (by another test's server)."""
 import json
 import sys
-from http.server import BaseHTTPRequestHandler, HTTPServer
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
-port, log_path = int(sys.argv[1]), sys.argv[2]
+log_path = sys.argv[1]
 
 
 class Handler(BaseHTTPRequestHandler):
@@ -34,4 +37,6 @@ class Handler(BaseHTTPRequestHandler):
         pass
 
 
-HTTPServer(("127.0.0.1", port), Handler).serve_forever()
+server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+print(server.server_address[1], flush=True)
+server.serve_forever()
