@@ -78,7 +78,25 @@ pub struct World {
     affordances: Vec<Affordances>,
     pub lanes_by_map: BTreeMap<String, Vec<LaneRow>>,
     index_by_map: BTreeMap<String, LaneIndex>,
-    decoder: LaneDecoder,
+    decoder: Decoder,
+}
+
+/// The decoder a world decodes with (`generator.decoder`).
+pub enum Decoder {
+    /// The data-driven lane decoder, fitted on the logs.
+    Lane(LaneDecoder),
+    /// A trained generator (`generator.checkpoint`) for every agent besides the ego and the
+    /// striker, the fitted lane decoder for those two.
+    Learned(Box<learned::LearnedDecoder>),
+}
+
+impl Decoder {
+    fn as_scene_decoder(&self) -> &dyn SceneDecoder {
+        match self {
+            Decoder::Lane(lane) => lane,
+            Decoder::Learned(learned) => learned.as_ref(),
+        }
+    }
 }
 
 impl World {
@@ -110,13 +128,27 @@ impl World {
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
         let map_vectors = regions.iter().map(region_map_vector).collect();
-        Self { regions, map_vectors, affordances, lanes_by_map, index_by_map, decoder }
+        Self { regions, map_vectors, affordances, lanes_by_map, index_by_map, decoder: Decoder::Lane(decoder) }
+    }
+
+    /// The same world decoding with the generator of `checkpoint` (the fitted lane decoder
+    /// still places the ego and the striker).
+    pub fn with_learned_decoder(mut self, checkpoint: &std::path::Path) -> Result<Self> {
+        if let Decoder::Lane(lane) = self.decoder {
+            let learned = learned::LearnedDecoder::load(checkpoint, lane)
+                .with_context(|| format!("generator.checkpoint = {}", checkpoint.display()))?;
+            self.decoder = Decoder::Learned(Box::new(learned));
+        }
+        Ok(self)
     }
 
     /// The mixtures and motion modes the decoder draws from, as `generator_fit` rows (empty
     /// where the logs were too few to fit them).
     pub fn decoder_fit_rows(&self) -> Vec<schemas::GeneratorFitRow> {
-        self.decoder.fit_rows()
+        match &self.decoder {
+            Decoder::Lane(lane) => lane.fit_rows(),
+            Decoder::Learned(learned) => learned.lane_decoder().fit_rows(),
+        }
     }
 
     /// The key every draw for a prompt derives from.
@@ -216,6 +248,7 @@ impl World {
         let seed = splitmix(key, 1000 + j as u64);
         let scenario = self
             .decoder
+            .as_scene_decoder()
             .decode(interpretation, region, lanes, seed)
             .map_err(|e| format!("region {}: {e}", region.region_id))?;
         let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);

@@ -44,6 +44,16 @@ pub struct RealWindow {
     pub agents: Vec<WindowAgent>,
 }
 
+/// The fold (of `folds`) a scene's windows are held out in: a hash of its id, so the folds of
+/// `collisiongen realism` and of the learned generator's training are the same.
+pub fn fold_of(scene_id: &str, folds: u64) -> u64 {
+    let mut hasher = blake3::Hasher::new();
+    hasher.update(scene_id.as_bytes());
+    hasher.update(&[0]);
+    let digest = hasher.finalize();
+    u64::from_be_bytes(digest.as_bytes()[..8].try_into().expect("8 bytes")) % folds.max(1)
+}
+
 /// Cuts non-overlapping 50-step windows from a 10 Hz scene, each seen from up to `viewpoints`
 /// vehicles valid throughout it: the scene's ego first, then the other vehicles in track order.
 /// Agents are the vehicles valid at the first step within `radius_m` of the viewpoint, nearest
@@ -53,7 +63,13 @@ pub struct RealWindow {
 /// above, so no vehicle is "the" ego and each fully observed one is as good a centre as the
 /// one ingest picked; LCTGen's single-ego windows are `viewpoints = 1`.
 pub fn real_windows(scene: &SceneRow, radius_m: f64, viewpoints: usize) -> Vec<RealWindow> {
-    if (scene.dt_s - 0.1).abs() > 1e-6 || scene.ego_index < 0 {
+    real_windows_every(scene, radius_m, viewpoints, STEPS)
+}
+
+/// [`real_windows`] starting every `stride_steps` (overlapping windows when it is below 50):
+/// the learned generator's training windows.
+pub fn real_windows_every(scene: &SceneRow, radius_m: f64, viewpoints: usize, stride_steps: usize) -> Vec<RealWindow> {
+    if (scene.dt_s - 0.1).abs() > 1e-6 || scene.ego_index < 0 || stride_steps == 0 {
         return Vec::new();
     }
     let ego_index = scene.ego_index as usize;
@@ -70,7 +86,7 @@ pub fn real_windows(scene: &SceneRow, radius_m: f64, viewpoints: usize) -> Vec<R
         for centre in centres {
             windows.push(window_around(scene, centre, t0, radius_m));
         }
-        t0 += STEPS;
+        t0 += stride_steps;
     }
     windows
 }
@@ -114,6 +130,20 @@ fn window_around(scene: &SceneRow, centre: usize, t0: usize, radius_m: f64) -> R
         ego_pose: pose,
         agents,
     }
+}
+
+/// The region a window is decoded on: the crop around its ego's first pose, on the lane
+/// nearest to it (none when the map has no lane there).
+pub fn window_region(
+    window: &RealWindow,
+    lanes: &[schemas::LaneRow],
+    index: &LaneIndex,
+    vectors: &crate::regions::MapVectors,
+    params: &crate::regions::RegionParams,
+) -> Option<RegionRow> {
+    let pose = window.ego_pose;
+    let nearest = index.nearest([pose.x, pose.y])?;
+    vectors.crop(pose, lanes[nearest.segment.tag.lane].lane_id, params)
 }
 
 /// LCTGen's action labels of one agent (spec §1 "Action labelling"): frames 0, 10, …, 40 of

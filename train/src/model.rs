@@ -9,16 +9,14 @@
 //!
 //! The vocabulary embedding is computed once per forward and broadcast over the batch.
 
-use burn::module::{Module, ModuleMapper, Param};
+use burn::module::Module;
 use burn::nn::transformer::{
     TransformerDecoder, TransformerDecoderConfig, TransformerDecoderInput, TransformerEncoder,
     TransformerEncoderConfig, TransformerEncoderInput,
 };
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::relu;
-use burn::tensor::{Bool, Device, Tensor, TensorData};
-use rand_xoshiro::Xoshiro256PlusPlus;
-use rand_xoshiro::rand_core::{RngCore, SeedableRng};
+use burn::tensor::{Bool, Device, Tensor};
 
 use crate::config::ModelConfig;
 use crate::features::{AGENT_FEATURES, EGO_FEATURES, POINT_FEATURES, VOCABULARY_FEATURES};
@@ -80,51 +78,11 @@ pub struct Planner {
     imitation_head: Option<Mlp>,
 }
 
-/// Draws every randomly initialised parameter again from a generator of our own.
-///
-/// burn's initialisers draw from a generator the seed does not reach on every backend (and that
-/// other threads share), so the same seed gave different planners. Here a weight matrix
-/// `[fan_in, fan_out]` is drawn from U(−1/√fan_in, 1/√fan_in) (PyTorch's `Linear` default) and
-/// every vector (a bias) is set to zero, except LayerNorm's gains of one. The values are then a
-/// function of the seed and of the parameter's place in the module only.
-struct SeededInitialisation {
-    rng: Xoshiro256PlusPlus,
-}
-
-impl ModuleMapper for SeededInitialisation {
-    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-        let rng = &mut self.rng;
-        param.map(|tensor| {
-            let dims = tensor.dims();
-            let device = tensor.device();
-            let trainable = tensor.is_require_grad();
-            let values: Vec<f32> = tensor.to_data().convert::<f32>().try_into_vec::<f32>().expect("f32 parameters");
-            // LayerNorm's gains are ones (its biases zeros, which the rule below keeps).
-            if D == 1 && values.iter().all(|&v| v == 1.0) {
-                return tensor;
-            }
-            let redrawn: Vec<f32> = if D >= 2 {
-                let bound = 1.0 / (dims[0] as f32).sqrt();
-                values
-                    .iter()
-                    .map(|_| {
-                        let unit = (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-                        (2.0 * unit - 1.0) * bound
-                    })
-                    .collect()
-            } else {
-                vec![0.0; values.len()]
-            };
-            Tensor::from_data(TensorData::new(redrawn, dims), &device).set_require_grad(trainable)
-        })
-    }
-}
-
 impl Planner {
     /// A planner whose parameters are a function of `seed` alone.
     pub fn new(config: &ModelConfig, device: &Device, seed: u64) -> Self {
         let planner = Self::initialise(config, device);
-        planner.map(&mut SeededInitialisation { rng: Xoshiro256PlusPlus::seed_from_u64(seed) })
+        planner.map(&mut learned::init::SeededInitialisation::new(seed))
     }
 
     /// A planner whose parameters are about to be loaded from a checkpoint: burn's

@@ -8,7 +8,7 @@ use operators::decode::{LaneDecoder, SceneDecoder, real_vehicle_sizes};
 use operators::interpret::Interpretation;
 use operators::lane_index::LaneIndex;
 use operators::realism::{
-    WindowRealism, encode_window, lane_drifts, mmd, naive_baseline, real_windows, window_realism,
+    WindowRealism, encode_window, lane_drifts, mmd, naive_baseline, real_windows, window_realism, window_region,
 };
 use operators::regions::{MapVectors, RegionParams, is_vehicle_lane};
 use operators::retrieval::region_map_vector;
@@ -61,12 +61,16 @@ pub struct RealismArgs {
     /// the whole window. 1 is LCTGen's protocol (the logging vehicle only).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
     pub viewpoints: u64,
+    /// Also decode with the learned generator of this checkpoint (`collisiongen generator
+    /// train`). Every row is then measured on the windows of the fold the checkpoint held out
+    /// (its `data.folds` replace --folds), so the three decoders see the same unseen windows.
+    #[arg(long, value_name = "CHECKPOINT")]
+    pub learned: Option<std::path::PathBuf>,
 }
 
 /// The fold a scene's windows are held out in.
 fn fold_of(scene: &SceneRow, folds: u64) -> u64 {
-    let digest = crate::pipeline::keys::digest(&[&scene.scene_id]);
-    u64::from_str_radix(&digest, 16).expect("hex digest") % folds
+    operators::realism::fold_of(&scene.scene_id, folds)
 }
 
 /// The decoder a fold's windows are decoded with, and the same without its motion modes.
@@ -149,7 +153,31 @@ fn real_scr(window: &operators::realism::RealWindow) -> f64 {
     scenario_collision_rate(&boxes)
 }
 
-pub fn run(args: RealismArgs) -> Result<()> {
+pub fn run(mut args: RealismArgs) -> Result<()> {
+    // The learned generator's held-out fold: the only fold measured when it is compared.
+    let learned_fold = match &args.learned {
+        Some(checkpoint) => {
+            let state = learned::train::read_state(checkpoint)?;
+            let Some(fold) = state.config.data.held_out_fold else {
+                anyhow::bail!(
+                    "--learned {}: it was trained on every scene (data.held_out_fold is unset), so no window is unseen; train one with a held-out fold",
+                    checkpoint.display()
+                );
+            };
+            anyhow::ensure!(!args.in_sample, "--learned measures held-out windows; leave out --in-sample");
+            if state.config.data.folds != args.folds {
+                eprintln!(
+                    "note: using the checkpoint's {} folds (not --folds {})",
+                    state.config.data.folds, args.folds
+                );
+                args.folds = state.config.data.folds;
+            }
+            Some(fold)
+        }
+        None => None,
+    };
+    let mut learned_decoder: Option<learned::LearnedDecoder> = None;
+    let mut learned_totals = Totals::default();
     let output = schemas::Output::open_text(&args.out)?;
     let scenes = output.read_table::<SceneRow>().context("reading scenes (run `collisiongen ingest` first)")?;
     let lanes_by_map = lanes_by_map(output.read_table::<LaneRow>()?);
@@ -169,14 +197,15 @@ pub fn run(args: RealismArgs) -> Result<()> {
         }
         // Held out: a scene's windows are decoded with what the other folds teach.
         let fold = if args.in_sample { 0 } else { fold_of(scene, args.folds) };
+        if learned_fold.is_some_and(|held_out| held_out != fold) {
+            continue;
+        }
         let (decoder, without_modes) = decoders.entry(fold).or_insert_with(|| {
             fold_decoders(&scenes, &lanes_by_map, |s| !args.in_sample && fold_of(s, args.folds) == fold)
         });
         let vectors = MapVectors::build(&scene.map_id, lanes, &params);
         for (w, window) in windows.into_iter().enumerate() {
-            let pose = window.ego_pose;
-            let Some(nearest) = index.nearest([pose.x, pose.y]) else { continue };
-            let Some(region) = vectors.crop(pose, lanes[nearest.segment.tag.lane].lane_id, &params) else {
+            let Some(region) = window_region(&window, lanes, &index, &vectors, &params) else {
                 skipped += 1;
                 continue;
             };
@@ -207,6 +236,19 @@ pub fn run(args: RealismArgs) -> Result<()> {
                     continue;
                 }
             }
+            if let Some(checkpoint) = &args.learned {
+                if learned_decoder.is_none() {
+                    learned_decoder = Some(learned::LearnedDecoder::load(checkpoint, decoder.clone())?);
+                }
+                let learned = learned_decoder.as_ref().expect("loaded above");
+                if let Ok(scenario) = learned.decode(&interpretation, &region, lanes, seed) {
+                    learned_totals.add(
+                        window_realism(&window, &scenario.agents),
+                        decoded_scr(&scenario.agents),
+                        lane_drifts(&window, &scenario.agents, &index),
+                    );
+                }
+            }
             if let Ok(scenario) = without_modes.decode(&interpretation, &region, lanes, seed) {
                 ours_without_modes.add(
                     window_realism(&window, &scenario.agents),
@@ -233,6 +275,9 @@ pub fn run(args: RealismArgs) -> Result<()> {
         "MMD lane drift",
         "SCR",
     ]);
+    if args.learned.is_some() {
+        table.row(learned_totals.row("learned generator"));
+    }
     table.row(ours.row("lane decoder"));
     table.row(ours_without_modes.row("  without motion modes"));
     table.row(baseline.row("naive baseline"));

@@ -33,6 +33,14 @@ pub fn generation_key(spec: &JobSpec, inputs: &[InputDigest]) -> String {
         "decoder": "lane-mixtures-motion-modes-3",
     })
     .to_string();
+    // A learned run's pool depends on the checkpoint's weights, not on its path.
+    let generation = match &spec.generator.checkpoint {
+        Some(dir) => {
+            let weights = std::fs::read(dir.join("model.bpk")).map(|b| blake3::hash(&b).to_hex().to_string());
+            format!("{generation} learned-1 {}", weights.unwrap_or_else(|e| format!("unreadable: {e}")))
+        }
+        None => generation,
+    };
     digest(&[&inputs_digest(inputs), &generation])
 }
 

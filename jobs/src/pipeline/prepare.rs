@@ -145,7 +145,10 @@ impl Prepared {
             bail!("{}: no map with a vehicle lane to cut regions from", spec.inputs.data.display());
         }
         stage.done("regions cut");
-        let world = World::new(regions, &ingested.scenes, ingested.lanes.clone());
+        let mut world = World::new(regions, &ingested.scenes, ingested.lanes.clone());
+        if let Some(checkpoint) = &spec.generator.checkpoint {
+            world = world.with_learned_decoder(checkpoint)?;
+        }
         stage.done("decoder fitted, region affordances found");
         let mut drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>> = BTreeMap::new();
         for area in &ingested.drivable_areas {

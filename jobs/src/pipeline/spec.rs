@@ -143,6 +143,31 @@ pub struct Generator {
     /// T and fps: the decoder writes 50 steps at 10 Hz; other values are refused.
     pub steps: usize,
     pub fps: usize,
+    /// `lane` (the data-driven decoder fitted on the logs, the default) or `learned` (a trained
+    /// generator, `generator.checkpoint`, for every agent besides the ego and the striker).
+    #[serde(skip_serializing_if = "DecoderKind::is_lane")]
+    pub decoder: DecoderKind,
+    /// The checkpoint folder `collisiongen generator train` wrote, for `decoder = "learned"`
+    /// (relative paths are read from the directory `run` is started in).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<PathBuf>,
+}
+
+/// Which decoder turns z into scenes (`generator.decoder`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DecoderKind {
+    #[default]
+    Lane,
+    Learned,
+}
+
+impl DecoderKind {
+    /// Lane runs serialise their generator section as before the choice existed, so their
+    /// generation key (and every candidate id) is unchanged.
+    fn is_lane(&self) -> bool {
+        *self == DecoderKind::Lane
+    }
 }
 
 impl Default for Generator {
@@ -156,6 +181,8 @@ impl Default for Generator {
             region_half_size_m: 50.0,
             steps: operators::decode::STEPS,
             fps: 10,
+            decoder: DecoderKind::Lane,
+            checkpoint: None,
         }
     }
 }
@@ -497,6 +524,16 @@ impl JobSpec {
     /// nothing, a NaN Θ_thres kept a few scenes at random.
     pub fn validate(&self) -> Result<()> {
         self.scorer.config()?;
+        match (self.generator.decoder, &self.generator.checkpoint) {
+            (DecoderKind::Learned, None) => bail!(
+                "generator.decoder = \"learned\" needs generator.checkpoint = \"DIR\": a folder `collisiongen generator train` wrote"
+            ),
+            (DecoderKind::Lane, Some(dir)) => bail!(
+                "generator.checkpoint = {}: set generator.decoder = \"learned\" to decode with it (the lane decoder reads no checkpoint)",
+                dir.display()
+            ),
+            _ => {}
+        }
         if let Some(bad) = self.filter.thresholds().out_of_range() {
             bail!("filter.{} = {}: {}", bad.field.spec_key(), bad.value, bad.allowed);
         }

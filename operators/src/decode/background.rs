@@ -20,7 +20,8 @@ const ATTEMPTS: u64 = 6;
 /// Starts closer than this to another agent's start are refused, metres.
 const START_SPACING_M: f64 = 7.0;
 
-fn overlaps(a: &DecodedAgent, b: &DecodedAgent) -> bool {
+/// Whether two agents' boxes, padded as SCR pads them, overlap at any step.
+pub fn overlaps(a: &DecodedAgent, b: &DecodedAgent) -> bool {
     let pad = crate::scr::PADDING_M;
     (0..STEPS).any(|k| {
         let ca = box_corners(a.x[k], a.y[k], a.heading[k], a.length_m + pad, a.width_m + pad);

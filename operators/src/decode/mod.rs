@@ -29,6 +29,7 @@ pub mod path;
 pub mod scene;
 pub mod strike;
 
+pub use background::overlaps;
 use schemas::{LaneRow, Point2, RegionRow};
 
 use crate::fit::motion::MotionModes;
@@ -132,6 +133,21 @@ pub trait SceneDecoder: Send + Sync {
         lanes: &[LaneRow],
         seed: u64,
     ) -> Result<Scenario, DecodeError>;
+}
+
+/// Places the rows of z besides the ego and the striker (a decoder's third stage): the lane
+/// decoder's own [`background`] placement, or a learned model's.
+pub trait BackgroundPlacer: Send + Sync {
+    /// The agents of `rows` (rows of z), in the region frame; `placed` holds the ego and the
+    /// striker. A row the placer cannot put anywhere clear is left out.
+    fn place(
+        &self,
+        interpretation: &Interpretation,
+        rows: &[usize],
+        region: &RegionRow,
+        placed: &[DecodedAgent],
+        seed: u64,
+    ) -> Vec<DecodedAgent>;
 }
 
 /// The default decoder: agents on the region's lanes, the striker by collision intent.
@@ -285,6 +301,23 @@ impl SceneDecoder for LaneDecoder {
         lanes: &[LaneRow],
         seed: u64,
     ) -> Result<Scenario, DecodeError> {
+        self.decode_with(interpretation, region, lanes, seed, None)
+    }
+}
+
+impl LaneDecoder {
+    /// Decodes as [`SceneDecoder::decode`] does, with the rows besides the ego and the striker
+    /// placed by `background` when one is given (the learned generator's), by the lane decoder
+    /// otherwise. The ego and the striker are always this decoder's: the ego's nominal future on
+    /// its lanes and the collision intent, which no model trained on collision-free logs learns.
+    pub fn decode_with(
+        &self,
+        interpretation: &Interpretation,
+        region: &RegionRow,
+        lanes: &[LaneRow],
+        seed: u64,
+        background: Option<&dyn BackgroundPlacer>,
+    ) -> Result<Scenario, DecodeError> {
         let z: &Z = &interpretation.z;
         let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
         let graph = LaneGraph::new(lanes, frame);
@@ -318,12 +351,18 @@ impl SceneDecoder for LaneDecoder {
             impact_time = strike.impact_time_s;
             intended_side = Some(sector);
         }
-        for row in 1..z.agents.len() {
-            if Some(row) == striker {
-                continue;
+        let rows: Vec<usize> = (1..z.agents.len()).filter(|&row| Some(row) != striker).collect();
+        match background {
+            Some(placer) => {
+                let placed = placer.place(interpretation, &rows, region, &agents, seed);
+                agents.extend(placed);
             }
-            if let Some(agent) = self.background_agent(row, z, region, &graph, seed, &agents) {
-                agents.push(agent);
+            None => {
+                for row in rows {
+                    if let Some(agent) = self.background_agent(row, z, region, &graph, seed, &agents) {
+                        agents.push(agent);
+                    }
+                }
             }
         }
         Ok(Scenario { striker: striker.map(|_| 1), intended_side, impact_time_s: impact_time, agents })

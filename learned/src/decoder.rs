@@ -1,0 +1,232 @@
+//! The learned decoder: a trained [`Generator`] behind the pipeline's [`SceneDecoder`] trait.
+//!
+//! The ego and the intended striker are the lane decoder's (the ego's nominal future on its
+//! lanes, the striker by collision intent: a model trained on collision-free logs learns
+//! neither); every other row of z is decoded by the network as LCTGen's `PostProcess` does
+//! (`docs/spec/lctgen.md` §6): the argmax lane vector, one draw of the position, heading and
+//! size mixtures (clipped as LCTGen recommends), the most likely motion mode rotated into the
+//! agent's pose, headings from the displacement (kept below 1 m/s). An agent whose padded box
+//! meets an agent already placed at any step is left out, as the lane decoder leaves it out.
+//! Draws are keyed by (seed, row), so a decode is a function of its inputs.
+
+use std::path::Path;
+
+use anyhow::Result;
+use burn::tensor::{Device, Tensor};
+use operators::decode::{
+    BackgroundPlacer, DecodeError, DecodedAgent, LaneDecoder, Role, STEPS, Scenario, SceneDecoder, overlaps,
+};
+use operators::interpret::Interpretation;
+use operators::prompts::splitmix;
+use schemas::{LaneRow, RegionRow};
+
+use crate::config::ModelConfig;
+use crate::examples::{MOTION_STEPS, SceneInputs, VectorFrame};
+use crate::model::{Generator, Inputs, Outputs};
+use crate::train::CheckpointState;
+
+/// Below this speed an agent keeps its heading (LCTGen's 1 m/s, as 0.1 m per step).
+const HEADING_STEP_M: f64 = 0.1;
+
+pub struct LearnedDecoder {
+    generator: Generator,
+    model: ModelConfig,
+    device: Device,
+    /// Places the ego and the striker.
+    lane: LaneDecoder,
+    pub state: CheckpointState,
+}
+
+impl LearnedDecoder {
+    /// The generator of `checkpoint` on the CPU, with `lane` for the ego and the striker.
+    pub fn load(checkpoint: &Path, lane: LaneDecoder) -> Result<Self> {
+        let device = Device::flex();
+        let (generator, state) = crate::train::load(checkpoint, &device)?;
+        Ok(Self { generator, model: state.config.model.clone(), device, lane, state })
+    }
+
+    /// The decoder placing the ego and the striker.
+    pub fn lane_decoder(&self) -> &LaneDecoder {
+        &self.lane
+    }
+
+    /// The network's outputs for one scene, as plain vectors.
+    fn outputs(&self, inputs: &SceneInputs) -> SceneOutputs {
+        let batch = Inputs::of(&[inputs], &self.model, &self.device);
+        SceneOutputs::of(self.generator.forward(batch), &self.model)
+    }
+}
+
+/// One scene's head outputs, `[queries, …]` row-major.
+struct SceneOutputs {
+    lanes: usize,
+    lane_logits: Vec<f32>,
+    position: Vec<f32>,
+    size: Vec<f32>,
+    heading: Vec<f32>,
+    motion: Vec<f32>,
+    motion_logits: Vec<f32>,
+    mixtures: usize,
+    modes: usize,
+}
+
+fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().expect("f32 outputs")
+}
+
+impl SceneOutputs {
+    fn of(outputs: Outputs, model: &ModelConfig) -> Self {
+        Self {
+            lanes: model.lanes,
+            lane_logits: values(outputs.lane_logits),
+            position: values(outputs.position),
+            size: values(outputs.size),
+            heading: values(outputs.heading),
+            motion: values(outputs.motion),
+            motion_logits: values(outputs.motion_logits),
+            mixtures: model.mixtures,
+            modes: model.motion_modes,
+        }
+    }
+
+    fn lane(&self, row: usize, valid: usize) -> usize {
+        let logits = &self.lane_logits[row * self.lanes..][..valid.min(self.lanes)];
+        argmax(logits)
+    }
+
+    fn motion(&self, row: usize) -> &[f32] {
+        let logits = &self.motion_logits[row * self.modes..][..self.modes];
+        let mode = argmax(logits);
+        &self.motion[(row * self.modes + mode) * MOTION_STEPS * 2..][..MOTION_STEPS * 2]
+    }
+}
+
+fn argmax(values: &[f32]) -> usize {
+    values.iter().enumerate().fold(0, |best, (i, v)| if *v > values[best] { i } else { best })
+}
+
+/// Seeded uniform draws in [0, 1) of one row.
+struct Draws {
+    seed: u64,
+    row: u64,
+    n: u64,
+}
+
+impl Draws {
+    fn unit(&mut self) -> f64 {
+        self.n += 1;
+        (splitmix(self.seed ^ 0x1ea7_2ed0_0000_0000, self.row.wrapping_mul(7919).wrapping_add(self.n)) >> 11) as f64
+            / (1u64 << 53) as f64
+    }
+
+    /// A standard normal (Box–Muller).
+    fn normal(&mut self) -> f64 {
+        let u = self.unit().max(1e-300);
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.unit()).cos()
+    }
+
+    /// A component of mixture logits.
+    fn component(&mut self, logits: &[f32]) -> usize {
+        let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
+        let weights: Vec<f64> = logits.iter().map(|&l| (l as f64 - max).exp()).collect();
+        let mut u = self.unit() * weights.iter().sum::<f64>();
+        for (i, w) in weights.iter().enumerate() {
+            if u < *w {
+                return i;
+            }
+            u -= w;
+        }
+        weights.len() - 1
+    }
+
+    /// One draw of a 2-D mixture's parameters `[K, 6]`.
+    fn mixture_2d(&mut self, p: &[f32], k: usize) -> [f64; 2] {
+        let logits: Vec<f32> = (0..k).map(|c| p[6 * c]).collect();
+        let c = &p[6 * self.component(&logits)..][..6];
+        let rho = (c[3] as f64).tanh() * 0.99;
+        let (s1, s2) = ((c[4] as f64).clamp(-7.0, 7.0).exp(), (c[5] as f64).clamp(-7.0, 7.0).exp());
+        let (n1, n2) = (self.normal(), self.normal());
+        [c[1] as f64 + s1 * n1, c[2] as f64 + s2 * (rho * n1 + (1.0 - rho * rho).sqrt() * n2)]
+    }
+
+    /// One draw of a 1-D mixture's parameters `[K, 3]`.
+    fn mixture_1d(&mut self, p: &[f32], k: usize) -> f64 {
+        let logits: Vec<f32> = (0..k).map(|c| p[3 * c]).collect();
+        let c = &p[3 * self.component(&logits)..][..3];
+        c[1] as f64 + (c[2] as f64).clamp(-7.0, 7.0).exp() * self.normal()
+    }
+}
+
+impl SceneOutputs {
+    /// Row `row` of z decoded as LCTGen's post-processing does.
+    fn agent(&self, row: usize, inputs: &SceneInputs, seed: u64) -> Option<DecodedAgent> {
+        if inputs.lane_vectors.is_empty() {
+            return None;
+        }
+        let k = self.mixtures;
+        let mut draws = Draws { seed, row: row as u64, n: 0 };
+        let lane = self.lane(row, inputs.lane_vectors.len());
+        let frame = VectorFrame::of(&inputs.lane_vectors[lane]);
+        let [long, lat] = draws.mixture_2d(&self.position[row * k * 6..][..k * 6], k);
+        let start = frame.position(long.clamp(-0.5, 0.5), lat.clamp(-0.5, 0.5));
+        let relative_heading = draws.mixture_1d(&self.heading[row * k * 3..][..k * 3], k);
+        let heading0 =
+            frame.heading + relative_heading.clamp(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+        let [length, width] = draws.mixture_2d(&self.size[row * k * 6..][..k * 6], k);
+        let motion = self.motion(row);
+        let (c, s) = (heading0.cos(), heading0.sin());
+        let mut x = vec![start[0]];
+        let mut y = vec![start[1]];
+        for step in 0..MOTION_STEPS {
+            let (mx, my) = (motion[2 * step] as f64, motion[2 * step + 1] as f64);
+            x.push(start[0] + c * mx - s * my);
+            y.push(start[1] + s * mx + c * my);
+        }
+        let mut heading = vec![heading0; STEPS];
+        for step in 1..STEPS {
+            let (dx, dy) = (x[step] - x[step - 1], y[step] - y[step - 1]);
+            heading[step] = if dx.hypot(dy) >= HEADING_STEP_M { dy.atan2(dx) } else { heading[step - 1] };
+        }
+        Some(operators::decode::motion::agent(
+            Role::Other,
+            (length.max(0.1), width.max(0.1)),
+            (x, y, heading),
+            None,
+            Some(row),
+        ))
+    }
+}
+
+impl BackgroundPlacer for LearnedDecoder {
+    fn place(
+        &self,
+        interpretation: &Interpretation,
+        rows: &[usize],
+        region: &RegionRow,
+        placed: &[DecodedAgent],
+        seed: u64,
+    ) -> Vec<DecodedAgent> {
+        let inputs = SceneInputs::of(&interpretation.z, region, &self.model);
+        let outputs = self.outputs(&inputs);
+        let mut agents: Vec<DecodedAgent> = Vec::new();
+        for &row in rows.iter().filter(|&&r| r < inputs.z_rows.len()) {
+            let Some(agent) = outputs.agent(row, &inputs, seed) else { continue };
+            if placed.iter().chain(&agents).all(|other| !overlaps(&agent, other)) {
+                agents.push(agent);
+            }
+        }
+        agents
+    }
+}
+
+impl SceneDecoder for LearnedDecoder {
+    fn decode(
+        &self,
+        interpretation: &Interpretation,
+        region: &RegionRow,
+        lanes: &[LaneRow],
+        seed: u64,
+    ) -> Result<Scenario, DecodeError> {
+        self.lane.decode_with(interpretation, region, lanes, seed, Some(self))
+    }
+}

@@ -1,0 +1,25 @@
+//! The paper's learned scene generator (§III-A, following LCTGen; `docs/spec/lctgen.md` §4–§6)
+//! in burn: trained on windows of the real logs, decoded behind the pipeline's
+//! [`operators::decode::SceneDecoder`] as `generator.decoder = "learned"`.
+//!
+//! * [`examples`]: 5 s log windows encoded into z with the realism encoder, their region and
+//!   the logged agents as targets, held out by scene in `realism`'s folds;
+//! * [`model`]: the MCG map encoder, agent queries from z (sinusoids plus a learnable vector),
+//!   the generative transformer and the heads (lane logits, K = 5 mixtures, K′ = 12 modes);
+//! * [`loss`]: LCTGen's cross-entropy, mixture NLLs, MSE and winner-take-all motion loss;
+//! * [`train`]: deterministic, resumable training with a progress bar and a training log;
+//! * [`decoder`]: [`decoder::LearnedDecoder`], LCTGen's post-processing.
+//!
+//! Configs: `configs/lctgen.toml` (LCTGen's sizes), `configs/cpu.toml` (what trains here in
+//! 30 minutes), `configs/tiny.toml` (the tests'). Test with `cargo test -p collisiongen-learned`.
+
+pub mod config;
+pub mod decoder;
+pub mod examples;
+pub mod init;
+pub mod loss;
+pub mod model;
+pub mod train;
+
+pub use config::GeneratorConfig;
+pub use decoder::LearnedDecoder;
