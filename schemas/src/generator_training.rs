@@ -1,5 +1,5 @@
 //! `generator_training_log`: one row per optimiser step of the learned generator's training
-//! (`collisiongen generator train`), written beside its checkpoint.
+//! (`safefusion generator train`), written beside its checkpoint.
 
 use std::sync::Arc;
 

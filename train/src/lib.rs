@@ -16,6 +16,7 @@ pub mod data;
 pub mod eval;
 pub mod experiment;
 pub mod features;
+pub mod generator;
 pub mod loss;
 pub mod mixing;
 pub mod model;

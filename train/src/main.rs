@@ -37,6 +37,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Train the learned scene generator on a collisiongen output's logs, or show a checkpoint.
+    Generator(collisiongen_train::generator::cli::GeneratorArgs),
     /// Train (or fine-tune, or resume) one planner.
     Train {
         /// The collisiongen output to train on (a folder or an s3:// location).
@@ -168,6 +170,13 @@ fn open(data: &str) -> Result<Output> {
 }
 
 fn main() {
+    // Piped into `head`, `safefusion report` or `generator show` should end quietly as Unix
+    // tools do, not panic on the broken pipe: restore the SIGPIPE default Rust's runtime ignores.
+    #[cfg(unix)]
+    // SAFETY: called once at start-up, before any thread exists; SIG_DFL is a valid handler.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     if let Err(error) = run(Cli::parse()) {
         eprintln!("error: {error:#}");
         std::process::exit(1);
@@ -178,6 +187,7 @@ fn run(cli: Cli) -> Result<()> {
     // Shown as COLLISIONGEN_PROGRESS asks: a bar on a terminal, plain lines in a log, or off.
     let progress = true;
     match cli.command {
+        Command::Generator(args) => collisiongen_train::generator::cli::run(args)?,
         Command::Train { data, config: path, run, overrides, init, resume, max_steps } => {
             let config = if resume && path.is_none() && overrides.is_empty() {
                 read_state(&run)?.config

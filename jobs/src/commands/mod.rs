@@ -5,7 +5,6 @@ pub mod cluster_run;
 pub mod data;
 pub mod fit;
 pub mod generate;
-pub mod generator;
 pub mod ingest;
 pub mod inspect;
 pub mod pdm;

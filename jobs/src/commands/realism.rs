@@ -61,7 +61,7 @@ pub struct RealismArgs {
     /// the whole window. 1 is LCTGen's protocol (the logging vehicle only).
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
     pub viewpoints: u64,
-    /// Also decode with the learned generator of this checkpoint (`collisiongen generator
+    /// Also decode with the learned generator of this checkpoint (`safefusion generator
     /// train`). Every row is then measured on the windows of the fold the checkpoint held out
     /// (its `data.folds` replace --folds), so the three decoders see the same unseen windows.
     #[arg(long, value_name = "CHECKPOINT")]
@@ -157,7 +157,7 @@ pub fn run(mut args: RealismArgs) -> Result<()> {
     // The learned generator's held-out fold: the only fold measured when it is compared.
     let learned_fold = match &args.learned {
         Some(checkpoint) => {
-            let state = learned::train::read_state(checkpoint)?;
+            let state = learned::checkpoint::read_state(checkpoint)?;
             let Some(fold) = state.config.data.held_out_fold else {
                 anyhow::bail!(
                     "--learned {}: it was trained on every scene (data.held_out_fold is unset), so no window is unseen; train one with a held-out fold",

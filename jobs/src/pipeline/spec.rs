@@ -147,7 +147,7 @@ pub struct Generator {
     /// generator, `generator.checkpoint`, for every agent besides the ego and the striker).
     #[serde(skip_serializing_if = "DecoderKind::is_lane")]
     pub decoder: DecoderKind,
-    /// The checkpoint folder `collisiongen generator train` wrote, for `decoder = "learned"`
+    /// The checkpoint folder `safefusion generator train` wrote, for `decoder = "learned"`
     /// (relative paths are read from the directory `run` is started in).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<PathBuf>,
@@ -526,7 +526,7 @@ impl JobSpec {
         self.scorer.config()?;
         match (self.generator.decoder, &self.generator.checkpoint) {
             (DecoderKind::Learned, None) => bail!(
-                "generator.decoder = \"learned\" needs generator.checkpoint = \"DIR\": a folder `collisiongen generator train` wrote"
+                "generator.decoder = \"learned\" needs generator.checkpoint = \"DIR\": a folder `safefusion generator train` wrote"
             ),
             (DecoderKind::Lane, Some(dir)) => bail!(
                 "generator.checkpoint = {}: set generator.decoder = \"learned\" to decode with it (the lane decoder reads no checkpoint)",

@@ -10,9 +10,9 @@
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 
-use crate::config::{ModelConfig, OptimConfig};
-use crate::examples::{Example, MOTION_STEPS};
-use crate::model::Outputs;
+use learned::config::{ModelConfig, OptimConfig};
+use learned::examples::{Example, MOTION_STEPS};
+use learned::model::Outputs;
 
 /// Names of the loss terms, in the order of [`Loss::terms`] (the training log's columns).
 pub const TERMS: [&str; 7] = ["lane", "position", "size", "heading", "speed", "velocity_heading", "motion"];

@@ -88,8 +88,8 @@ impl Default for OptimConfig {
         Self {
             learning_rate: 1e-3,
             weight_decay: 4e-4,
-            batch_size: 32,
-            epochs: 20,
+            batch_size: 64,
+            epochs: 18,
             decay_at: vec![0.7, 0.9],
             motion_weight: 0.1,
             motion_mode_weight: 0.1,

@@ -1,14 +1,6 @@
 //! Training the generator: epochs of shuffled windows, AdamW with LCTGen's step schedule,
-//! checkpoints with the config and data digest beside them, resume, and the training log.
-//!
-//! ```text
-//! CHECKPOINT/
-//!   config.toml                      the resolved configuration
-//!   model.bpk                        burnpack: the generator's parameters
-//!   optimizer.bpk                    AdamW's moments
-//!   state.json                       steps, data digest, held-out fold, windows
-//!   generator_training_log.parquet   one row per optimiser step (`schemas::GeneratorTrainingLogRow`)
-//! ```
+//! checkpoints with the config and data digest beside them (`learned::checkpoint`), resume,
+//! and the training log.
 
 use std::path::Path;
 use std::time::Instant;
@@ -16,62 +8,16 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams};
-use burn::tensor::Device;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rand_xoshiro::rand_core::{RngCore, SeedableRng};
 use schemas::GeneratorTrainingLogRow;
-use serde::{Deserialize, Serialize};
 
-use crate::config::GeneratorConfig;
-use crate::examples::Example;
-use crate::loss::{Targets, loss};
-use crate::model::{Generator, Inputs};
+use learned::GeneratorConfig;
+use learned::checkpoint::{CheckpointState, read_state};
+use learned::examples::Example;
+use learned::model::{Generator, Inputs};
 
-/// What sits beside a checkpoint's weights.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CheckpointState {
-    /// Optimiser steps taken, and planned.
-    pub step: usize,
-    pub total_steps: usize,
-    pub config: GeneratorConfig,
-    /// Where the windows came from and their digest ([`crate::examples::window_set`]).
-    pub data_location: String,
-    pub data_digest: String,
-    pub train_windows: usize,
-}
-
-pub fn read_state(checkpoint: &Path) -> Result<CheckpointState> {
-    let path = checkpoint.join("state.json");
-    let text = std::fs::read_to_string(&path).with_context(|| {
-        format!(
-            "{} is no generator checkpoint (no {}): train one with `collisiongen generator train`",
-            checkpoint.display(),
-            path.display()
-        )
-    })?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not a generator checkpoint state", path.display()))
-}
-
-/// The generator of a checkpoint, on `device`.
-pub fn load(checkpoint: &Path, device: &Device) -> Result<(Generator, CheckpointState)> {
-    let state = read_state(checkpoint)?;
-    let generator = Generator::for_loading(&state.config.model, device)
-        .try_load_file(checkpoint.join("model.bpk"))
-        .map_err(|e| anyhow::anyhow!("{}: {e}", checkpoint.display()))?;
-    Ok((generator, state))
-}
-
-/// The training device: the `cuda` feature selects GPU 0, otherwise burn's `flex` CPU backend.
-pub fn device() -> Device {
-    #[cfg(feature = "cuda")]
-    {
-        Device::cuda(0)
-    }
-    #[cfg(not(feature = "cuda"))]
-    {
-        Device::flex()
-    }
-}
+use super::loss::{Targets, loss};
 
 pub struct TrainOptions<'a> {
     pub checkpoint: &'a Path,
@@ -109,7 +55,7 @@ pub fn train(config: &GeneratorConfig, examples: &[Example], options: &TrainOpti
     anyhow::ensure!(!examples.is_empty(), "no training windows: the logs hold no 5 s window at 10 Hz with a region");
     let batches = schedule(config, examples.len());
     let total = batches.len();
-    let device = device().autodiff();
+    let device = crate::run::device().autodiff();
     let dir = options.checkpoint;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut model = Generator::new(&config.model, &device, config.seed);
@@ -140,7 +86,7 @@ pub fn train(config: &GeneratorConfig, examples: &[Example], options: &TrainOpti
     std::fs::write(dir.join("config.toml"), toml::to_string_pretty(config)?)?;
 
     let bar = if options.progress {
-        progress::Progress::new("collisiongen generator", None)
+        progress::Progress::new("safefusion generator", None)
     } else {
         progress::Progress::off()
     };

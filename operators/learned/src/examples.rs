@@ -170,7 +170,7 @@ pub fn agent_target(agent: &WindowAgent, lane_vectors: &[[f64; 4]], lane_snap_m:
 
 /// One window as an example: its z, its region and the targets. Agents besides the ego that no
 /// lane vector is near are left out of z and the targets together (LCTGen filters them the
-/// same way); none when the window has no region.
+/// same way). Windows without a region never get here: `window_set` counts them apart.
 pub fn window_example(window: &RealWindow, region: &RegionRow, data: &DataConfig, model: &ModelConfig) -> Example {
     let kept: Vec<&WindowAgent> = window
         .agents

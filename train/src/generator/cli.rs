@@ -1,4 +1,4 @@
-//! `collisiongen generator`: train the paper's learned scene generator (LCTGen) on the real logs.
+//! `safefusion generator`: train the paper's learned scene generator (LCTGen) on the real logs.
 
 use std::path::PathBuf;
 
@@ -8,16 +8,15 @@ use learned::GeneratorConfig;
 use learned::examples::{Split, window_set};
 use schemas::{LaneRow, SceneRow, lanes_by_map};
 
-use crate::summary::TextTable;
-
 /// The learned scene generator: train it on real log windows, show a checkpoint.
 ///
 /// The generator is LCTGen's network in burn (an MCG map encoder over the region's lane
 /// vectors, agent queries from z, a generative transformer, lane / mixture / motion heads).
-/// Trained here, it decodes a run's background agents with
-///   --set generator.decoder=learned --set generator.checkpoint=DIR
-/// (the ego and the intended striker stay the lane decoder's), and `collisiongen realism OUT
-/// --learned DIR` compares it with the lane decoder on the windows it never saw.
+/// Trained here, it decodes a collisiongen run's background agents with
+///   collisiongen run SPEC --set generator.decoder=learned --set generator.checkpoint=DIR
+/// (the ego and the intended striker stay the lane decoder's), and
+///   collisiongen realism OUT --learned DIR
+/// compares it with the lane decoder and a naive baseline on the windows it never saw.
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct GeneratorArgs {
@@ -41,11 +40,11 @@ pub enum GeneratorCommand {
 /// checkpoints every optim.checkpoint_every steps and resumes with --resume; each step is a row
 /// of DIR/generator_training_log.parquet.
 ///
-/// Configs: learned/configs/cpu.toml (the default: trains on two cores within 30 minutes),
-/// learned/configs/lctgen.toml (LCTGen's sizes, for a GPU: build with --features
-/// collisiongen-learned/cuda), learned/configs/tiny.toml (seconds).
+/// Configs: operators/learned/configs/cpu.toml (the default: trains on two cores within 30
+/// minutes), operators/learned/configs/lctgen.toml (LCTGen's sizes, for a GPU: build with
+/// --features cuda), operators/learned/configs/tiny.toml (seconds).
 ///
-/// Example: collisiongen generator train out/demo-run --checkpoint out/generator
+/// Example: safefusion generator train out/demo-run --checkpoint out/generator
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
 pub struct TrainArgs {
@@ -107,7 +106,7 @@ fn train(args: TrainArgs) -> Result<()> {
         set.windows_without_region,
         started.elapsed().as_secs_f64()
     );
-    let options = learned::train::TrainOptions {
+    let options = super::train::TrainOptions {
         checkpoint: &args.checkpoint,
         data_location: args.out.clone(),
         data_digest: set.digest.clone(),
@@ -115,7 +114,7 @@ fn train(args: TrainArgs) -> Result<()> {
         stop_after: args.stop_after,
         progress: true,
     };
-    let summary = learned::train::train(&config, &set.examples, &options)?;
+    let summary = super::train::train(&config, &set.examples, &options)?;
     println!(
         "trained {} steps in {:.1}s ({:.2} steps/s): loss {:.3} → {:.3}; checkpoint {}",
         summary.steps,
@@ -129,14 +128,13 @@ fn train(args: TrainArgs) -> Result<()> {
 }
 
 fn show(args: ShowArgs) -> Result<()> {
-    let state = learned::train::read_state(&args.checkpoint)?;
-    let log = learned::train::read_log(&args.checkpoint)?;
+    let state = learned::checkpoint::read_state(&args.checkpoint)?;
+    let log = super::train::read_log(&args.checkpoint)?;
     println!("checkpoint {}: step {} of {}", args.checkpoint.display(), state.step, state.total_steps);
     println!("trained on {} windows of {} (digest {})", state.train_windows, state.data_location, state.data_digest);
     println!("{}", toml::to_string_pretty(&state.config)?);
-    let mut table = TextTable::new(
-        &["epoch", "steps", "loss"].into_iter().chain(schemas::GENERATOR_LOSS_COLUMNS).collect::<Vec<_>>(),
-    );
+    let columns: Vec<&str> = ["epoch", "steps", "loss"].into_iter().chain(schemas::GENERATOR_LOSS_COLUMNS).collect();
+    println!("{}", columns.join("  "));
     let epochs = log.iter().map(|r| r.epoch).max().map_or(0, |e| e + 1);
     for epoch in 0..epochs {
         let rows: Vec<_> = log.iter().filter(|r| r.epoch == epoch).collect();
@@ -146,8 +144,8 @@ fn show(args: ShowArgs) -> Result<()> {
         for t in 0..schemas::GENERATOR_LOSS_COLUMNS.len() {
             row.push(format!("{:.3}", rows.iter().map(|r| r.terms[t]).sum::<f64>() / n));
         }
-        table.row(row);
+        let cells: Vec<String> = row.iter().zip(&columns).map(|(v, c)| format!("{v:>w$}", w = c.len())).collect();
+        println!("{}", cells.join("  "));
     }
-    print!("{}", table.render());
     Ok(())
 }

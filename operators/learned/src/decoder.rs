@@ -5,8 +5,9 @@
 //! neither); every other row of z is decoded by the network as LCTGen's `PostProcess` does
 //! (`docs/spec/lctgen.md` §6): the argmax lane vector, one draw of the position, heading and
 //! size mixtures (clipped as LCTGen recommends), the most likely motion mode rotated into the
-//! agent's pose, headings from the displacement (kept below 1 m/s). An agent whose padded box
-//! meets an agent already placed at any step is left out, as the lane decoder leaves it out.
+//! agent's pose and started on the speed heads' velocity, headings from the displacement (kept
+//! below 1 m/s). An agent whose padded box meets an agent already placed at any step is left
+//! out, as the lane decoder leaves it out.
 //! Draws are keyed by (seed, row), so a decode is a function of its inputs.
 
 use std::path::Path;
@@ -20,13 +21,21 @@ use operators::interpret::Interpretation;
 use operators::prompts::splitmix;
 use schemas::{LaneRow, RegionRow};
 
+use crate::checkpoint::CheckpointState;
 use crate::config::ModelConfig;
 use crate::examples::{MOTION_STEPS, SceneInputs, VectorFrame};
 use crate::model::{Generator, Inputs, Outputs};
-use crate::train::CheckpointState;
 
 /// Below this speed an agent keeps its heading (LCTGen's 1 m/s, as 0.1 m per step).
 const HEADING_STEP_M: f64 = 0.1;
+
+/// Over the first second the motion mode is blended into the speed head's constant velocity.
+/// LCTGen reads an agent's initial velocity from its speed and velocity-heading heads and its
+/// future from the motion mode; our agents carry one trajectory whose first difference is the
+/// velocity, and the mode's first 0.1 s steps (centimetres, fitted by an MSE dominated by the
+/// metres of the later steps) make a noisy velocity. The blend starts on the heads' velocity
+/// and ends on the mode, so both heads are honoured and the trajectory stays one curve.
+const VELOCITY_BLEND_STEPS: usize = 10;
 
 pub struct LearnedDecoder {
     generator: Generator,
@@ -41,7 +50,7 @@ impl LearnedDecoder {
     /// The generator of `checkpoint` on the CPU, with `lane` for the ego and the striker.
     pub fn load(checkpoint: &Path, lane: LaneDecoder) -> Result<Self> {
         let device = Device::flex();
-        let (generator, state) = crate::train::load(checkpoint, &device)?;
+        let (generator, state) = crate::checkpoint::load(checkpoint, &device)?;
         Ok(Self { generator, model: state.config.model.clone(), device, lane, state })
     }
 
@@ -64,6 +73,8 @@ struct SceneOutputs {
     position: Vec<f32>,
     size: Vec<f32>,
     heading: Vec<f32>,
+    speed: Vec<f32>,
+    velocity_heading: Vec<f32>,
     motion: Vec<f32>,
     motion_logits: Vec<f32>,
     mixtures: usize,
@@ -82,6 +93,8 @@ impl SceneOutputs {
             position: values(outputs.position),
             size: values(outputs.size),
             heading: values(outputs.heading),
+            speed: values(outputs.speed),
+            velocity_heading: values(outputs.velocity_heading),
             motion: values(outputs.motion),
             motion_logits: values(outputs.motion_logits),
             mixtures: model.mixtures,
@@ -174,11 +187,20 @@ impl SceneOutputs {
             frame.heading + relative_heading.clamp(-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
         let [length, width] = draws.mixture_2d(&self.size[row * k * 6..][..k * 6], k);
         let motion = self.motion(row);
+        let speed = (self.speed[row] as f64).max(0.0);
+        let velocity_heading = (self.velocity_heading[row] as f64).clamp(-std::f64::consts::PI, std::f64::consts::PI);
         let (c, s) = (heading0.cos(), heading0.sin());
         let mut x = vec![start[0]];
         let mut y = vec![start[1]];
         for step in 0..MOTION_STEPS {
-            let (mx, my) = (motion[2 * step] as f64, motion[2 * step + 1] as f64);
+            let (mut mx, mut my) = (motion[2 * step] as f64, motion[2 * step + 1] as f64);
+            if step < VELOCITY_BLEND_STEPS {
+                // Weight 1 on the heads' velocity at the first step, falling smoothly to 0.
+                let w = (std::f64::consts::FRAC_PI_2 * step as f64 / VELOCITY_BLEND_STEPS as f64).cos().powi(2);
+                let travelled = speed * operators::decode::DT_S * (step + 1) as f64;
+                mx = (1.0 - w) * mx + w * travelled * velocity_heading.cos();
+                my = (1.0 - w) * my + w * travelled * velocity_heading.sin();
+            }
             x.push(start[0] + c * mx - s * my);
             y.push(start[1] + s * mx + c * my);
         }
