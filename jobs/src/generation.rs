@@ -82,6 +82,8 @@ pub struct World {
 }
 
 /// The decoder a world decodes with (`generator.decoder`).
+// One per world, never in a collection: the size difference of the variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Decoder {
     /// The data-driven lane decoder, fitted on the logs.
     Lane(LaneDecoder),

@@ -85,6 +85,6 @@ mod tests {
             elapsed_s: 0.25,
         }];
         let bytes = crate::rows_to_parquet(&rows).unwrap();
-        assert_eq!(crate::rows_from_parquet::<GeneratorTrainingLogRow>(bytes::Bytes::from(bytes)).unwrap(), rows);
+        assert_eq!(crate::rows_from_parquet::<GeneratorTrainingLogRow>(bytes).unwrap(), rows);
     }
 }

@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct GeneratorConfig {
     pub model: ModelConfig,
@@ -14,12 +14,6 @@ pub struct GeneratorConfig {
     pub data: DataConfig,
     /// Seeds initialisation and batch order.
     pub seed: u64,
-}
-
-impl Default for GeneratorConfig {
-    fn default() -> Self {
-        Self { model: ModelConfig::default(), optim: OptimConfig::default(), data: DataConfig::default(), seed: 0 }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -133,7 +127,7 @@ impl GeneratorConfig {
         let m = &self.model;
         anyhow::ensure!(m.hidden > 0 && m.ffn > 0 && m.decoder_layers > 0, "model sizes must be positive");
         anyhow::ensure!(
-            m.heads > 0 && m.d_model() % m.heads == 0,
+            m.heads > 0 && m.d_model().is_multiple_of(m.heads),
             "model.heads = {} must divide the transformer width 2 × hidden = {}",
             m.heads,
             m.d_model()

@@ -15,10 +15,10 @@ use std::path::Path;
 use anyhow::Result;
 use burn::tensor::{Device, Tensor};
 use operators::decode::{
-    BackgroundPlacer, DecodeError, DecodedAgent, LaneDecoder, Role, STEPS, Scenario, SceneDecoder, overlaps,
+    BackgroundPlacer, DecodeError, DecodedAgent, Draws as RowDraws, LaneDecoder, Role, STEPS, Scenario, SceneDecoder,
+    overlaps,
 };
 use operators::interpret::Interpretation;
-use operators::prompts::splitmix;
 use schemas::{LaneRow, RegionRow};
 
 use crate::checkpoint::CheckpointState;
@@ -118,18 +118,17 @@ fn argmax(values: &[f32]) -> usize {
     values.iter().enumerate().fold(0, |best, (i, v)| if *v > values[best] { i } else { best })
 }
 
-/// Seeded uniform draws in [0, 1) of one row.
-struct Draws {
-    seed: u64,
-    row: u64,
-    n: u64,
-}
+/// The row's seeded draws ([`RowDraws`], salted so they differ from the lane decoder's) and the
+/// mixtures drawn from them.
+struct Draws(RowDraws);
 
 impl Draws {
+    fn of(seed: u64, row: usize) -> Self {
+        Self(RowDraws::new(seed ^ 0x1ea7_2ed0_0000_0000, row as u64))
+    }
+
     fn unit(&mut self) -> f64 {
-        self.n += 1;
-        (splitmix(self.seed ^ 0x1ea7_2ed0_0000_0000, self.row.wrapping_mul(7919).wrapping_add(self.n)) >> 11) as f64
-            / (1u64 << 53) as f64
+        self.0.unit()
     }
 
     /// A standard normal (Box–Muller).
@@ -177,7 +176,7 @@ impl SceneOutputs {
             return None;
         }
         let k = self.mixtures;
-        let mut draws = Draws { seed, row: row as u64, n: 0 };
+        let mut draws = Draws::of(seed, row);
         let lane = self.lane(row, inputs.lane_vectors.len());
         let frame = VectorFrame::of(&inputs.lane_vectors[lane]);
         let [long, lat] = draws.mixture_2d(&self.position[row * k * 6..][..k * 6], k);
@@ -250,5 +249,55 @@ impl SceneDecoder for LearnedDecoder {
         seed: u64,
     ) -> Result<Scenario, DecodeError> {
         self.lane.decode_with(interpretation, region, lanes, seed, Some(self))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One query, one lane vector along x, one mixture component and one motion mode: a
+    /// straight mode at 5 m/s whose first step (2 m/s) disagrees with the speed head's 8 m/s.
+    fn outputs() -> SceneOutputs {
+        let sharp = -7.0;
+        let motion = (0..MOTION_STEPS).flat_map(|k| [if k == 0 { 0.2 } else { 0.5 * (k + 1) as f32 }, 0.0]).collect();
+        SceneOutputs {
+            lanes: 1,
+            lane_logits: vec![0.0],
+            position: vec![0.0, 0.0, 0.0, 0.0, sharp, sharp],
+            size: vec![0.0, 4.5, 1.9, 0.0, sharp, sharp],
+            heading: vec![0.0, 0.0, sharp],
+            speed: vec![8.0],
+            velocity_heading: vec![0.0],
+            motion,
+            motion_logits: vec![0.0],
+            mixtures: 1,
+            modes: 1,
+        }
+    }
+
+    #[test]
+    fn a_trajectory_starts_on_the_speed_head_and_ends_on_the_motion_mode() {
+        let inputs = SceneInputs { z_rows: vec![], lanes: vec![], lane_vectors: vec![[0.0, 0.0, 10.0, 0.0]] };
+        let agent = outputs().agent(0, &inputs, 3).unwrap();
+        assert!((agent.vx[0].hypot(agent.vy[0]) - 8.0).abs() < 1e-9, "{} {}", agent.vx[0], agent.vy[0]);
+        let from_start = |k: usize| (agent.x[k] - agent.x[0]).hypot(agent.y[k] - agent.y[0]);
+        for k in VELOCITY_BLEND_STEPS + 1..STEPS {
+            assert!((from_start(k) - 0.5 * k as f64).abs() < 1e-5, "step {k}: {}", from_start(k));
+        }
+        // The blend moves forward at every step: no step back where the mode and the head meet.
+        assert!((1..=VELOCITY_BLEND_STEPS + 1).all(|k| from_start(k) > from_start(k - 1)));
+        assert!((agent.length_m - 4.5).abs() < 0.01 && (agent.width_m - 1.9).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_decode_is_a_function_of_seed_and_row() {
+        let inputs = SceneInputs { z_rows: vec![], lanes: vec![], lane_vectors: vec![[0.0, 0.0, 10.0, 0.0]] };
+        let mut loose = outputs();
+        loose.position = vec![0.0, 0.0, 0.0, 0.0, -1.0, -1.0];
+        let (a, b, c) = (loose.agent(0, &inputs, 3), loose.agent(0, &inputs, 3), loose.agent(0, &inputs, 4));
+        let start = |agent: &Option<DecodedAgent>| agent.as_ref().map(|a| (a.x[0], a.y[0]));
+        assert_eq!(start(&a), start(&b));
+        assert_ne!(start(&a), start(&c));
     }
 }

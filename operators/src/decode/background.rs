@@ -42,7 +42,7 @@ impl LaneDecoder {
         placed: &[DecodedAgent],
     ) -> Option<DecodedAgent> {
         let (a, bins) = (&z.agents[row], z.bins);
-        let mut draws = Draws { seed, row: row as u64, n: 0 };
+        let mut draws = Draws::new(seed, row as u64);
         let options = lane_vector_options(a, region, bins, placed);
         if options.is_empty() {
             return None; // nowhere to put it on this region

@@ -235,18 +235,26 @@ pub fn real_vehicle_sizes(scenes: &[schemas::SceneRow]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-struct Draws {
+/// Seeded uniform draws of one row of z: the n-th draw is a function of (seed, row, n) only, so
+/// a decode does not depend on which worker runs it or on what was decoded before.
+pub struct Draws {
     seed: u64,
     row: u64,
     n: u64,
 }
 
 impl Draws {
-    fn unit(&mut self) -> f64 {
+    pub fn new(seed: u64, row: u64) -> Self {
+        Self { seed, row, n: 0 }
+    }
+
+    /// The next draw, uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
         self.n += 1;
         (splitmix(self.seed, self.row.wrapping_mul(7919).wrapping_add(self.n)) >> 11) as f64 / (1u64 << 53) as f64
     }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
     }
 }
@@ -373,7 +381,7 @@ impl LaneDecoder {
     /// The ego: at the region's centre pose, on its lane, following z's actions at a speed of
     /// its bin. Its trajectory is its nominal future.
     fn ego_motion<'a>(&self, z: &Z, region: &RegionRow, path: &'a Path, seed: u64) -> EgoMotion<'a> {
-        let mut draws = Draws { seed, row: 0, n: 0 };
+        let mut draws = Draws::new(seed, 0);
         let ego_z = z.agents[0];
         let stopped = ego_z.actions.iter().all(|a| *a == Some(Action::Stop));
         let bins = z.bins;
@@ -411,7 +419,7 @@ impl LaneDecoder {
         let striker_z = &z.agents[row];
         let sector = interpretation.impact_side.unwrap_or_else(|| strike::implied_sector(striker_z));
         let manoeuvre = Manoeuvre::of(striker_z, sector).map_err(DecodeError::Unrealisable)?;
-        let mut draws = Draws { seed, row: row as u64, n: 0 };
+        let mut draws = Draws::new(seed, row as u64);
         let size = self.size(&mut draws);
         let drawn = self.striker_speed(striker_z.speed_bin, &z.bins, &mut draws);
         // Alongside the ego in the same speed bin, a swiping striker keeps the ego's pace.
