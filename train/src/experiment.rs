@@ -36,13 +36,46 @@ pub struct ExperimentOptions {
     pub seeds: usize,
     /// Seeds the mixing ablations are trained with (the first ones).
     pub ablation_seeds: usize,
-    pub ablations: bool,
+    /// The mixing ablations to train (none: skip them).
+    pub ablations: Vec<Ablation>,
     pub scorer: pdm::scorer::Formula,
     /// Also evaluate with NAVSIM v2's EPDMS.
     pub epdms: bool,
     /// Evaluate at most this many test scenes per dataset.
     pub eval_limit: Option<usize>,
     pub progress: bool,
+}
+
+/// One of the paper's mixing ablations (Tables VI and VII), each a fine-tune of Hydra-GT.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Ablation {
+    /// Random sampling, 5 regular batches to 1 collision batch.
+    #[value(name = "random_5")]
+    Random5,
+    /// Random sampling, 15:1.
+    #[value(name = "random_15")]
+    Random15,
+    /// One shuffled set of D_R and D_C together (an epoch passes over both, so it takes
+    /// |D_R ∪ D_C| / batch steps per epoch: by far the longest).
+    Concatenate,
+    /// 10 regular batches and 1 collision batch per optimiser step.
+    Accumulate,
+}
+
+impl Ablation {
+    pub const ALL: [Ablation; 4] = [Ablation::Random5, Ablation::Random15, Ablation::Concatenate, Ablation::Accumulate];
+
+    /// Run name, mixing strategy, ratio (`None`: the fine-tune config's) and what the report says.
+    fn plan(self) -> (&'static str, MixingStrategy, Option<f64>, &'static str) {
+        match self {
+            Ablation::Random5 => ("ablation_random_5", MixingStrategy::Random, Some(5.0), "random 5:1"),
+            Ablation::Random15 => ("ablation_random_15", MixingStrategy::Random, Some(15.0), "random 15:1"),
+            Ablation::Concatenate => ("ablation_concatenate", MixingStrategy::Concatenate, None, "concatenate"),
+            Ablation::Accumulate => {
+                ("ablation_accumulate", MixingStrategy::Accumulate, None, "accumulate 10 + 1 batches")
+            }
+        }
+    }
 }
 
 struct Trained {
@@ -80,7 +113,7 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
     let mut trained: Vec<Trained> = Vec::new();
     for s in 0..options.seeds {
         let seed = options.config.seed + s as u64;
-        let with_ablations = options.ablations && s < options.ablation_seeds;
+        let with_ablations = !options.ablations.is_empty() && s < options.ablation_seeds;
         trained.extend(train_seed(options, &data, seed, with_ablations)?);
     }
     evaluate_and_report(&output, &data, &trained, options)
@@ -158,13 +191,9 @@ fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablat
     }
     if ablations {
         let steps = options.finetune.optim.steps;
-        for (name, strategy, ratio, what) in [
-            ("ablation_random_5", MixingStrategy::Random, 5.0, "random 5:1"),
-            ("ablation_random_15", MixingStrategy::Random, 15.0, "random 15:1"),
-            ("ablation_concatenate", MixingStrategy::Concatenate, ratio, "concatenate"),
-            ("ablation_accumulate", MixingStrategy::Accumulate, ratio, "accumulate 10 + 1 batches"),
-        ] {
-            let config = finetune(regular_only(false), strategy, ratio, steps);
+        for ablation in &options.ablations {
+            let (name, strategy, ablation_ratio, what) = ablation.plan();
+            let config = finetune(regular_only(false), strategy, ablation_ratio.unwrap_or(ratio), steps);
             fit(name, &config, Some(&base), format!("{what}, {epochs} epochs"))?;
         }
     }
@@ -263,7 +292,7 @@ fn evaluate_and_report(
              in {:.1} s",
             options.seeds,
             c.seed,
-            if options.ablations { options.ablation_seeds.min(options.seeds) } else { 0 },
+            if options.ablations.is_empty() { 0 } else { options.ablation_seeds.min(options.seeds) },
             summary.scenes,
             options.scorer,
             summary.seconds
@@ -282,7 +311,7 @@ fn evaluate_and_report(
         &ReportOptions {
             planners: main,
             baseline: Some(&matched(REGULAR_DISTILLATION)),
-            ablations: if options.ablations { ablations } else { Vec::new() },
+            ablations: if options.ablations.is_empty() { Vec::new() } else { ablations },
             comparisons: vec![
                 (safefusion.clone(), matched(REGULAR_DISTILLATION)),
                 (safefusion.clone(), learned_name(REGULAR_DISTILLATION)),
@@ -295,4 +324,27 @@ fn evaluate_and_report(
     let dir = options.out.join("report");
     write(&dir, &result)?;
     Ok(dir.join("REPORT.md"))
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::ValueEnum;
+
+    use super::*;
+
+    #[test]
+    fn ablations_parse_by_their_run_names_and_plan_their_mixing() {
+        for ablation in Ablation::ALL {
+            let (run_name, strategy, ratio, _) = ablation.plan();
+            let parsed = Ablation::from_str(run_name.trim_start_matches("ablation_"), false).unwrap();
+            assert_eq!(parsed, ablation);
+            match ablation {
+                Ablation::Random5 => assert_eq!((strategy, ratio), (MixingStrategy::Random, Some(5.0))),
+                Ablation::Random15 => assert_eq!((strategy, ratio), (MixingStrategy::Random, Some(15.0))),
+                Ablation::Concatenate => assert_eq!((strategy, ratio), (MixingStrategy::Concatenate, None)),
+                Ablation::Accumulate => assert_eq!((strategy, ratio), (MixingStrategy::Accumulate, None)),
+            }
+        }
+        assert!(Ablation::from_str("random_10", false).is_err());
+    }
 }

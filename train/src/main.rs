@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 use collisiongen_train::config::TrainConfig;
 use collisiongen_train::data::{Vocabulary, load};
 use collisiongen_train::eval::{evaluate_planners, read_evaluations, write_evaluations};
-use collisiongen_train::experiment::{ExperimentOptions, run_experiment};
+use collisiongen_train::experiment::{Ablation, ExperimentOptions, run_experiment};
 use collisiongen_train::planners::{ConstantVelocity, Idm, Learned, PdmClosed, Planner};
 use collisiongen_train::report::{ReportOptions, report, write};
 use collisiongen_train::run::{TrainOptions, read_state, train};
@@ -135,8 +135,12 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         ablation_seeds: usize,
         /// Skip the mixing ablations.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "ablations")]
         no_ablations: bool,
+        /// The mixing ablations to train, comma-separated (default: all four). Concatenate
+        /// passes over D_C every epoch, so on a large D_C it takes far longer than the rest.
+        #[arg(long, value_enum, value_delimiter = ',', value_name = "ABLATION,…")]
+        ablations: Option<Vec<Ablation>>,
         /// Scorer formula: navsim_v1_1, navsim_v1_0 or paper.
         #[arg(long, default_value = "navsim_v1_1", value_parser = Formula::parse)]
         scorer: Formula,
@@ -300,6 +304,7 @@ fn run(cli: Cli) -> Result<()> {
             seeds,
             ablation_seeds,
             no_ablations,
+            ablations,
             scorer,
             epdms,
             eval_limit,
@@ -319,7 +324,11 @@ fn run(cli: Cli) -> Result<()> {
                 finetune,
                 seeds,
                 ablation_seeds,
-                ablations: !no_ablations,
+                ablations: match (no_ablations, ablations) {
+                    (true, _) => Vec::new(),
+                    (false, Some(chosen)) => chosen,
+                    (false, None) => Ablation::ALL.to_vec(),
+                },
                 scorer,
                 epdms,
                 eval_limit,
