@@ -68,6 +68,8 @@ pub fn run_local(
     let mut statuses: Vec<Option<ExitStatus>> = vec![None; children.len()];
     let mut first_failure = None;
     let mut failed_at: Option<Instant> = None;
+    // Processes this launcher killed after the grace: never the cause of the failure.
+    let mut killed_here = vec![false; children.len()];
     let total = children.len();
     while statuses.iter().any(Option::is_none) {
         for (i, child) in children.iter_mut().enumerate() {
@@ -89,19 +91,40 @@ pub fn run_local(
                 if statuses[i].is_none() {
                     let _ = child.kill();
                     statuses[i] = Some(child.wait()?);
+                    killed_here[i] = true;
                 }
             }
         }
         std::thread::sleep(Duration::from_millis(50));
     }
     let statuses: Vec<ExitStatus> = statuses.into_iter().map(|s| s.expect("every process ended")).collect();
-    // A process killed by a signal is the cause; the others stopped because they lost it.
+    // A process killed by a signal from outside is the cause; the others stopped because they
+    // lost it (one may have exited before this loop saw the killed one).
     #[cfg(unix)]
     {
         use std::os::unix::process::ExitStatusExt;
-        if let Some(killed) = statuses.iter().position(|s| s.signal().is_some()) {
+        if let Some(killed) = statuses.iter().zip(&killed_here).position(|(s, &here)| s.signal().is_some() && !here) {
             first_failure = Some(killed);
         }
     }
     Ok(Outcome { statuses, first_failure, wall: started.elapsed() })
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::*;
+
+    /// The process killed from outside is named, not the one this launcher killed after the
+    /// grace because it never noticed (as a process still preparing its inputs does not).
+    #[test]
+    fn the_process_killed_from_outside_is_the_cause_not_the_one_killed_after_the_grace() {
+        let shell = std::path::Path::new("/bin/sh");
+        let args = vec![
+            vec!["-c".to_string(), "sleep 60".to_string()],
+            vec!["-c".to_string(), "sleep 0.2; kill -9 $$".to_string()],
+        ];
+        let outcome = run_local(shell, &args, &[]).unwrap();
+        assert_eq!(outcome.first_failure, Some(1));
+        assert!(outcome.wall < Duration::from_secs(30), "process 0 was killed after the grace");
+    }
 }

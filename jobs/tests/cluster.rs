@@ -113,11 +113,14 @@ fn a_killed_process_stops_the_others_and_a_rerun_finishes_the_run() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait until step 1 has committed its parts, then kill process 1 outright.
+    // Wait until step 1 has committed its parts, then kill process 1 outright. The wait is long
+    // because a busy machine can take minutes to prepare the inputs; killing earlier would test
+    // another stage.
     let started = Instant::now();
-    while !out.join("step1_verdicts").exists() && started.elapsed() < Duration::from_secs(60) {
+    while !out.join("step1_verdicts").exists() && started.elapsed() < Duration::from_secs(900) {
         std::thread::sleep(Duration::from_millis(50));
     }
+    assert!(out.join("step1_verdicts").exists(), "step 1 committed nothing in 15 minutes");
     std::thread::sleep(Duration::from_millis(300));
     let victims = pids_with(&["run", &out_text, "--process 1"]);
     assert_eq!(victims.len(), 1, "one process 1: {victims:?}");
