@@ -79,7 +79,18 @@ pub fn evaluate_planners(
 
     let planning: Vec<PlanningScene> =
         built.iter().map(|(_, map, scene, _)| PlanningScene { scene, map: &contexts[map.as_str()] }).collect();
-    let plans: Vec<Vec<Plan>> = planners.iter().map(|p| p.plan(&planning)).collect();
+    // A learned planner runs its network over every scene: minutes at paper scale, so the bar
+    // counts planners as they finish.
+    let bar = progress::Progress::started("safefusion", progress, "planning", planners.len() as u64, "planners");
+    let plans: Vec<Vec<Plan>> = planners
+        .iter()
+        .map(|p| {
+            let plan = p.plan(&planning);
+            bar.inc(1);
+            plan
+        })
+        .collect();
+    bar.finish();
     let names: Vec<String> = planners.iter().map(|p| p.name()).collect();
 
     let bar =
