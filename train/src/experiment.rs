@@ -63,8 +63,6 @@ pub enum Ablation {
 }
 
 impl Ablation {
-    pub const ALL: [Ablation; 4] = [Ablation::Random5, Ablation::Random15, Ablation::Concatenate, Ablation::Accumulate];
-
     /// Run name, mixing strategy, ratio (`None`: the fine-tune config's) and what the report says.
     fn plan(self) -> (&'static str, MixingStrategy, Option<f64>, &'static str) {
         match self {
@@ -334,7 +332,7 @@ mod tests {
 
     #[test]
     fn ablations_parse_by_their_run_names_and_plan_their_mixing() {
-        for ablation in Ablation::ALL {
+        for &ablation in Ablation::value_variants() {
             let (run_name, strategy, ratio, _) = ablation.plan();
             let parsed = Ablation::from_str(run_name.trim_start_matches("ablation_"), false).unwrap();
             assert_eq!(parsed, ablation);

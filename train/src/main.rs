@@ -327,7 +327,7 @@ fn run(cli: Cli) -> Result<()> {
                 ablations: match (no_ablations, ablations) {
                     (true, _) => Vec::new(),
                     (false, Some(chosen)) => chosen,
-                    (false, None) => Ablation::ALL.to_vec(),
+                    (false, None) => <Ablation as clap::ValueEnum>::value_variants().to_vec(),
                 },
                 scorer,
                 epdms,
