@@ -11,6 +11,11 @@
 //! OUT/evaluations/                       one part per planner and seed
 //! OUT/report/REPORT.md, bars_*.png and bars_*.svg
 //! ```
+//!
+//! A run that already holds a finished checkpoint of the same configuration, data and starting
+//! weights is reused, and an interrupted one resumed ([`Existing`]): a stopped experiment, or
+//! one given another seed count or more ablations, trains only what it lacks. A fine-tune of a
+//! planner trained again is trained again too.
 
 use std::path::{Path, PathBuf};
 
@@ -22,7 +27,7 @@ use crate::data::{TrainingData, load};
 use crate::eval::{evaluate_planners, write_evaluations};
 use crate::planners::{ConstantVelocity, Idm, Learned, PdmClosed, Planner};
 use crate::report::{ReportOptions, report, write};
-use crate::run::{TrainOptions, TrainSummary, train};
+use crate::run::{Existing, TrainOptions, TrainSummary, train};
 
 pub struct ExperimentOptions {
     pub data: String,
@@ -43,6 +48,11 @@ pub struct ExperimentOptions {
     pub epdms: bool,
     /// Evaluate at most this many test scenes per dataset.
     pub eval_limit: Option<usize>,
+    /// Train every planner again even where `OUT/runs` holds it already.
+    pub retrain: bool,
+    /// Train the concatenate ablation for exactly this many optimiser steps instead of the
+    /// fine-tune's epochs (an epoch of it passes over all of D_C).
+    pub concatenate_steps: Option<usize>,
     pub progress: bool,
 }
 
@@ -121,21 +131,44 @@ pub fn run_experiment(options: &ExperimentOptions) -> Result<PathBuf> {
 fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablations: bool) -> Result<Vec<Trained>> {
     let runs = options.out.join("runs").join(format!("seed{seed}"));
     let mut trained: Vec<Trained> = Vec::new();
+    // Runs trained (not reused) by this invocation: a fine-tune of one of them is trained again too.
+    let mut fresh: Vec<PathBuf> = Vec::new();
     let mut fit = |name: &str, config: &TrainConfig, init: Option<&Path>, what: String| -> Result<usize> {
         let run = runs.join(name);
-        eprintln!("training {name} (seed {seed}): {what}");
-        let summary = train(
-            config,
-            data,
-            &TrainOptions {
-                run: &run,
-                data_location: options.data.clone(),
-                init,
-                resume: false,
-                stop_after: None,
-                progress: options.progress,
-            },
-        )?;
+        let base_is_fresh = init.is_some_and(|i| fresh.iter().any(|f| f == i));
+        let existing =
+            if options.retrain || base_is_fresh { Existing::Nothing } else { Existing::of(&run, config, data, init) };
+        let summary = match existing {
+            Existing::Finished(summary) => {
+                eprintln!("reusing {name} (seed {seed}): {what}, already trained in {}", run.display());
+                summary
+            }
+            existing => {
+                let resume = match existing {
+                    Existing::Interrupted { step, total } => {
+                        eprintln!("resuming {name} (seed {seed}) at step {step} of {total}: {what}");
+                        true
+                    }
+                    _ => {
+                        eprintln!("training {name} (seed {seed}): {what}");
+                        false
+                    }
+                };
+                fresh.push(run.clone());
+                train(
+                    config,
+                    data,
+                    &TrainOptions {
+                        run: &run,
+                        data_location: options.data.clone(),
+                        init,
+                        resume,
+                        stop_after: None,
+                        progress: options.progress,
+                    },
+                )?
+            }
+        };
         eprintln!(
             "  {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",
             summary.steps, summary.seconds, summary.steps_per_second, summary.first_loss, summary.last_loss
@@ -191,8 +224,12 @@ fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablat
         let steps = options.finetune.optim.steps;
         for ablation in &options.ablations {
             let (name, strategy, ablation_ratio, what) = ablation.plan();
+            let (steps, length) = match (ablation, options.concatenate_steps) {
+                (Ablation::Concatenate, Some(n)) => (n, format!("{n} steps")),
+                _ => (steps, format!("{epochs} epochs")),
+            };
             let config = finetune(regular_only(false), strategy, ablation_ratio.unwrap_or(ratio), steps);
-            fit(name, &config, Some(&base), format!("{what}, {epochs} epochs"))?;
+            fit(name, &config, Some(&base), format!("{what}, {length}"))?;
         }
     }
     Ok(trained)

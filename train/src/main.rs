@@ -141,6 +141,16 @@ enum Command {
         /// passes over D_C every epoch, so on a large D_C it takes far longer than the rest.
         #[arg(long, value_enum, value_delimiter = ',', value_name = "ABLATION,…")]
         ablations: Option<Vec<Ablation>>,
+        /// Train the concatenate ablation for exactly N optimiser steps instead of the fine-tune's
+        /// epochs: on the paper-scale D_C its 8 epochs are some 21,800 steps, hours on a CPU, and
+        /// N = SafeFusion's steps compares the mixings at equal compute.
+        #[arg(long, value_name = "N")]
+        concatenate_steps: Option<usize>,
+        /// Train every planner again. By default a planner whose run under OUT/runs holds a
+        /// finished checkpoint of the same configuration, data and starting weights is reused,
+        /// and an interrupted one is resumed, so a stopped experiment continues where it stopped.
+        #[arg(long)]
+        retrain: bool,
         /// Scorer formula: navsim_v1_1, navsim_v1_0 or paper.
         #[arg(long, default_value = "navsim_v1_1", value_parser = Formula::parse)]
         scorer: Formula,
@@ -305,6 +315,8 @@ fn run(cli: Cli) -> Result<()> {
             ablation_seeds,
             no_ablations,
             ablations,
+            concatenate_steps,
+            retrain,
             scorer,
             epdms,
             eval_limit,
@@ -332,6 +344,8 @@ fn run(cli: Cli) -> Result<()> {
                 scorer,
                 epdms,
                 eval_limit,
+                retrain,
+                concatenate_steps,
                 progress,
             })?;
             print!("{}", std::fs::read_to_string(&report)?);

@@ -94,6 +94,60 @@ pub struct TrainOptions<'a> {
     pub progress: bool,
 }
 
+/// What a run directory already holds for a configuration: `safefusion experiment` reuses a
+/// finished run and resumes an interrupted one instead of training it again.
+pub enum Existing {
+    /// Nothing usable: no checkpoint, or one of another configuration, data or starting point.
+    Nothing,
+    /// A checkpoint part-way through this very run: resume it.
+    Interrupted { step: usize, total: usize },
+    /// This very run, finished; the summary is rebuilt from its training log.
+    Finished(TrainSummary),
+}
+
+impl Existing {
+    /// What `run` holds for `config` on `data`, started from `init`'s weights.
+    ///
+    /// "This very run" means the same resolved configuration (seed and step count included), the
+    /// same data digest and the same `--init` path; the schedule is a pure function of those, so
+    /// the finished checkpoint is what training again would write.
+    pub fn of(run: &Path, config: &TrainConfig, data: &TrainingData, init: Option<&Path>) -> Existing {
+        let Ok(state) = read_state(run) else { return Existing::Nothing };
+        let same = state.config == *config
+            && state.data_digest == data.digest
+            && state.vocabulary_entries == data.vocabulary.entries
+            && state.initialised_from == init.map(|p| p.display().to_string());
+        if !same || state.step > state.total_steps {
+            return Existing::Nothing;
+        }
+        if state.step < state.total_steps {
+            return Existing::Interrupted { step: state.step, total: state.total_steps };
+        }
+        let Ok(log) = read_log(run) else { return Existing::Nothing };
+        if log.len() != state.total_steps {
+            return Existing::Nothing;
+        }
+        // A resumed run's elapsed time restarts at each resume: sum the pieces.
+        let mut seconds = 0.0;
+        let mut last = 0.0;
+        for row in &log {
+            if row.elapsed_s < last {
+                seconds += last;
+            }
+            last = row.elapsed_s;
+        }
+        seconds += last;
+        Existing::Finished(TrainSummary {
+            steps: log.len(),
+            seconds,
+            steps_per_second: log.len() as f64 / seconds.max(1e-9),
+            first_loss: log.first().map_or(f64::NAN, |r| r.loss),
+            last_loss: log.last().map_or(f64::NAN, |r| r.loss),
+            counts: state.train_examples,
+        })
+    }
+}
+
 pub struct TrainSummary {
     pub steps: usize,
     pub seconds: f64,

@@ -319,3 +319,113 @@ fn a_missing_output_is_a_clear_error() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("is not a collisiongen output") && stderr.contains("collisiongen run"), "{stderr}");
 }
+
+/// `safefusion experiment` trains what `OUT/runs` lacks: run again with a second seed, it reuses
+/// every planner of the first and trains only the second seed's.
+#[test]
+fn an_experiment_reuses_the_planners_it_has_trained() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let data_arg = data.to_str().unwrap();
+    run(
+        &collisiongen(),
+        &[
+            "run",
+            "jobs/specs/demo.toml",
+            "--out",
+            data_arg,
+            "--set",
+            "generator.candidates=160",
+            "--set",
+            "prompts.per_set=24",
+            "--set",
+            "vocabulary.subset=16",
+            "--set",
+            "regular.max_samples=24",
+        ],
+    );
+    let out = dir.path().join("experiment");
+    let experiment = |seeds: &str| {
+        let mut args = vec![
+            "experiment",
+            "--data",
+            data_arg,
+            "--out",
+            out.to_str().unwrap(),
+            "--config",
+            "train/configs/cpu.toml",
+            "--seeds",
+            seeds,
+            "--ablations",
+            "concatenate",
+            "--concatenate-steps",
+            "3",
+            "--eval-limit",
+            "6",
+        ];
+        args.extend_from_slice(SMALL_MODEL);
+        run_showing(Path::new(env!("CARGO_BIN_EXE_safefusion")), &args, "off")
+    };
+    let (first_report, first) = experiment("1");
+    let planners = [
+        "regular_imitation",
+        "regular_distillation",
+        "safefusion",
+        "regular_imitation_matched",
+        "regular_distillation_matched",
+        "ablation_concatenate",
+    ];
+    for planner in planners {
+        assert!(first.contains(&format!("training {planner} (seed 7)")), "{first}");
+    }
+    let concatenate = out.join("runs/seed7/ablation_concatenate");
+    assert_eq!(collisiongen_train::run::read_log(&concatenate).unwrap().len(), 3, "--concatenate-steps 3");
+    let modified = |run: &str| {
+        std::fs::metadata(out.join("runs").join(run).join("checkpoint/model.bpk")).unwrap().modified().unwrap()
+    };
+    let before = modified("seed7/safefusion");
+
+    // The first seed's rows, to compare with the second experiment's.
+    let rows = |dir: &Path| -> Vec<String> {
+        let mut rows: Vec<String> = read_evaluations(dir)
+            .unwrap()
+            .iter()
+            .filter(|r| r.planner.ends_with("@seed7"))
+            .map(|r| format!("{r:?}"))
+            .collect();
+        rows.sort();
+        rows
+    };
+    let first_rows = rows(&out);
+    assert!(!first_rows.is_empty());
+
+    let (second_report, second) = experiment("2");
+    for planner in planners {
+        assert!(second.contains(&format!("reusing {planner} (seed 7)")), "{second}");
+        // The ablations train with the first seed only (`--ablation-seeds 1`).
+        let trained = second.contains(&format!("training {planner} (seed 8)"));
+        assert_eq!(trained, !planner.starts_with("ablation"), "{planner}: {second}");
+    }
+    assert_eq!(modified("seed7/safefusion"), before, "a reused planner is not written again");
+
+    // A planner trained again takes its fine-tunes with it (training is not bit-reproducible
+    // across runs, so their starting weights changed); the others stay.
+    std::fs::remove_dir_all(out.join("runs/seed8/regular_distillation")).unwrap();
+    let (_, third) = experiment("2");
+    for planner in planners.iter().filter(|p| !p.starts_with("ablation")) {
+        let retrained = ["regular_distillation", "safefusion", "regular_distillation_matched"].contains(planner);
+        let verb = if retrained { "training" } else { "reusing" };
+        assert!(third.contains(&format!("{verb} {planner} (seed 8)")), "{planner}: {third}");
+    }
+    assert_eq!(rows(&out), first_rows, "the reused planners evaluate as before");
+    // | planner | seeds | scenes | …: the report of the second counts both seeds.
+    let seeds = |report: &str| -> Vec<String> {
+        report
+            .lines()
+            .filter(|l| l.starts_with("| learned:safefusion |"))
+            .map(|l| l.split('|').map(str::trim).nth(2).unwrap().to_string())
+            .collect()
+    };
+    assert!(!seeds(&first_report).is_empty() && seeds(&first_report).iter().all(|s| s == "1"), "{first_report}");
+    assert!(seeds(&second_report).iter().all(|s| s == "2"), "{second_report}");
+}

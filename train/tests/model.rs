@@ -13,7 +13,7 @@ use collisiongen_train::features::{AGENT_FEATURES, POINT_FEATURES, Tokens};
 use collisiongen_train::loss::loss;
 use collisiongen_train::model::Planner;
 use collisiongen_train::planners::Learned;
-use collisiongen_train::run::{TrainOptions, load_planner, read_log, train};
+use collisiongen_train::run::{Existing, TrainOptions, load_planner, read_log, train};
 use collisiongen_train::scenes::{DatasetKind, Member};
 
 const K: usize = 12;
@@ -211,8 +211,32 @@ fn a_resumed_run_continues_where_it_stopped() {
     let first = train(&config, &data, &TrainOptions { stop_after: Some(4), ..options(&cut) }).unwrap();
     assert_eq!(first.steps, 4);
     assert_eq!(collisiongen_train::run::read_state(&cut).unwrap().step, 4);
+    // What `safefusion experiment` finds there: this run, interrupted at step 4.
+    assert!(matches!(
+        Existing::of(&cut, &config, &data, None),
+        Existing::Interrupted { step: 4, total } if total == full.steps
+    ));
     let resumed = train(&config, &data, &TrainOptions { resume: true, ..options(&cut) }).unwrap();
     assert_eq!(resumed.steps, full.steps - 4);
+    match Existing::of(&cut, &config, &data, None) {
+        Existing::Finished(summary) => {
+            assert_eq!((summary.steps, summary.counts), (full.steps, full.counts));
+            assert!(summary.seconds > 0.0 && summary.last_loss == read_log(&cut).unwrap().last().unwrap().loss);
+        }
+        _ => panic!("a finished run is reusable"),
+    }
+    // Not this run: another seed, other starting weights, other data.
+    let reseeded = TrainConfig { seed: config.seed + 1, ..config.clone() };
+    assert!(matches!(Existing::of(&cut, &reseeded, &data, None), Existing::Nothing));
+    assert!(matches!(Existing::of(&cut, &config, &data, Some(&straight)), Existing::Nothing));
+    let other_data = TrainingData {
+        vocabulary: data.vocabulary.clone(),
+        examples: data.examples.clone(),
+        skipped: Vec::new(),
+        digest: "another".into(),
+    };
+    assert!(matches!(Existing::of(&cut, &config, &other_data, None), Existing::Nothing));
+    assert!(matches!(Existing::of(&dir.path().join("none"), &config, &data, None), Existing::Nothing));
 
     let log = read_log(&cut).unwrap();
     let straight_log = read_log(&straight).unwrap();
