@@ -151,13 +151,36 @@ fn add_jerk_penalty(n: &mut [f64; M * M], jerk_penalty: f64) {
     n[c * M + a] -= jerk_penalty;
 }
 
-/// The factor for `config`: shared for the default jerk penalty, computed afresh otherwise.
-fn with_velocity_factor<R>(config: &SimulatorConfig, f: impl FnOnce(&[f64; M * M]) -> R) -> R {
+/// The velocity fit as one linear map: the reference velocities are `H c` with c_i = cos θ_i
+/// dx_i + sin θ_i dy_i. The fit solves N x = W U c (U upper-triangular ones: the suffix sums,
+/// W the row weights) against the proposal-independent normal matrix N and integrates x, so
+/// H = J N⁻¹ W U with J the integration; its columns are 40 solves against the factor, once
+/// per configuration. One dense 40 × 40 product per proposal replaces two triangular solves
+/// and the integration (same solution up to rounding, about 1e-13).
+fn velocity_map(config: &SimulatorConfig) -> Box<[f64; M * M]> {
+    let factor = velocity_factor(config);
+    let weight = |j: usize| if j == 0 { TRACKER_DT } else { TRACKER_DT * TRACKER_DT };
+    let mut map = Box::new([0.0; M * M]);
+    for column in 0..M {
+        // W U e_column: rows j ≤ column hold w_j.
+        let mut x: [f64; M] = std::array::from_fn(|j| if j <= column { weight(j) } else { 0.0 });
+        cholesky_substitute(&factor, &mut x);
+        let mut velocity = [0.0; M];
+        integrate_profile(x[0], &x[1..], &mut velocity);
+        for (i, v) in velocity.iter().enumerate() {
+            map[i * M + column] = *v;
+        }
+    }
+    map
+}
+
+/// The map for `config`: shared for the default jerk penalty, computed afresh otherwise.
+fn with_velocity_map<R>(config: &SimulatorConfig, f: impl FnOnce(&[f64; M * M]) -> R) -> R {
     static DEFAULT: std::sync::OnceLock<Box<[f64; M * M]>> = std::sync::OnceLock::new();
     if config.jerk_penalty == SimulatorConfig::default().jerk_penalty {
-        f(DEFAULT.get_or_init(|| velocity_factor(&SimulatorConfig::default())))
+        f(DEFAULT.get_or_init(|| velocity_map(&SimulatorConfig::default())))
     } else {
-        f(&velocity_factor(config))
+        f(&velocity_map(config))
     }
 }
 
@@ -189,16 +212,11 @@ pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConf
     }
     let weight = |j: usize| if j == 0 { dt } else { dt2 };
 
-    // Velocity fit: (Aᵀy)_j = w_j Σ_{i ≥ j} (cos dx + sin dy), against the shared factor.
-    let mut b = [0.0; M];
-    let mut suffix = 0.0;
-    for i in (0..M).rev() {
-        suffix += cos[i] * dx[i] + sin[i] * dy[i];
-        b[i] = weight(i) * suffix;
-    }
-    with_velocity_factor(config, |factor| cholesky_substitute(factor, &mut b));
-    let mut velocity = [0.0; M];
-    integrate_profile(b[0], &b[1..], &mut velocity);
+    // Velocity fit: (Aᵀy)_j = w_j Σ_{i ≥ j} c_i, c_i = cos dx + sin dy, solved and integrated
+    // by the shared linear map.
+    let along: [f64; M] = std::array::from_fn(|i| cos[i] * dx[i] + sin[i] * dy[i]);
+    let velocity: [f64; M] =
+        with_velocity_map(config, |map| std::array::from_fn(|i| dot(&map[i * M..(i + 1) * M], &along)));
 
     // Curvature fit: A = V L W with V = diag(v), L lower-triangular ones, W = diag(dt, dt², …).
     // With z = L W x the ridge problem ‖y − A x‖² + xᵀQx becomes ‖y − V z‖² + zᵀ T z, T =
