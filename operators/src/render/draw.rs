@@ -174,9 +174,16 @@ fn add_scale_bar(picture: &mut Picture) {
     picture.push(Item::Text { x: x0, y: y0 - 10.0, text: format!("{length_m:.0} m"), size: 14.0, color: TEXT });
 }
 
+/// Where the title lines go, pixels: left edge, first baseline, line spacing, text size.
+const TITLE_LEFT: f32 = 12.0;
+const TITLE_TOP: f32 = 24.0;
+const TITLE_LINE: f32 = 20.0;
+const TITLE_SIZE: f32 = 14.0;
+
 fn add_title(picture: &mut Picture, lines: &[String]) {
     for (i, line) in lines.iter().enumerate() {
-        picture.push(Item::Text { x: 12.0, y: 24.0 + 20.0 * i as f32, text: line.clone(), size: 14.0, color: TEXT });
+        let y = TITLE_TOP + TITLE_LINE * i as f32;
+        picture.push(Item::Text { x: TITLE_LEFT, y, text: line.clone(), size: TITLE_SIZE, color: TEXT });
     }
 }
 
@@ -249,22 +256,22 @@ pub fn draw_scene(
     let t = scene.step_time_s.get(step).copied().unwrap_or(0.0);
     let mut title =
         vec![format!("{} on {}", scene.scene_id, scene.map_id), format!("t = {t:.1} s, {} tracks", scene.tracks.len())];
-    for (i, overlay) in overlays.iter().enumerate() {
+    for overlay in overlays {
         if let Some(label) = &overlay.label {
             title.push(label.clone());
-            let y = 24.0 + 20.0 * (title.len() - 1) as f32;
-            let _ = i;
+            // The overlay's colour as a short line just after its title line, where the eye
+            // reading the label looks for it.
+            let y = TITLE_TOP + TITLE_LINE * (title.len() - 1) as f32 - 5.0;
+            let x = TITLE_LEFT + super::font::text_width(label, TITLE_SIZE) + 8.0;
+            let v = picture.view;
+            let to_map = |x: f32, y: f32| {
+                [
+                    (x as f64 - v.width as f64 / 2.0) / v.pixels_per_metre + v.center[0],
+                    (v.height as f64 / 2.0 - y as f64) / v.pixels_per_metre + v.center[1],
+                ]
+            };
             picture.push(Item::Polyline {
-                points: {
-                    let v = picture.view;
-                    let w = |x: f32, y: f32| {
-                        [
-                            (x as f64 - v.width as f64 / 2.0) / v.pixels_per_metre + v.center[0],
-                            (v.height as f64 / 2.0 - y as f64) / v.pixels_per_metre + v.center[1],
-                        ]
-                    };
-                    vec![w(v.width as f32 - 60.0, y - 5.0), w(v.width as f32 - 20.0, y - 5.0)]
-                },
+                points: vec![to_map(x, y), to_map(x + 32.0, y)],
                 color: overlay.color,
                 width: 3.0,
             });
