@@ -87,7 +87,7 @@ impl Scene {
         if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
             && let Some(window) = reach(self, reference, proposals)
         {
-            map.index_window(&window);
+            map.index_window(&window, crate::map::raster_cell_m(proposals.len() + 1));
         }
         map
     }

@@ -4,7 +4,7 @@
 //! separating-axis pre-test the edge test's answer for boxes apart, overlapping and touching.
 
 use pdm::geometry::{Aabb, Point, convex_intersects, convex_quads_intersect};
-use pdm::map::{DrivableMap, Layer, MapPolygon, RASTER_CELL_M};
+use pdm::map::{DrivableMap, FINE_RASTER_CELL_M, Layer, MapPolygon, RASTER_CELL_M};
 use pdm::observation::{OccupancyMap, OccupiedBox, box_corners};
 use proptest::prelude::*;
 
@@ -44,7 +44,7 @@ fn map_of(specs: &[(usize, Point, Vec<f64>, f64)]) -> DrivableMap {
 
 /// Points where a wrong index would show: every vertex, every edge's midpoint and a hair off
 /// it on both sides, cell borders of the raster, and a spread of ordinary points.
-fn probes(map: &DrivableMap, window: &Aabb) -> Vec<Point> {
+fn probes(map: &DrivableMap, window: &Aabb, cell_m: f64) -> Vec<Point> {
     let mut points = Vec::new();
     for polygon in &map.polygons {
         let ring = &polygon.ring;
@@ -68,7 +68,7 @@ fn probes(map: &DrivableMap, window: &Aabb) -> Vec<Point> {
             let y = window.min[1] + (window.max[1] - window.min[1]) * j as f64 / steps as f64;
             points.push([x, y]);
             // On a cell border of the raster.
-            points.push([window.min[0] + (i as f64) * RASTER_CELL_M, y]);
+            points.push([window.min[0] + (i as f64) * cell_m, y]);
         }
     }
     points.push([f64::NAN, 0.0]);
@@ -90,14 +90,20 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
     #[test]
-    fn the_rasters_answer_as_the_polygons_do(specs in polygons(), wx in -40.0..0.0f64, wy in -40.0..0.0f64, size in 5.0..80.0f64) {
+    fn the_rasters_answer_as_the_polygons_do(
+        specs in polygons(),
+        wx in -40.0..0.0f64,
+        wy in -40.0..0.0f64,
+        size in 5.0..80.0f64,
+        cell_m in prop::sample::select(vec![RASTER_CELL_M, FINE_RASTER_CELL_M]),
+    ) {
         let plain = map_of(&specs);
         let mut indexed = map_of(&specs);
         // A window over part of the map: points beyond it take the polygons' path.
         let window = Aabb { min: [wx, wy], max: [wx + size, wy + size * 0.7] };
-        indexed.index_window(&window);
+        indexed.index_window(&window, cell_m);
         let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
-        for p in probes(&plain, &window.expanded(5.0)) {
+        for p in probes(&plain, &window.expanded(5.0), cell_m) {
             prop_assert_eq!(indexed.in_drivable_area(p), any(&plain.drivable, p), "drivable at {:?}", p);
             prop_assert_eq!(indexed.in_route_lane(p), any(&plain.route_lanes, p), "route at {:?}", p);
             prop_assert_eq!(indexed.in_intersection(p), any(&plain.intersections, p), "intersection at {:?}", p);

@@ -213,6 +213,21 @@ mod layer_bits {
 /// boundary crosses, large enough that a scene's window builds in about a millisecond.
 pub const RASTER_CELL_M: f64 = 0.5;
 
+/// The finer cells of large batches. Measured with callgrind on the AV2 bench scene at k = 8192:
+/// halving the cells takes the exact polygon tests from 89 to about 40 per proposal (23,000
+/// fewer instructions each, 10 % of scoring) while the raster costs 44 M instructions to build
+/// instead of 12 M; the build pays off from about 1,400 proposals.
+pub const FINE_RASTER_CELL_M: f64 = 0.25;
+
+/// Batches of at least this many proposals get [`FINE_RASTER_CELL_M`].
+pub const FINE_RASTER_FROM_PROPOSALS: usize = 2048;
+
+/// The raster cell size for a batch of `proposals` (the answers are the same at any size; only
+/// the cost differs).
+pub fn raster_cell_m(proposals: usize) -> f64 {
+    if proposals >= FINE_RASTER_FROM_PROPOSALS { FINE_RASTER_CELL_M } else { RASTER_CELL_M }
+}
+
 /// Maps with more polygons than this are queried through the grids.
 const GRID_FROM_POLYGONS: usize = 32;
 
@@ -261,9 +276,9 @@ impl DrivableMap {
     /// Rasterises every layer the scorer asks about over `window` (the area the proposals of a
     /// batch can reach), so that queries inside it mostly need no polygon test. Answers are the
     /// same with or without it; points outside the window are asked of the polygons.
-    pub fn index_window(&mut self, window: &Aabb) {
+    pub fn index_window(&mut self, window: &Aabb, cell_m: f64) {
         let members: Vec<usize> = (0..self.polygons.len()).filter(|&i| self.layers[i] != 0).collect();
-        self.raster = Some(Box::new(Raster::new(&self.polygons, &members, window, RASTER_CELL_M)));
+        self.raster = Some(Box::new(Raster::new(&self.polygons, &members, window, cell_m)));
     }
 
     /// The raster cell's entries for `p`, when `p` is inside the window.
