@@ -100,6 +100,9 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
     .collect()
 }
 
+/// Polynomial orders a plan supports, plus one (the comfort filters use up to 3).
+const MAX_LOW_RANK: usize = 8;
+
 /// (basis n × (p+1), projection (p+1) × n) of a full-window filter.
 type LowRank = (Vec<Vec<f64>>, Vec<Vec<f64>>);
 
@@ -137,6 +140,11 @@ impl SavgolPlan {
                 .collect();
             (0..at.len()).map(|r| (0..window).map(|j| columns[j][r]).collect()).collect()
         };
+        assert!(
+            polyorder < MAX_LOW_RANK,
+            "polyorder {polyorder}: the comfort filters use at most {}",
+            MAX_LOW_RANK - 1
+        );
         let low_rank = (window == n).then(|| {
             // Fit on the centred, scaled abscissa u_i; derivative factors fold into the basis.
             let CentredBasis { scale, u, gram, .. } = CentredBasis::new(n, polyorder);
@@ -170,8 +178,11 @@ impl SavgolPlan {
         debug_assert_eq!(x.len(), self.n);
         if let Some((basis, projection)) = &self.low_rank {
             // window = n: every output is the one least-squares polynomial through all samples.
-            let coefficients: Vec<f64> =
-                projection.iter().map(|row| row.iter().zip(x).map(|(w, v)| w * v).sum()).collect();
+            // (A fixed array, not a Vec: this runs four times per scored proposal.)
+            let mut coefficients = [0.0; MAX_LOW_RANK];
+            for (c, row) in coefficients.iter_mut().zip(projection) {
+                *c = row.iter().zip(x).map(|(w, v)| w * v).sum();
+            }
             for (out, b) in y.iter_mut().zip(basis) {
                 *out = b.iter().zip(&coefficients).map(|(w, c)| w * c).sum();
             }
@@ -264,14 +275,13 @@ fn filtered(plan: &SavgolPlan, x: &[f64; NUM_STATES]) -> [f64; NUM_STATES] {
     y
 }
 
-/// The comfort signals of one simulated proposal.
-pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
-    let plans = plans();
-    let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
-    let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
-    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
-    let jerk = |signal: &[f64; NUM_STATES]| filtered(&plans.jerk, &filtered(&plans.acceleration_for_jerk, signal));
-    // Headings unwrapped by rounding differences to whole turns (nuPlan's `_phase_unwrap`).
+/// A jerk signal: the acceleration smoothed with the extractor's window of 8, then derived.
+fn jerk(plans: &ComfortPlans, signal: &[f64; NUM_STATES]) -> [f64; NUM_STATES] {
+    filtered(&plans.jerk, &filtered(&plans.acceleration_for_jerk, signal))
+}
+
+/// Headings unwrapped by rounding differences to whole turns (nuPlan's `_phase_unwrap`).
+fn unwrapped_headings(states: &[State; NUM_STATES]) -> [f64; NUM_STATES] {
     let two_pi = 2.0 * std::f64::consts::PI;
     let mut heading = [0.0; NUM_STATES];
     heading[0] = states[0][idx::HEADING];
@@ -280,11 +290,21 @@ pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
         adjustment += ((states[k][idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi).round_ties_even();
         heading[k] = states[k][idx::HEADING] - two_pi * adjustment;
     }
+    heading
+}
+
+/// The comfort signals of one simulated proposal.
+pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
+    let plans = plans();
+    let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
+    let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
+    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
+    let heading = unwrapped_headings(states);
     ComfortSignals {
         lon_acceleration: filtered(&plans.acceleration, &ax),
         lat_acceleration: filtered(&plans.acceleration, &ay),
-        jerk_magnitude: jerk(&magnitude),
-        lon_jerk: jerk(&ax),
+        jerk_magnitude: jerk(plans, &magnitude),
+        lon_jerk: jerk(plans, &ax),
         yaw_acceleration: filtered(&plans.yaw_acceleration, &heading),
         yaw_rate: filtered(&plans.yaw_rate, &heading),
     }
@@ -302,9 +322,31 @@ pub fn flags(s: &ComfortSignals) -> ComfortFlags {
     ]
 }
 
-/// C ∈ {0, 1}: all six checks hold at every step.
+/// C ∈ {0, 1}: all six checks hold at every step. The same signals and bounds as
+/// [`signals`] and [`flags`], computed one check at a time and stopping at the first that
+/// fails (the scorer asks this of every proposal; cheap filters first, the jerks last).
 pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
-    flags(&signals(states)).iter().all(|f| *f)
+    let plans = plans();
+    let heading = unwrapped_headings(states);
+    if !within(&filtered(&plans.yaw_rate, &heading), -MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE) {
+        return false;
+    }
+    let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
+    if !within(&filtered(&plans.acceleration, &ax), MIN_LON_ACCEL, MAX_LON_ACCEL) {
+        return false;
+    }
+    let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
+    if !within(&filtered(&plans.acceleration, &ay), -MAX_ABS_LAT_ACCEL, MAX_ABS_LAT_ACCEL) {
+        return false;
+    }
+    if !within(&filtered(&plans.yaw_acceleration, &heading), -MAX_ABS_YAW_ACCEL, MAX_ABS_YAW_ACCEL) {
+        return false;
+    }
+    if !within(&jerk(plans, &ax), -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK) {
+        return false;
+    }
+    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
+    within(&jerk(plans, &magnitude), -MAX_ABS_MAG_JERK, MAX_ABS_MAG_JERK)
 }
 
 #[cfg(test)]
@@ -333,6 +375,38 @@ mod tests {
         for (i, v) in d.iter().enumerate() {
             assert!((v - (i as f64 - 3.0) / 0.1).abs() < 1e-8, "{i}: {v}");
         }
+    }
+
+    /// States whose accelerations, jerks and yaw rates straddle the bounds.
+    fn wobbly_states(seed: u64) -> [State; NUM_STATES] {
+        let mut rng = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        let mut unit = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (amplitude, wobble, yaw) = (unit() * 8.0, unit() * 6.0, unit() * 2.0);
+        std::array::from_fn(|k| {
+            let t = k as f64 * 0.1;
+            let mut s: State = [0.0; crate::state::STATE_SIZE];
+            s[idx::AX] = amplitude * (t * wobble).sin();
+            s[idx::AY] = amplitude * 0.5 * (t * wobble * 0.7).cos();
+            s[idx::HEADING] = yaw * t * t + 3.1 * (t * wobble).sin() * 0.1;
+            s
+        })
+    }
+
+    #[test]
+    fn the_short_circuit_check_agrees_with_the_six_flags() {
+        let (mut comfortable, mut not) = (0, 0);
+        for seed in 0..400 {
+            let states = wobbly_states(seed);
+            let all = flags(&signals(&states)).iter().all(|f| *f);
+            assert_eq!(is_comfortable(&states), all, "seed {seed}");
+            if all { comfortable += 1 } else { not += 1 }
+        }
+        assert!(comfortable > 20 && not > 20, "both outcomes exercised: {comfortable} / {not}");
     }
 
     #[test]

@@ -184,7 +184,6 @@ pub struct ProposalMetrics {
     pub ego_area_oncoming: [bool; NUM_STATES],
     /// Distance driven in oncoming lanes per step (for v1.0's batch-dependent DDC).
     pub oncoming_progress: [f64; NUM_STATES],
-    pub comfort_flags: comfort::ComfortFlags,
     /// v2's metrics; 1 (and EC absent) when the configuration is not extended.
     pub traffic_light_compliance: f64,
     pub lane_keeping: f64,
@@ -425,9 +424,7 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
         }
     }
 
-    let signals = comfort::signals(states);
-    let comfort_flags = comfort::flags(&signals);
-    let comfort = if comfort_flags.iter().all(|f| *f) { 1.0 } else { 0.0 };
+    let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
 
     let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
         let steps = extended::lane_keeping_steps(config.lane_keeping_horizon_window);
@@ -453,7 +450,6 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
         ego_area_non_drivable: non_drivable,
         ego_area_oncoming: oncoming,
         oncoming_progress,
-        comfort_flags,
         traffic_light_compliance,
         lane_keeping,
         history_comfort,
