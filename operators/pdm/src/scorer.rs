@@ -14,7 +14,7 @@ use crate::extended::{self, ExtendedContext};
 use crate::geometry::{Aabb, Point, Polyline, convex_quads_intersect, segment_intersects_convex};
 use crate::map::DrivableMap;
 use crate::observation::Observation;
-use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, Vehicle, ego_coords, idx};
+use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, Vehicle, ego_coords_with, idx};
 
 /// The scorer's settings. Defaults are NAVSIM v1.1's `PDMScorerConfig`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -292,8 +292,9 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
     let config = &ctx.config;
     let observation = ctx.observation;
     let map = ctx.map;
+    let heading_sin_cos: [(f64, f64); NUM_STATES] = std::array::from_fn(|t| states[t][idx::HEADING].sin_cos());
     let coords: [[Point; 5]; NUM_STATES] = std::array::from_fn(|t| {
-        ego_coords(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], &ctx.vehicle)
+        ego_coords_with(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
     });
 
     // Ego areas.
@@ -393,7 +394,7 @@ pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> Pro
         if speed < config.stopped_speed_threshold {
             continue; // a stopped ego is never in a TTC infraction
         }
-        let (sin, cos) = s[idx::HEADING].sin_cos();
+        let (sin, cos) = heading_sin_cos[t];
         let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
         let mut in_intersection: Option<bool> = None;
         for f in (0..if config.extended { projection_steps } else { 10 }).step_by(3) {

@@ -91,7 +91,12 @@ pub fn translate_lon_lat(
 /// The ego's box points for a rear-axle pose.
 #[inline]
 pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords {
-    let (sin, cos) = heading.sin_cos();
+    ego_coords_with(x, y, heading, heading.sin_cos(), vehicle)
+}
+
+/// [`ego_coords`] given `heading.sin_cos()` already (the scorer needs it again for TTC).
+#[inline]
+pub fn ego_coords_with(x: f64, y: f64, heading: f64, (sin, cos): (f64, f64), vehicle: &Vehicle) -> EgoCoords {
     let left = heading + std::f64::consts::FRAC_PI_2;
     let (sin_left, cos_left) = left.sin_cos();
     let r = vehicle.rear_axle_to_center();
