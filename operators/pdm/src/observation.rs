@@ -109,6 +109,10 @@ struct BoxGrid {
     nx: usize,
     ny: usize,
     boxes: CellLists,
+    /// Per box (by index), the cell of its bounding box's lower-left corner. The cell map is
+    /// monotone, so the cell of max(box min, query min) is the larger of the two cells: the
+    /// query's de-duplication compares integers instead of mapping a coordinate per box.
+    min_cells: Vec<(u32, u32)>,
 }
 
 /// Grid cell size, metres: about a car's length, so an ego box meets two to four cells.
@@ -133,8 +137,10 @@ impl BoxGrid {
         let cells = |extent: f64| (((extent / BOX_CELL_M).floor() as usize) + 1).min(MAX_BOX_CELLS);
         let mut grid = Self { origin: min, nx: cells(max[0] - min[0]), ny: cells(max[1] - min[1]), ..Self::default() };
         let mut pairs: Vec<(u32, u32)> = Vec::new();
+        grid.min_cells = vec![(0, 0); boxes.len()];
         for (i, b) in boxes.iter().enumerate() {
             if let Some((x0, x1, y0, y1)) = grid.cells_of(&b.aabb) {
+                grid.min_cells[i] = (x0 as u32, y0 as u32);
                 for y in y0..=y1 {
                     for x in x0..=x1 {
                         pairs.push(((y * grid.nx + x) as u32, i as u32));
@@ -188,11 +194,8 @@ impl OccupancyMap {
                     let b = &self.boxes[i as usize];
                     // A box meeting several of the query's cells is reported from the cell
                     // holding the lower-left corner of the overlap only.
-                    if b.aabb.overlaps(aabb)
-                        && (single
-                            || (grid.cell(b.aabb.min[0].max(aabb.min[0]), 0) == x
-                                && grid.cell(b.aabb.min[1].max(aabb.min[1]), 1) == y))
-                    {
+                    let (bx, by) = grid.min_cells[i as usize];
+                    if b.aabb.overlaps(aabb) && (single || ((bx as usize).max(x0) == x && (by as usize).max(y0) == y)) {
                         f(b);
                     }
                 }
