@@ -313,8 +313,12 @@ fn track(
     let inverse = -1.0 / (b_lon * config.q_longitudinal * b_lon + config.r_longitudinal);
     let accel = inverse * b_lon * config.q_longitudinal * error;
 
-    // Lateral: compose the affine dynamics of the horizon, x_N = A x_0 + B u + g.
-    let mut a = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    // Lateral: compose the affine dynamics of the horizon, x_N = A x_0 + B u + g. Every S is
+    // unit upper-triangular, so A = S_{N-1} ⋯ S_0 is too and only its three entries above the
+    // diagonal change: S applied to A's columns leaves column 0 at e_0, takes column 1 to
+    // (a01 + s01, 1, 0) and column 2 to (a02 + s01·a12, a12 + s12, 1), the same values the full
+    // product gives (the other terms are exact multiplications by 0 and 1).
+    let (mut a01, mut a02, mut a12) = (0.0, 0.0, 0.0);
     let mut bm = [0.0; 3];
     let mut g = [0.0; 3];
     let mut v_j = v;
@@ -330,18 +334,15 @@ fn track(
         let affine = -v_j * kappa * dt;
         // S = [[1, s01, 0], [0, 1, s12], [0, 0, 1]].
         let apply = |m: [f64; 3]| [m[0] + s01 * m[1], m[1] + s12 * m[2], m[2]];
-        #[allow(clippy::needless_range_loop)]
-        for col in 0..3 {
-            let column = apply([a[0][col], a[1][col], a[2][col]]);
-            a[0][col] = column[0];
-            a[1][col] = column[1];
-            a[2][col] = column[2];
-        }
+        a01 += s01;
+        a02 += s01 * a12;
+        a12 += s12;
         let nb = apply(bm);
         bm = [nb[0], nb[1], nb[2] + dt];
         let ng = apply(g);
         g = [ng[0], ng[1] + affine, ng[2]];
     }
+    let a = [[1.0, a01, a02], [0.0, 1.0, a12], [0.0, 0.0, 1.0]];
     let x0 = [lateral_error, heading_error, state[idx::STEERING_ANGLE]];
     let mut e = [0.0; 3];
     for (i, ei) in e.iter_mut().enumerate() {
