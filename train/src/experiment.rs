@@ -138,36 +138,27 @@ fn train_seed(options: &ExperimentOptions, data: &TrainingData, seed: u64, ablat
         let base_is_fresh = init.is_some_and(|i| fresh.iter().any(|f| f == i));
         let existing =
             if options.retrain || base_is_fresh { Existing::Nothing } else { Existing::of(&run, config, data, init) };
-        let summary = match existing {
-            Existing::Finished(summary) => {
-                eprintln!("reusing {name} (seed {seed}): {what}, already trained in {}", run.display());
-                summary
-            }
-            existing => {
-                let resume = match existing {
-                    Existing::Interrupted { step, total } => {
-                        eprintln!("resuming {name} (seed {seed}) at step {step} of {total}: {what}");
-                        true
-                    }
-                    _ => {
-                        eprintln!("training {name} (seed {seed}): {what}");
-                        false
-                    }
-                };
-                fresh.push(run.clone());
-                train(
-                    config,
-                    data,
-                    &TrainOptions {
-                        run: &run,
-                        data_location: options.data.clone(),
-                        init,
-                        resume,
-                        stop_after: None,
-                        progress: options.progress,
-                    },
-                )?
-            }
+        let summary = if let Existing::Finished(summary) = existing {
+            eprintln!("reusing {name} (seed {seed}): {what}, already trained in {}", run.display());
+            summary
+        } else {
+            let resume = if let Existing::Interrupted { step, total } = existing {
+                eprintln!("resuming {name} (seed {seed}) at step {step} of {total}: {what}");
+                true
+            } else {
+                eprintln!("training {name} (seed {seed}): {what}");
+                false
+            };
+            fresh.push(run.clone());
+            let options = TrainOptions {
+                run: &run,
+                data_location: options.data.clone(),
+                init,
+                resume,
+                stop_after: None,
+                progress: options.progress,
+            };
+            train(config, data, &options)?
         };
         eprintln!(
             "  {} steps in {:.1} s ({:.2} steps/s), loss {:.3} → {:.3}",

@@ -53,6 +53,16 @@ fn safefusion(args: &[&str]) -> String {
     run(Path::new(env!("CARGO_BIN_EXE_safefusion")), args)
 }
 
+/// `collisiongen run` of the demo spec at a test's size into `out`: a 16-entry vocabulary, 24
+/// regular samples, and `overrides` (KEY=VALUE) on top.
+fn small_pipeline_output(out: &str, overrides: &[&str]) {
+    let mut args = vec!["run", "jobs/specs/demo.toml", "--out", out];
+    for set in ["vocabulary.subset=16", "regular.max_samples=24"].iter().chain(overrides) {
+        args.extend(["--set", set]);
+    }
+    run(&collisiongen(), &args);
+}
+
 const SMALL_MODEL: &[&str] = &[
     "--set",
     "data.vocabulary_size=16",
@@ -75,25 +85,7 @@ fn train_eval_and_report_on_a_pipeline_output() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let data_arg = data.to_str().unwrap();
-    run(
-        &collisiongen(),
-        &[
-            "run",
-            "jobs/specs/demo.toml",
-            "--out",
-            data_arg,
-            "--set",
-            "generator.candidates=240",
-            "--set",
-            "prompts.per_set=40",
-            "--set",
-            "vocabulary.subset=16",
-            "--set",
-            "regular.max_samples=24",
-            "--set",
-            "output.parts=4",
-        ],
-    );
+    small_pipeline_output(data_arg, &["generator.candidates=240", "prompts.per_set=40", "output.parts=4"]);
 
     let run_dir = dir.path().join("regular");
     let mut args =
@@ -327,23 +319,7 @@ fn an_experiment_reuses_the_planners_it_has_trained() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let data_arg = data.to_str().unwrap();
-    run(
-        &collisiongen(),
-        &[
-            "run",
-            "jobs/specs/demo.toml",
-            "--out",
-            data_arg,
-            "--set",
-            "generator.candidates=160",
-            "--set",
-            "prompts.per_set=24",
-            "--set",
-            "vocabulary.subset=16",
-            "--set",
-            "regular.max_samples=24",
-        ],
-    );
+    small_pipeline_output(data_arg, &["generator.candidates=160", "prompts.per_set=24"]);
     let out = dir.path().join("experiment");
     let experiment = |seeds: &str| {
         let mut args = vec![
