@@ -262,7 +262,15 @@ pub struct ComfortSignals {
 /// Outcome of the six checks, in the order of [`ComfortSignals`].
 pub type ComfortFlags = [bool; 6];
 
-fn within(values: &[f64], min: f64, max: f64) -> bool {
+/// Each check's open interval, (min, max): one owner for [`flags`] and [`is_comfortable`].
+const LON_ACCEL_BOUNDS: (f64, f64) = (MIN_LON_ACCEL, MAX_LON_ACCEL);
+const LAT_ACCEL_BOUNDS: (f64, f64) = (-MAX_ABS_LAT_ACCEL, MAX_ABS_LAT_ACCEL);
+const MAG_JERK_BOUNDS: (f64, f64) = (-MAX_ABS_MAG_JERK, MAX_ABS_MAG_JERK);
+const LON_JERK_BOUNDS: (f64, f64) = (-MAX_ABS_LON_JERK, MAX_ABS_LON_JERK);
+const YAW_ACCEL_BOUNDS: (f64, f64) = (-MAX_ABS_YAW_ACCEL, MAX_ABS_YAW_ACCEL);
+const YAW_RATE_BOUNDS: (f64, f64) = (-MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE);
+
+fn within(values: &[f64], (min, max): (f64, f64)) -> bool {
     values.iter().all(|v| *v > min && *v < max)
 }
 
@@ -313,12 +321,12 @@ pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
 /// The six checks: lon accel, lat accel, jerk magnitude, lon jerk, yaw accel, yaw rate.
 pub fn flags(s: &ComfortSignals) -> ComfortFlags {
     [
-        within(&s.lon_acceleration, MIN_LON_ACCEL, MAX_LON_ACCEL),
-        within(&s.lat_acceleration, -MAX_ABS_LAT_ACCEL, MAX_ABS_LAT_ACCEL),
-        within(&s.jerk_magnitude, -MAX_ABS_MAG_JERK, MAX_ABS_MAG_JERK),
-        within(&s.lon_jerk, -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK),
-        within(&s.yaw_acceleration, -MAX_ABS_YAW_ACCEL, MAX_ABS_YAW_ACCEL),
-        within(&s.yaw_rate, -MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE),
+        within(&s.lon_acceleration, LON_ACCEL_BOUNDS),
+        within(&s.lat_acceleration, LAT_ACCEL_BOUNDS),
+        within(&s.jerk_magnitude, MAG_JERK_BOUNDS),
+        within(&s.lon_jerk, LON_JERK_BOUNDS),
+        within(&s.yaw_acceleration, YAW_ACCEL_BOUNDS),
+        within(&s.yaw_rate, YAW_RATE_BOUNDS),
     ]
 }
 
@@ -328,25 +336,25 @@ pub fn flags(s: &ComfortSignals) -> ComfortFlags {
 pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
     let plans = plans();
     let heading = unwrapped_headings(states);
-    if !within(&filtered(&plans.yaw_rate, &heading), -MAX_ABS_YAW_RATE, MAX_ABS_YAW_RATE) {
+    if !within(&filtered(&plans.yaw_rate, &heading), YAW_RATE_BOUNDS) {
         return false;
     }
     let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
-    if !within(&filtered(&plans.acceleration, &ax), MIN_LON_ACCEL, MAX_LON_ACCEL) {
+    if !within(&filtered(&plans.acceleration, &ax), LON_ACCEL_BOUNDS) {
         return false;
     }
     let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
-    if !within(&filtered(&plans.acceleration, &ay), -MAX_ABS_LAT_ACCEL, MAX_ABS_LAT_ACCEL) {
+    if !within(&filtered(&plans.acceleration, &ay), LAT_ACCEL_BOUNDS) {
         return false;
     }
-    if !within(&filtered(&plans.yaw_acceleration, &heading), -MAX_ABS_YAW_ACCEL, MAX_ABS_YAW_ACCEL) {
+    if !within(&filtered(&plans.yaw_acceleration, &heading), YAW_ACCEL_BOUNDS) {
         return false;
     }
-    if !within(&jerk(plans, &ax), -MAX_ABS_LON_JERK, MAX_ABS_LON_JERK) {
+    if !within(&jerk(plans, &ax), LON_JERK_BOUNDS) {
         return false;
     }
     let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
-    within(&jerk(plans, &magnitude), -MAX_ABS_MAG_JERK, MAX_ABS_MAG_JERK)
+    within(&jerk(plans, &magnitude), MAG_JERK_BOUNDS)
 }
 
 #[cfg(test)]
