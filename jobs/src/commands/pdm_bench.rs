@@ -128,7 +128,7 @@ fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
 
 /// The logged real scene as a bench scene.
 fn real_scene(args: &BenchArgs) -> Result<RealScene> {
-    let ingested = operators::ingest::ingest_dir(&args.data, &Default::default())
+    let ingested = operators::ingest::ingest_dir(&scene_folder(args), &Default::default())
         .with_context(|| format!("ingesting {}", args.data.display()))?;
     let scene = ingested
         .scenes
@@ -144,6 +144,19 @@ fn real_scene(args: &BenchArgs) -> Result<RealScene> {
     let observation = scoring.logged_observation();
     let short = args.real_scene.split(':').next_back().unwrap_or(&args.real_scene).chars().take(8).collect::<String>();
     Ok((format!("av2 {short}@{}", args.real_step), scoring, observation, closed.states_41))
+}
+
+/// The folder to ingest for `--real-scene`: an AV2 sensor log's own folder when the data folder
+/// holds it (the log and its map: a fraction of a second, where ingesting all of `data` parses
+/// every CommonRoad scenario first), the whole data folder otherwise.
+fn scene_folder(args: &BenchArgs) -> PathBuf {
+    if let Some(log_id) = args.real_scene.strip_prefix("av2_sensor:") {
+        let log_folder = args.data.join("av2/sensor_logs").join(log_id);
+        if log_folder.is_dir() {
+            return log_folder;
+        }
+    }
+    args.data.clone()
 }
 
 /// Writes the real scenes as case documents, one file per scene named after its table row.

@@ -6,8 +6,8 @@ use crate::extended::{ExtendedContext, ExtendedInputs, comfort::two_frame_extend
 use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
-use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal};
-use crate::simulate::{SimulatorConfig, simulate};
+use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
+use crate::simulate::{SimulatorConfig, simulate, simulate_with_headings};
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
 use crate::trajectory::proposal_states;
 use crate::{PdmError, invalid};
@@ -243,8 +243,9 @@ pub fn evaluate_scores(
                 .iter()
                 .map(|p| {
                     let interpolated = proposal_states(&scene.ego, scene.ego_time_us, p);
-                    let simulated = simulate(&scene.ego, &interpolated, &scene.vehicle, &simulator);
-                    let mut metrics = score_proposal(&ctx, &simulated);
+                    let (simulated, heading_sin_cos) =
+                        simulate_with_headings(&scene.ego, &interpolated, &scene.vehicle, &simulator);
+                    let mut metrics = score_proposal_with(&ctx, &simulated, &heading_sin_cos);
                     metrics.two_frame_extended_comfort = scene
                         .previous_frame_simulation(p, &config, &simulator)
                         .map(|before| two_frame_extended_comfort(&simulated, &before));

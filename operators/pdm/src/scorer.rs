@@ -289,10 +289,19 @@ struct CornerAreas {
 
 /// Scores one simulated proposal.
 pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
+    score_proposal_with(ctx, states, &std::array::from_fn(|t| states[t][idx::HEADING].sin_cos()))
+}
+
+/// [`score_proposal`] given every state's `heading.sin_cos()`
+/// ([`crate::simulate::simulate_with_headings`] returns them).
+pub fn score_proposal_with(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+) -> ProposalMetrics {
     let config = &ctx.config;
     let observation = ctx.observation;
     let map = ctx.map;
-    let heading_sin_cos: [(f64, f64); NUM_STATES] = std::array::from_fn(|t| states[t][idx::HEADING].sin_cos());
     let coords: [[Point; 5]; NUM_STATES] = std::array::from_fn(|t| {
         ego_coords_with(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
     });

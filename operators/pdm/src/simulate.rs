@@ -86,34 +86,46 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (s0 + s1) + (s2 + s3)
 }
 
-/// Cholesky factor L (lower, row-major) of a symmetric positive definite M × M matrix, in place.
+/// Cholesky factor of a symmetric positive definite M × M matrix, in place: N = UᵀU with U
+/// upper-triangular in N's upper triangle (row-major; the strict lower triangle is neither read
+/// nor written). Right-looking, so each update is one contiguous row scaled and subtracted, a
+/// loop the compiler vectorises; the order of the subtractions differs from a dot-product
+/// (left-looking) factorisation in rounding only.
 fn cholesky_factor(n: &mut [f64; M * M]) {
     for j in 0..M {
-        let (head, rest) = n.split_at_mut(j * M);
-        let _ = head;
-        let row_j = &mut rest[..M];
-        let d = (row_j[j] - dot(&row_j[..j], &row_j[..j])).max(f64::MIN_POSITIVE).sqrt();
+        let (done, trailing) = n.split_at_mut((j + 1) * M);
+        let row_j = &mut done[j * M..];
+        let d = row_j[j].max(f64::MIN_POSITIVE).sqrt();
         row_j[j] = d;
-        let row_j: [f64; M] = row_j.try_into().expect("row of M");
-        for i in j + 1..M {
-            let row_i = &mut n[i * M..i * M + M];
-            row_i[j] = (row_i[j] - dot(&row_i[..j], &row_j[..j])) / d;
+        for u in &mut row_j[j + 1..] {
+            *u /= d;
+        }
+        let row_j = &*row_j;
+        for (offset, row_i) in trailing.chunks_exact_mut(M).enumerate() {
+            let i = j + 1 + offset;
+            let u_ji = row_j[i];
+            for (a, u) in row_i[i..].iter_mut().zip(&row_j[i..]) {
+                *a -= u_ji * u;
+            }
         }
     }
 }
 
-/// Solves L Lᵀ x = b in place for a factor from [`cholesky_factor`].
-fn cholesky_substitute(l: &[f64; M * M], b: &mut [f64; M]) {
+/// Solves UᵀU x = b in place for a factor from [`cholesky_factor`].
+fn cholesky_substitute(u: &[f64; M * M], b: &mut [f64; M]) {
+    // Uᵀ y = b, column by column: each solved entry is subtracted from the rest at once.
     for i in 0..M {
-        let row = &l[i * M..i * M + i];
-        b[i] = (b[i] - dot(row, &b[..i])) / l[i * M + i];
-    }
-    for i in (0..M).rev() {
-        let mut s = b[i];
-        for k in i + 1..M {
-            s -= l[k * M + i] * b[k];
+        let row = &u[i * M..(i + 1) * M];
+        b[i] /= row[i];
+        let y_i = b[i];
+        for (rest, u_ik) in b[i + 1..].iter_mut().zip(&row[i + 1..]) {
+            *rest -= y_i * u_ik;
         }
-        b[i] = s / l[i * M + i];
+    }
+    // U x = y, row by row.
+    for i in (0..M).rev() {
+        let row = &u[i * M..(i + 1) * M];
+        b[i] = (b[i] - dot(&row[i + 1..], &b[i + 1..])) / row[i];
     }
 }
 
@@ -196,6 +208,16 @@ fn integrate_profile(initial: f64, derivatives: &[f64], out: &mut [f64]) {
 
 /// The reference velocity and curvature profiles of one proposal (length 40 each).
 pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConfig) -> ([f64; M], [f64; M]) {
+    reference_profiles_with(poses, &std::array::from_fn(|i| poses[i][2].sin_cos()), config)
+}
+
+/// [`reference_profiles`] given the sin and cos of the first 40 poses' headings (the tracker
+/// needs them again).
+fn reference_profiles_with(
+    poses: &[[f64; 3]; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); M],
+    config: &SimulatorConfig,
+) -> ([f64; M], [f64; M]) {
     let dt = TRACKER_DT;
     let dt2 = dt * dt;
     let mut cos = [0.0; M];
@@ -204,8 +226,7 @@ pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConf
     let mut dy = [0.0; M];
     let mut dheading = [0.0; M];
     for i in 0..M {
-        cos[i] = poses[i][2].cos();
-        sin[i] = poses[i][2].sin();
+        (sin[i], cos[i]) = heading_sin_cos[i];
         dx[i] = poses[i + 1][0] - poses[i][0];
         dy[i] = poses[i + 1][1] - poses[i][1];
         dheading[i] = normalize_angle(poses[i + 1][2] - poses[i][2]);
@@ -237,8 +258,9 @@ pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConf
         }
         for j in 0..M {
             b[j] = weight(j) * suffix_vy[j];
-            for k in 0..M {
-                n[j * M + k] = weight(j) * weight(k) * suffix_v2[j.max(k)];
+            // The factorisation reads the upper triangle only.
+            for k in j..M {
+                n[j * M + k] = weight(j) * weight(k) * suffix_v2[k];
             }
             n[j * M + j] += if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
         }
@@ -290,6 +312,7 @@ fn track(
     k: usize,
     state: &State,
     reference: &State,
+    reference_sin_cos: (f64, f64),
     velocity: &[f64; M],
     curvature: &[f64; M],
     config: &SimulatorConfig,
@@ -300,7 +323,8 @@ fn track(
     let x_error = state[idx::X] - reference[idx::X];
     let y_error = state[idx::Y] - reference[idx::Y];
     let heading_ref = reference[idx::HEADING];
-    let lateral_error = -x_error * heading_ref.sin() + y_error * heading_ref.cos();
+    let (sin_ref, cos_ref) = reference_sin_cos;
+    let lateral_error = -x_error * sin_ref + y_error * cos_ref;
     let heading_error = normalize_angle(state[idx::HEADING] - heading_ref);
     let v = state[idx::VX];
     let r = (k + horizon).min(M - 1);
@@ -357,14 +381,25 @@ fn track(
     (accel, inv * tail)
 }
 
-/// One kinematic-bicycle step.
+/// What the bicycle model computes of a state that the next step, or the scorer, needs again.
+#[derive(Debug, Clone, Copy)]
+struct StateTrig {
+    heading_sin_cos: (f64, f64),
+    steering_tan: f64,
+}
+
+/// One kinematic-bicycle step from `state`, whose steering angle's tangent is `steering_tan`;
+/// returns the next state and its steering angle's tangent. The heading's sin and cos are the
+/// caller's, who keeps them.
 fn propagate(
     state: &State,
+    (heading_sin, heading_cos): (f64, f64),
+    steering_tan: f64,
     accel_cmd: f64,
     steering_rate_cmd: f64,
     config: &SimulatorConfig,
     wheel_base: f64,
-) -> State {
+) -> (State, f64) {
     let dt = SIM_DT;
     let accel = state[idx::AX];
     let steering = state[idx::STEERING_ANGLE];
@@ -375,19 +410,20 @@ fn propagate(
     let v = state[idx::VX];
     let heading = state[idx::HEADING];
     let mut out = *state;
-    out[idx::X] = state[idx::X] + v * heading.cos() * dt;
-    out[idx::Y] = state[idx::Y] + v * heading.sin() * dt;
-    out[idx::HEADING] = principal_value(heading + v * steering.tan() / wheel_base * dt);
+    out[idx::X] = state[idx::X] + v * heading_cos * dt;
+    out[idx::Y] = state[idx::Y] + v * heading_sin * dt;
+    out[idx::HEADING] = principal_value(heading + v * steering_tan / wheel_base * dt);
     out[idx::VX] = v + updated_accel * dt;
     out[idx::VY] = 0.0;
     out[idx::STEERING_ANGLE] =
         (steering + updated_steering_rate * dt).clamp(-config.max_steering_angle, config.max_steering_angle);
-    out[idx::ANGULAR_VELOCITY] = out[idx::VX] * out[idx::STEERING_ANGLE].tan() / wheel_base;
+    let next_steering_tan = out[idx::STEERING_ANGLE].tan();
+    out[idx::ANGULAR_VELOCITY] = out[idx::VX] * next_steering_tan / wheel_base;
     out[idx::AX] = updated_accel;
     out[idx::AY] = 0.0;
     out[idx::ANGULAR_ACCELERATION] = (out[idx::ANGULAR_VELOCITY] - state[idx::ANGULAR_VELOCITY]) / dt;
     out[idx::STEERING_RATE] = updated_steering_rate;
-    out
+    (out, next_steering_tan)
 }
 
 /// Simulates one proposal (41 tracker-input states) from the real initial ego state.
@@ -397,18 +433,41 @@ pub fn simulate(
     vehicle: &Vehicle,
     config: &SimulatorConfig,
 ) -> [State; NUM_STATES] {
+    simulate_with_headings(initial, proposal, vehicle, config).0
+}
+
+/// [`simulate`], with the sin and cos of every simulated state's heading (`f64::sin_cos`),
+/// which the bicycle model computes anyway and the scorer's ego boxes need.
+pub fn simulate_with_headings(
+    initial: &State,
+    proposal: &[State; NUM_STATES],
+    vehicle: &Vehicle,
+    config: &SimulatorConfig,
+) -> ([State; NUM_STATES], [(f64, f64); NUM_STATES]) {
     let mut poses = [[0.0; 3]; NUM_STATES];
     for (pose, s) in poses.iter_mut().zip(proposal) {
         *pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];
     }
-    let (velocity, curvature) = reference_profiles(&poses, config);
+    let reference_sin_cos: [(f64, f64); M] = std::array::from_fn(|k| poses[k][2].sin_cos());
+    let (velocity, curvature) = reference_profiles_with(&poses, &reference_sin_cos, config);
     let mut out = [[0.0; crate::state::STATE_SIZE]; NUM_STATES];
+    let mut heading_sin_cos = [(0.0, 0.0); NUM_STATES];
     out[0] = *initial;
+    let mut trig = StateTrig {
+        heading_sin_cos: initial[idx::HEADING].sin_cos(),
+        steering_tan: initial[idx::STEERING_ANGLE].tan(),
+    };
     for k in 0..NUM_POSES {
-        let (accel, steering_rate) = track(k, &out[k], &proposal[k], &velocity, &curvature, config, vehicle.wheel_base);
-        out[k + 1] = propagate(&out[k], accel, steering_rate, config, vehicle.wheel_base);
+        heading_sin_cos[k] = trig.heading_sin_cos;
+        let (accel, steering_rate) =
+            track(k, &out[k], &proposal[k], reference_sin_cos[k], &velocity, &curvature, config, vehicle.wheel_base);
+        let (next, steering_tan) =
+            propagate(&out[k], trig.heading_sin_cos, trig.steering_tan, accel, steering_rate, config, vehicle.wheel_base);
+        out[k + 1] = next;
+        trig = StateTrig { heading_sin_cos: next[idx::HEADING].sin_cos(), steering_tan };
     }
-    out
+    heading_sin_cos[NUM_POSES] = trig.heading_sin_cos;
+    (out, heading_sin_cos)
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! From a trajectory to the 41 states the tracker follows (`docs/spec/pdm.md` §2): ego-frame poses
 //! to the global frame, nuPlan's `InterpolatedTrajectory` sampled at 0.0 … 4.0 s.
 
-use crate::state::{NUM_STATES, STATE_SIZE, State, idx};
+use crate::state::{NUM_POSES, NUM_STATES, STATE_SIZE, State, idx};
 
 /// A timed state of an interpolated trajectory.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -13,18 +13,32 @@ pub struct TimedState {
 /// Maps relative poses (x, y, heading in the frame of `origin`) to the global frame, as nuPlan's
 /// `relative_to_absolute_poses` does through 3×3 transforms (heading via atan2 of the result).
 pub fn relative_to_absolute(origin: [f64; 3], relative: &[[f64; 3]]) -> Vec<[f64; 3]> {
-    let (c, s) = (origin[2].cos(), origin[2].sin());
-    relative
-        .iter()
-        .map(|r| {
-            let (cr, sr) = (r[2].cos(), r[2].sin());
-            let x = c * r[0] + -s * r[1] + origin[0];
-            let y = s * r[0] + c * r[1] + origin[1];
-            let m00 = c * cr + -s * sr;
-            let m10 = s * cr + c * sr;
-            [x, y, m10.atan2(m00)]
-        })
-        .collect()
+    let transform = RelativeToAbsolute::new(origin);
+    relative.iter().map(|r| transform.apply(r)).collect()
+}
+
+/// nuPlan's pose transform out of `origin`'s frame, its cos and sin taken once.
+struct RelativeToAbsolute {
+    origin: [f64; 3],
+    cos: f64,
+    sin: f64,
+}
+
+impl RelativeToAbsolute {
+    fn new(origin: [f64; 3]) -> Self {
+        Self { origin, cos: origin[2].cos(), sin: origin[2].sin() }
+    }
+
+    #[inline]
+    fn apply(&self, r: &[f64; 3]) -> [f64; 3] {
+        let (c, s, origin) = (self.cos, self.sin, self.origin);
+        let (cr, sr) = (r[2].cos(), r[2].sin());
+        let x = c * r[0] + -s * r[1] + origin[0];
+        let y = s * r[0] + c * r[1] + origin[1];
+        let m00 = c * cr + -s * sr;
+        let m10 = s * cr + c * sr;
+        [x, y, m10.atan2(m00)]
+    }
 }
 
 /// Linear interpolation between two states in time (heading by the shortest angle, as
@@ -70,28 +84,34 @@ pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
 
 /// The tracker input for a proposal of 40 ego-frame poses at 0.1 … 4.0 s: the initial ego
 /// state, then every pose as a state with zero velocity, acceleration and steering.
+///
+/// # Panics
+/// If `relative_poses` holds more than [`NUM_POSES`] poses ([`crate::scene::validate_proposal`]
+/// refuses such proposals first).
 pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[[f64; 3]]) -> [State; NUM_STATES] {
-    let origin = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
-    let absolute = relative_to_absolute(origin, relative_poses);
+    assert!(relative_poses.len() <= NUM_POSES, "a proposal has at most {NUM_POSES} poses");
+    let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
     let interval = 0.1;
-    let mut trajectory = Vec::with_capacity(absolute.len() + 1);
+    // On the stack: this runs once per proposal, tens of thousands of times per scene.
+    let mut trajectory = [TimedState { time_us: 0, state: [0.0; STATE_SIZE] }; NUM_STATES];
     // nuPlan's interpolated trajectory carries pose, velocity, acceleration and steering angle;
     // steering rate and angular velocity / acceleration come back as 0.
     let mut first = *initial;
     first[idx::STEERING_RATE] = 0.0;
     first[idx::ANGULAR_VELOCITY] = 0.0;
     first[idx::ANGULAR_ACCELERATION] = 0.0;
-    trajectory.push(TimedState { time_us: initial_time_us, state: first });
+    trajectory[0] = TimedState { time_us: initial_time_us, state: first };
     let initial_time_s = initial_time_us as f64 * 1e-6;
-    for (k, pose) in absolute.iter().enumerate() {
+    for (k, relative) in relative_poses.iter().enumerate() {
+        let pose = transform.apply(relative);
         // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
         // seconds, then `TimePoint(int(t · 1e6))`.
         let t = (k as f64 * interval + interval) + initial_time_s;
-        let mut state = [0.0; STATE_SIZE];
-        state[idx::X] = pose[0];
-        state[idx::Y] = pose[1];
-        state[idx::HEADING] = pose[2];
-        trajectory.push(TimedState { time_us: (t * 1e6) as i64, state });
+        let slot = &mut trajectory[k + 1];
+        slot.time_us = (t * 1e6) as i64;
+        slot.state[idx::X] = pose[0];
+        slot.state[idx::Y] = pose[1];
+        slot.state[idx::HEADING] = pose[2];
     }
-    sample_41(&trajectory, initial_time_us)
+    sample_41(&trajectory[..relative_poses.len() + 1], initial_time_us)
 }
