@@ -245,7 +245,22 @@ fn plans() -> &'static ComfortPlans {
 
 /// `np.round(x, 8)`: scale, round half to even, unscale.
 pub fn round8(x: f64) -> f64 {
-    (x * 1e8).round_ties_even() / 1e8
+    round_ties_even(x * 1e8) / 1e8
+}
+
+/// `x.round_ties_even()`, bit for bit. Without SSE4.1's `roundsd` (the baseline x86-64 target)
+/// the standard library calls libm's `rint`, and the comfort filters round some 300 values per
+/// proposal. Adding and subtracting 2⁵² rounds to an integer in the current rounding mode
+/// (to nearest, ties to even) for |x| < 2⁵²; from 2⁵² on every f64 is an integer already.
+#[inline]
+pub fn round_ties_even(x: f64) -> f64 {
+    const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
+    let magnitude = x.abs();
+    if magnitude < TWO_POW_52 {
+        ((magnitude + TWO_POW_52) - TWO_POW_52).copysign(x)
+    } else {
+        x // integers, infinities and NaN
+    }
 }
 
 /// The six filtered signals the comfort checks compare against their bounds.
@@ -295,7 +310,7 @@ fn unwrapped_headings(states: &[State; NUM_STATES]) -> [f64; NUM_STATES] {
     heading[0] = states[0][idx::HEADING];
     let mut adjustment = 0.0;
     for k in 1..NUM_STATES {
-        adjustment += ((states[k][idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi).round_ties_even();
+        adjustment += round_ties_even((states[k][idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi);
         heading[k] = states[k][idx::HEADING] - two_pi * adjustment;
     }
     heading
@@ -306,7 +321,8 @@ pub fn signals(states: &[State; NUM_STATES]) -> ComfortSignals {
     let plans = plans();
     let ax: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX]);
     let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
-    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
+    let magnitude: [f64; NUM_STATES] =
+        std::array::from_fn(|k| crate::state::planar_norm(states[k][idx::AX], states[k][idx::AY]));
     let heading = unwrapped_headings(states);
     ComfortSignals {
         lon_acceleration: filtered(&plans.acceleration, &ax),
@@ -344,7 +360,9 @@ pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
         return false;
     }
     let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
-    if !within(&filtered(&plans.acceleration, &ay), LAT_ACCEL_BOUNDS) {
+    // The bicycle model's states have no lateral acceleration: a filtered zero signal is ±0,
+    // inside the bounds.
+    if ay.iter().any(|a| *a != 0.0) && !within(&filtered(&plans.acceleration, &ay), LAT_ACCEL_BOUNDS) {
         return false;
     }
     if !within(&filtered(&plans.yaw_acceleration, &heading), YAW_ACCEL_BOUNDS) {
@@ -353,7 +371,8 @@ pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
     if !within(&jerk(plans, &ax), LON_JERK_BOUNDS) {
         return false;
     }
-    let magnitude: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AX].hypot(states[k][idx::AY]));
+    let magnitude: [f64; NUM_STATES] =
+        std::array::from_fn(|k| crate::state::planar_norm(states[k][idx::AX], states[k][idx::AY]));
     within(&jerk(plans, &magnitude), MAG_JERK_BOUNDS)
 }
 
@@ -403,6 +422,27 @@ mod tests {
             s[idx::HEADING] = yaw * t * t + 3.1 * (t * wobble).sin() * 0.1;
             s
         })
+    }
+
+    #[test]
+    fn round_ties_even_is_the_standard_librarys() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, 2.5, -2.5, 0.49999999999999994, 4503599627370495.5];
+        values.extend([4503599627370496.0, 9007199254740993.0, 1e300, -1e-300, f64::MIN_POSITIVE]);
+        values.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX]);
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..100_000 {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            // Random bit patterns cover every exponent; scaled ones the comfort signals' range.
+            values.push(f64::from_bits(rng));
+            values.push(((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e9);
+            values.push(((rng >> 40) as f64) * 0.5 - 4e6);
+        }
+        for x in values {
+            let (ours, std) = (round_ties_even(x), x.round_ties_even());
+            assert!(ours.to_bits() == std.to_bits() || (ours.is_nan() && std.is_nan()), "{x:e}: {ours:e} vs {std:e}");
+        }
     }
 
     #[test]

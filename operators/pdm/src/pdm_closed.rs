@@ -98,10 +98,19 @@ impl Path {
 #[derive(Debug, Clone)]
 pub struct Corridor {
     rectangles: Vec<[Point; 4]>,
+    /// Each rectangle's box, widened by [`PIECE_MARGIN_M`]: a box apart from it cannot meet
+    /// the rectangle, not even by rounding, so the exact test is skipped.
+    rectangle_aabbs: Vec<Aabb>,
     joints: Vec<Point>,
+    /// Each joint's disc of `radius`, as a box widened by [`PIECE_MARGIN_M`].
+    joint_aabbs: Vec<Aabb>,
     radius: f64,
     aabb: Aabb,
 }
+
+/// How far apart a corridor piece's box and an object's box must be for the exact test to be
+/// skipped, metres: far above any rounding of the exact tests at map coordinates.
+const PIECE_MARGIN_M: f64 = 1e-6;
 
 impl Corridor {
     pub fn new(line: &[Point], radius: f64) -> Self {
@@ -129,22 +138,30 @@ impl Corridor {
                 [b[0] + nx, b[1] + ny],
             ]);
         }
-        let joints = if n > 2 { line[1..n - 1].to_vec() } else { Vec::new() };
+        let joints: Vec<Point> = if n > 2 { line[1..n - 1].to_vec() } else { Vec::new() };
         let all: Vec<Point> = rectangles.iter().flatten().copied().collect();
         let aabb = if all.is_empty() { Aabb::of(line).expanded(radius) } else { Aabb::of(&all) };
-        Self { rectangles, joints, radius, aabb }
+        let rectangle_aabbs = rectangles.iter().map(|r| Aabb::of(r).expanded(PIECE_MARGIN_M)).collect();
+        let joint_aabbs = joints.iter().map(|j| Aabb::of(&[*j]).expanded(radius + PIECE_MARGIN_M)).collect();
+        Self { rectangles, rectangle_aabbs, joints, joint_aabbs, radius, aabb }
     }
 
     pub fn intersects(&self, b: &OccupiedBox) -> bool {
         if !self.aabb.overlaps(&b.aabb) {
             return false;
         }
-        if self.rectangles.iter().any(|r| convex_intersects(r, &b.corners)) {
+        let meets_rectangle = self
+            .rectangles
+            .iter()
+            .zip(&self.rectangle_aabbs)
+            .any(|(r, aabb)| aabb.overlaps(&b.aabb) && convex_intersects(r, &b.corners));
+        if meets_rectangle {
             return true;
         }
-        self.joints.iter().any(|j| {
-            crate::geometry::point_in_convex_closed(*j, &b.corners)
-                || (0..4).any(|k| point_segment_distance(*j, b.corners[k], b.corners[(k + 1) % 4]) <= self.radius)
+        self.joints.iter().zip(&self.joint_aabbs).any(|(j, aabb)| {
+            aabb.overlaps(&b.aabb)
+                && (crate::geometry::point_in_convex_closed(*j, &b.corners)
+                    || (0..4).any(|k| point_segment_distance(*j, b.corners[k], b.corners[(k + 1) % 4]) <= self.radius))
         })
     }
 }

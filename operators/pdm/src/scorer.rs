@@ -332,7 +332,7 @@ pub fn score_proposal_with(
             }
             let object = &observation.objects[b.object as usize];
             let s = &states[t];
-            let ego_speed = s[idx::VX].hypot(s[idx::VY]);
+            let ego_speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
             #[derive(PartialEq)]
             enum Collision {
                 StoppedEgo,
@@ -399,7 +399,7 @@ pub fn score_proposal_with(
     let ttc_steps = if config.extended { NUM_STATES - (projection_steps - 1) / 3 * 3 } else { NUM_STATES };
     for t in 0..ttc_steps {
         let s = &states[t];
-        let speed = s[idx::VX].hypot(s[idx::VY]);
+        let speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
         if speed < config.stopped_speed_threshold {
             continue; // a stopped ego is never in a TTC infraction
         }

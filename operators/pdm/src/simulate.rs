@@ -461,8 +461,15 @@ pub fn simulate_with_headings(
         heading_sin_cos[k] = trig.heading_sin_cos;
         let (accel, steering_rate) =
             track(k, &out[k], &proposal[k], reference_sin_cos[k], &velocity, &curvature, config, vehicle.wheel_base);
-        let (next, steering_tan) =
-            propagate(&out[k], trig.heading_sin_cos, trig.steering_tan, accel, steering_rate, config, vehicle.wheel_base);
+        let (next, steering_tan) = propagate(
+            &out[k],
+            trig.heading_sin_cos,
+            trig.steering_tan,
+            accel,
+            steering_rate,
+            config,
+            vehicle.wheel_base,
+        );
         out[k + 1] = next;
         trig = StateTrig { heading_sin_cos: next[idx::HEADING].sin_cos(), steering_tan };
     }

@@ -111,6 +111,13 @@ pub fn ego_coords_with(x: f64, y: f64, heading: f64, (sin, cos): (f64, f64), veh
     ]
 }
 
+/// `x.hypot(y)`, which C99 (Annex F) defines as `|x|` exactly when y is ±0: the simulator's
+/// states always have vy = ay = 0, and libm's hypot costs as much as a sine.
+#[inline]
+pub fn planar_norm(x: f64, y: f64) -> f64 {
+    if y == 0.0 { x.abs() } else { x.hypot(y) }
+}
+
 /// `np.arctan2(np.sin(a), np.cos(a))`: NAVSIM's `normalize_angle`.
 #[inline]
 pub fn normalize_angle(a: f64) -> f64 {
@@ -166,6 +173,16 @@ mod tests {
         assert!((c[CENTER][0] - 1.461).abs() < 1e-12);
         assert!((c[FRONT_LEFT][0] - 4.049).abs() < 1e-12 && (c[FRONT_LEFT][1] - 1.1485).abs() < 1e-12);
         assert!((c[REAR_RIGHT][0] + 1.127).abs() < 1e-12 && (c[REAR_RIGHT][1] + 1.1485).abs() < 1e-12);
+    }
+
+    #[test]
+    fn planar_norm_is_hypot() {
+        for x in [0.0, -0.0, 1e-300, -3.5, 7.25, f64::MAX, f64::INFINITY, f64::NAN] {
+            for y in [0.0, -0.0, 2.0, -1e-10] {
+                let (ours, libm) = (planar_norm(x, y), x.hypot(y));
+                assert!(ours.to_bits() == libm.to_bits() || (ours.is_nan() && libm.is_nan()), "{x} {y}");
+            }
+        }
     }
 
     #[test]

@@ -113,7 +113,7 @@ fn unwrapped_headings(states: &[State]) -> Vec<f64> {
     let mut adjustment = 0.0;
     for (k, s) in states.iter().enumerate() {
         if k > 0 {
-            adjustment += ((s[idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi).round_ties_even();
+            adjustment += crate::comfort::round_ties_even((s[idx::HEADING] - states[k - 1][idx::HEADING]) / two_pi);
         }
         out.push(s[idx::HEADING] - two_pi * adjustment);
     }
@@ -121,7 +121,7 @@ fn unwrapped_headings(states: &[State]) -> Vec<f64> {
 }
 
 fn acceleration_magnitude(states: &[State]) -> Vec<f64> {
-    states.iter().map(|s| s[idx::AX].hypot(s[idx::AY])).collect()
+    states.iter().map(|s| crate::state::planar_norm(s[idx::AX], s[idx::AY])).collect()
 }
 
 /// The six checks of v2's `ego_is_comfortable` on one state sequence (length `filters.n`).
