@@ -68,12 +68,13 @@ pub struct MapPolygon {
     bands: Option<EdgeBands>,
 }
 
-/// Edge indices per horizontal band.
+/// The edges per horizontal band, each as its two end points (a, b) = (ring[i − 1], ring[i]):
+/// a point test reads its band's edges in sequence instead of gathering them from the ring.
 #[derive(Debug, Clone, PartialEq)]
 struct EdgeBands {
     min_y: f64,
     height: f64,
-    edges: Vec<Vec<u32>>,
+    edges: Vec<Vec<[Point; 2]>>,
 }
 
 /// Rings with more vertices than this get [`EdgeBands`].
@@ -91,7 +92,7 @@ impl MapPolygon {
                 let (a, b) = (ring[i], ring[(i + n - 1) % n]);
                 let band = |y: f64| (((y - aabb.min[1]) / height).floor().max(0.0) as usize).min(count - 1);
                 for e in &mut edges[band(a[1].min(b[1]))..=band(a[1].max(b[1]))] {
-                    e.push(i as u32);
+                    e.push([b, a]);
                 }
             }
             EdgeBands { min_y: aabb.min[1], height, edges }
@@ -108,11 +109,13 @@ impl MapPolygon {
         let Some(bands) = &self.bands else { return point_strictly_inside(p, &self.ring) };
         // Only edges whose y-range holds p.y can cross its ray or hold p on the boundary.
         let band = crate::geometry::clamped_cell((p[1] - bands.min_y) / bands.height, bands.edges.len() - 1);
-        let n = self.ring.len();
         let mut inside = false;
-        for &i in &bands.edges[band] {
-            let i = i as usize;
-            let (b, a) = (self.ring[i], self.ring[if i == 0 { n - 1 } else { i - 1 }]);
+        for &[a, b] in &bands.edges[band] {
+            // As in `point_strictly_inside`: an edge whose y-range misses p.y can neither hold
+            // p nor cross its ray (a band holds every edge that reaches into it).
+            if (p[1] < a[1] && p[1] < b[1]) || (p[1] > a[1] && p[1] > b[1]) {
+                continue;
+            }
             match crate::geometry::ray_edge(p, a, b) {
                 crate::geometry::RayEdge::Boundary => return false,
                 crate::geometry::RayEdge::Crossing => inside = !inside,
