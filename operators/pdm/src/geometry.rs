@@ -41,10 +41,14 @@ impl Aabb {
 }
 
 /// ⌊v⌋ clamped to `0..=last`, for grid cell indices (NaN gives 0). A cast truncates toward
-/// zero, which is ⌊v⌋ for v ≥ 0, and needs no call to libm's `floor` in the hot loops.
+/// zero, which is ⌊v⌋ for v ≥ 0, and needs no call to libm's `floor` in the hot loops. The
+/// clamp comes first and the cast is to `u32`: x86-64 converts f64 to a signed 64-bit integer
+/// in one instruction, to `usize` only through a branchy sequence (a scene's scorer asks this
+/// about a thousand times per proposal). Grids have far fewer than 2³² cells a side.
 #[inline]
 pub fn clamped_cell(v: f64, last: usize) -> usize {
-    if v > 0.0 { (v as usize).min(last) } else { 0 }
+    debug_assert!(last <= u32::MAX as usize);
+    if v > 0.0 { v.min(last as u32 as f64) as u32 as usize } else { 0 }
 }
 
 #[inline]
@@ -398,6 +402,17 @@ impl Polyline {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn clamped_cell_is_the_clamped_floor() {
+        let reference = |v: f64, last: usize| if v > 0.0 { (v as usize).min(last) } else { 0 };
+        let values = [0.0, -0.0, 0.999, 1.0, 7.5, 8.0, 8.5, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        for last in [0, 1, 8, 255, 100_000] {
+            for v in values.iter().copied().chain((0..2000).map(|i| i as f64 * 0.37 - 50.0)) {
+                assert_eq!(super::clamped_cell(v, last), reference(v, last), "{v} {last}");
+            }
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -323,11 +323,23 @@ pub fn score_proposal_with(
     let mut ignored: Vec<u32> = observation.collided.clone();
     let mut nc = 1.0f64;
     let mut collision_time_idx = None;
+    // Per step, whether NC looked at it and whether any box touched the ego there (ignored
+    // ones included): TTC's first projection is the ego box itself, so it can skip a step
+    // where nothing touched.
+    let mut nc_examined = [false; NUM_STATES];
+    let mut contact = [false; NUM_STATES];
     for t in 0..NUM_STATES {
         let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
         let aabb = Aabb::of(&ego);
+        nc_examined[t] = true;
         observation.at(t).for_each_candidate(&aabb, |b| {
-            if nc == 0.0 || ignored.contains(&b.object) || !convex_quads_intersect(&ego, &b.corners) {
+            // nc is 0 only after an at-fault contact at this very step (the loop stops there).
+            if nc == 0.0 {
+                return;
+            }
+            let touching = convex_quads_intersect(&ego, &b.corners);
+            contact[t] |= touching;
+            if !touching || ignored.contains(&b.object) {
                 return;
             }
             let object = &observation.objects[b.object as usize];
@@ -407,6 +419,10 @@ pub fn score_proposal_with(
         let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
         let mut in_intersection: Option<bool> = None;
         for f in (0..if config.extended { projection_steps } else { 10 }).step_by(3) {
+            if f == 0 && nc_examined[t] && !contact[t] {
+                // The unprojected box, against the same step's boxes: NC found none touching.
+                continue;
+            }
             let delta_t = f as f64 * crate::state::DT;
             let projected: [Point; 4] =
                 std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
