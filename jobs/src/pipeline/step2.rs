@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use operators::decode::Role;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use operators::score_totals::{aggregation_of, totals};
-use pdm::scene::{Normalisation, evaluate_scores};
+use pdm::scene::{Normalisation, evaluate_scores_on};
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
 use schemas::{CandidateRow, ErrorRow, ExtendedMetrics, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
@@ -163,10 +163,13 @@ impl<'a> Scorer<'a> {
         } else {
             (&scoring.scene, Default::default())
         };
-        let closed = pdm::pdm_closed::plan(scene, &closed_config);
+        // One map, rasters included, for PDM-Closed's proposals and the vocabulary's.
+        let map = scene.drivable_map_for_proposals(&self.prepared.vocabulary);
+        let closed = pdm::pdm_closed::plan_on(scene, &closed_config, &map);
         let observation = scene.logged_observation();
         let scores = self.threads.install(|| {
-            evaluate_scores(
+            evaluate_scores_on(
+                &map,
                 scene,
                 &observation,
                 &closed.states_41,

@@ -413,6 +413,13 @@ impl Generator<'_> {
 
 /// Runs PDM-Closed on a scene with the planner's own forecast observation.
 pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
+    plan_on(scene, config, &scene.drivable_map())
+}
+
+/// [`plan`] scoring its proposals on `map`, the scene's map indexed by the caller (a scene
+/// scored afterwards builds its map, rasters included, once for both: the answers are the
+/// same with or without them).
+pub fn plan_on(scene: &Scene, config: &PdmClosedConfig, map: &DrivableMap) -> PdmClosedResult {
     let observation = forecast_observation(scene, config);
     let centerline = Path::new(scene.centerline_xyh.clone());
     let mut paths = vec![centerline.clone()];
@@ -471,7 +478,6 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
             simulate(&scene.ego, &proposal, &scene.vehicle, &simulator)
         })
         .collect();
-    let map: DrivableMap = scene.drivable_map();
     let line = centerline.line.clone();
     // Under v2 the planner scores its proposals with no red light, no ego past (HC = 1) and no
     // previous frame: that is how the v2 reference cases were made (their PDM-Closed drives
@@ -480,7 +486,7 @@ pub fn plan(scene: &Scene, config: &PdmClosedConfig) -> PdmClosedResult {
     let extended = ExtendedContext::NONE;
     let ctx = ScoringContext {
         observation: &observation,
-        map: &map,
+        map,
         centerline: &line,
         vehicle: scene.vehicle,
         config: config.scorer,

@@ -83,6 +83,17 @@ impl Scene {
     /// The map indexed for scoring `[reference, proposals…]`: with its rasters over the area
     /// the batch reaches when the batch is large enough for them to pay off.
     pub fn drivable_map_for(&self, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> DrivableMap {
+        self.drivable_map_over(reference, proposals)
+    }
+
+    /// The map indexed for PDM-Closed and then `[PDM-Closed, proposals…]`, built before
+    /// PDM-Closed has planned: its rasters cover the ego and the proposals (PDM-Closed's states
+    /// beyond them are asked of the polygons, with the same answers).
+    pub fn drivable_map_for_proposals(&self, proposals: &[Proposal]) -> DrivableMap {
+        self.drivable_map_over(&[], proposals)
+    }
+
+    fn drivable_map_over(&self, reference: &[State], proposals: &[Proposal]) -> DrivableMap {
         let mut map = self.drivable_map();
         if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
             && let Some(window) = reach(self, reference, proposals)
@@ -176,8 +187,9 @@ pub fn evaluate(
         interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
     let previous_simulated: Vec<[State; NUM_STATES]> =
         proposals.par_iter().filter_map(|p| scene.previous_frame_simulation(p, &config, &simulator)).collect();
-    let inputs = BatchInputs::new(scene, reference, proposals, &config);
-    let ctx = inputs.context(scene, observation, config);
+    let map = scene.drivable_map_for(reference, proposals);
+    let inputs = BatchInputs::new(scene, &config);
+    let ctx = inputs.context(scene, &map, observation, config);
     let mut metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
     if !previous_simulated.is_empty() {
         for (m, (now, before)) in metrics[1..].iter_mut().zip(simulated[1..].iter().zip(&previous_simulated)) {
@@ -188,27 +200,28 @@ pub fn evaluate(
     Evaluation { interpolated, simulated, previous_simulated, scores }
 }
 
-/// What scoring one batch on a scene reads besides the observation, built once per batch: the
-/// map (rastered over the batch's reach), the centerline and v2's red lights and ego past.
+/// What scoring one batch on a scene reads besides the observation and the map, built once per
+/// batch: the centerline and v2's red lights and ego past.
 struct BatchInputs {
-    map: DrivableMap,
     centerline: Polyline,
     extended: ExtendedContext,
 }
 
 impl BatchInputs {
-    fn new(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal], config: &ScorerConfig) -> Self {
-        Self {
-            map: scene.drivable_map_for(reference, proposals),
-            centerline: scene.centerline(),
-            extended: scene.extended_context(config),
-        }
+    fn new(scene: &Scene, config: &ScorerConfig) -> Self {
+        Self { centerline: scene.centerline(), extended: scene.extended_context(config) }
     }
 
-    fn context<'a>(&'a self, scene: &Scene, observation: &'a Observation, config: ScorerConfig) -> ScoringContext<'a> {
+    fn context<'a>(
+        &'a self,
+        scene: &Scene,
+        map: &'a DrivableMap,
+        observation: &'a Observation,
+        config: ScorerConfig,
+    ) -> ScoringContext<'a> {
         ScoringContext {
             observation,
-            map: &self.map,
+            map,
             centerline: &self.centerline,
             vehicle: scene.vehicle,
             config,
@@ -232,9 +245,25 @@ pub fn evaluate_scores(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
+    let map = scene.drivable_map_for(reference, proposals);
+    evaluate_scores_on(&map, scene, observation, reference, proposals, config, mode)
+}
+
+/// [`evaluate_scores`] on a map the caller built for the scene (with
+/// [`Scene::drivable_map_for_proposals`], say, shared with PDM-Closed's
+/// [`crate::pdm_closed::plan_on`]).
+pub fn evaluate_scores_on(
+    map: &DrivableMap,
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    proposals: &[Proposal],
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
     let simulator = SimulatorConfig::default();
-    let inputs = BatchInputs::new(scene, reference, proposals, &config);
-    let ctx = inputs.context(scene, observation, config);
+    let inputs = BatchInputs::new(scene, &config);
+    let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
     let chunks: Vec<Vec<_>> = proposals
         .par_chunks(CHUNK)
@@ -268,7 +297,7 @@ pub const REACH_MARGIN_M: f64 = 10.0;
 
 /// The box around the reference's states and every proposal's poses (in the scene's frame),
 /// widened by [`REACH_MARGIN_M`].
-fn reach(scene: &Scene, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> Option<Aabb> {
+fn reach(scene: &Scene, reference: &[State], proposals: &[Proposal]) -> Option<Aabb> {
     let (x0, y0, h0) =
         (scene.ego[crate::state::idx::X], scene.ego[crate::state::idx::Y], scene.ego[crate::state::idx::HEADING]);
     let (sin, cos) = h0.sin_cos();
