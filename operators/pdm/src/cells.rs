@@ -27,8 +27,8 @@ impl CellLists {
     /// The items of `cell` (empty for a cell the lists do not have).
     #[inline]
     pub fn get(&self, cell: usize) -> &[u32] {
-        match (self.offsets.get(cell), self.offsets.get(cell + 1)) {
-            (Some(&start), Some(&end)) => &self.items[start as usize..end as usize],
+        match self.offsets.get(cell..cell + 2) {
+            Some(&[start, end]) => self.items.get(start as usize..end as usize).unwrap_or(&[]),
             _ => &[],
         }
     }

@@ -101,25 +101,40 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
 }
 
 /// Polynomial orders a plan supports, plus one (the comfort filters use up to 3).
-const MAX_LOW_RANK: usize = 8;
-
-/// (basis n × (p+1), projection (p+1) × n) of a full-window filter.
-type LowRank = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+const MAX_LOW_RANK: usize = 4;
 
 /// scipy's `savgol_filter` for one signal length and one set of parameters, precomputed: the
 /// filter is linear, so the interior weights and the edge fits become fixed matrices.
+///
+/// Every matrix is stored by input sample (column-major), so that [`SavgolPlan::apply`] adds
+/// one sample's contribution to all the outputs it reaches at once: the loops run across
+/// outputs, which the compiler vectorises, while each output still sums its terms in sample
+/// order, as a row-by-row dot product does, so the results are the same to the bit.
 #[derive(Debug, Clone)]
 pub struct SavgolPlan {
     n: usize,
     window: usize,
     start: usize,
     weights: Vec<f64>,
-    /// `half` rows of `window` weights: the first `half` outputs from the first `window` samples.
-    head: Vec<Vec<f64>>,
-    /// The last `half` outputs from the last `window` samples.
-    tail: Vec<Vec<f64>>,
-    /// For window = n: outputs = basis · (projection · x), basis n × (p+1), projection (p+1) × n.
+    /// Outputs 0 … half−1 from samples 0 … window−1: `head[j * half + r]` weighs sample j
+    /// in output r.
+    head: Vec<f64>,
+    /// Outputs n−half … n−1 from the last `window` samples, laid out as `head`.
+    tail: Vec<f64>,
+    half: usize,
+    /// For window = n: outputs = basis · (projection · x).
     low_rank: Option<LowRank>,
+}
+
+/// A full-window filter as a rank-(p+1) product.
+#[derive(Debug, Clone)]
+struct LowRank {
+    /// p + 1.
+    rank: usize,
+    /// `projection[i][k]` weighs sample i in coefficient k (zero for k ≥ rank).
+    projection: Vec<[f64; MAX_LOW_RANK]>,
+    /// `basis[k * n + i]` weighs coefficient k in output i.
+    basis: Vec<f64>,
 }
 
 impl SavgolPlan {
@@ -130,15 +145,15 @@ impl SavgolPlan {
         // output i is i − (window/2 − 1); for an odd kernel, i − window/2.
         let start = if window.is_multiple_of(2) { window / 2 - 1 } else { window / 2 };
         let half = window / 2;
-        // The edge fits are linear in the samples: fit each unit vector.
-        let edge = |at: std::ops::Range<usize>| -> Vec<Vec<f64>> {
-            let columns: Vec<Vec<f64>> = (0..window)
-                .map(|j| {
+        // The edge fits are linear in the samples: fit each unit vector, whose outputs are
+        // that sample's column.
+        let edge = |at: std::ops::Range<usize>| -> Vec<f64> {
+            (0..window)
+                .flat_map(|j| {
                     let unit: Vec<f64> = (0..window).map(|i| if i == j { 1.0 } else { 0.0 }).collect();
                     fit_edge(&unit, polyorder, deriv, delta, at.clone())
                 })
-                .collect();
-            (0..at.len()).map(|r| (0..window).map(|j| columns[j][r]).collect()).collect()
+                .collect()
         };
         assert!(
             polyorder < MAX_LOW_RANK,
@@ -148,57 +163,85 @@ impl SavgolPlan {
         let low_rank = (window == n).then(|| {
             // Fit on the centred, scaled abscissa u_i; derivative factors fold into the basis.
             let CentredBasis { scale, u, gram, .. } = CentredBasis::new(n, polyorder);
-            let m = polyorder + 1;
+            let rank = polyorder + 1;
             // projection = (VᵀV)⁻¹ Vᵀ, column by column.
-            let columns: Vec<Vec<f64>> =
-                (0..n).map(|i| solve_small(gram.clone(), (0..m).map(|k| u[i].powi(k as i32)).collect())).collect();
-            let projection: Vec<Vec<f64>> = (0..m).map(|k| (0..n).map(|i| columns[i][k]).collect()).collect();
-            let basis: Vec<Vec<f64>> = (0..n)
+            let projection: Vec<[f64; MAX_LOW_RANK]> = (0..n)
                 .map(|i| {
-                    (0..m)
-                        .map(|k| {
-                            if k < deriv {
-                                return 0.0;
-                            }
-                            let falling: f64 = (0..deriv).map(|q| (k - q) as f64).product();
-                            falling * u[i].powi((k - deriv) as i32)
-                                / scale.powi(deriv as i32)
-                                / delta.powi(deriv as i32)
-                        })
-                        .collect()
+                    let column = solve_small(gram.clone(), (0..rank).map(|k| u[i].powi(k as i32)).collect());
+                    std::array::from_fn(|k| if k < rank { column[k] } else { 0.0 })
                 })
                 .collect();
-            (basis, projection)
+            let basis: Vec<f64> = (0..rank)
+                .flat_map(|k| {
+                    let u = &u;
+                    (0..n).map(move |i| {
+                        if k < deriv {
+                            return 0.0;
+                        }
+                        let falling: f64 = (0..deriv).map(|q| (k - q) as f64).product();
+                        falling * u[i].powi((k - deriv) as i32) / scale.powi(deriv as i32) / delta.powi(deriv as i32)
+                    })
+                })
+                .collect();
+            LowRank { rank, projection, basis }
         });
-        Self { n, window, start, weights, head: edge(0..half), tail: edge(window - half..window), low_rank }
+        Self { n, window, start, weights, head: edge(0..half), tail: edge(window - half..window), half, low_rank }
     }
 
     /// Filters `x` (of the plan's length) into `y`.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         debug_assert_eq!(x.len(), self.n);
-        if let Some((basis, projection)) = &self.low_rank {
+        let n = self.n;
+        let y = &mut y[..n];
+        if let Some(LowRank { rank, projection, basis }) = &self.low_rank {
             // window = n: every output is the one least-squares polynomial through all samples.
-            // (A fixed array, not a Vec: this runs four times per scored proposal.)
-            let mut coefficients = [0.0; MAX_LOW_RANK];
-            for (c, row) in coefficients.iter_mut().zip(projection) {
-                *c = row.iter().zip(x).map(|(w, v)| w * v).sum();
+            // (Fixed arrays, not Vecs: this runs several times per scored proposal.)
+            // −0.0, the neutral element `Iterator::sum` starts from.
+            let mut coefficients = [-0.0; MAX_LOW_RANK];
+            for (weights, v) in projection.iter().zip(x) {
+                for (c, w) in coefficients.iter_mut().zip(weights) {
+                    *c += w * v;
+                }
             }
-            for (out, b) in y.iter_mut().zip(basis) {
-                *out = b.iter().zip(&coefficients).map(|(w, c)| w * c).sum();
+            let mut columns = basis.chunks_exact(n).zip(&coefficients).take(*rank);
+            if let Some((column, c)) = columns.next() {
+                for (out, w) in y.iter_mut().zip(column) {
+                    *out = w * c;
+                }
+            }
+            for (column, c) in columns {
+                for (out, w) in y.iter_mut().zip(column) {
+                    *out += w * c;
+                }
             }
             return;
         }
-        let (n, window, half) = (self.n, self.window, self.head.len());
-        for (i, out) in y.iter_mut().enumerate().take(n - half).skip(half) {
-            let first = i - self.start;
-            *out = self.weights.iter().zip(&x[first..first + window]).map(|(w, v)| w * v).sum();
+        let (window, half) = (self.window, self.half);
+        // Interior: output i sums weights[j] · x[i − start + j] over j.
+        let interior = &mut y[half..n - half];
+        let first = half - self.start;
+        for (j, w) in self.weights.iter().enumerate() {
+            let samples = &x[first + j..first + j + interior.len()];
+            if j == 0 {
+                for (out, v) in interior.iter_mut().zip(samples) {
+                    *out = w * v;
+                }
+            } else {
+                for (out, v) in interior.iter_mut().zip(samples) {
+                    *out += w * v;
+                }
+            }
         }
-        for (r, row) in self.head.iter().enumerate() {
-            y[r] = row.iter().zip(&x[..window]).map(|(w, v)| w * v).sum();
-        }
-        for (r, row) in self.tail.iter().enumerate() {
-            y[n - half + r] = row.iter().zip(&x[n - window..]).map(|(w, v)| w * v).sum();
-        }
+        let edges = |outputs: &mut [f64], columns: &[f64], samples: &[f64]| {
+            for (j, (column, v)) in columns.chunks_exact(half.max(1)).zip(samples).enumerate() {
+                for (out, w) in outputs.iter_mut().zip(column) {
+                    *out = if j == 0 { w * v } else { *out + w * v };
+                }
+            }
+        };
+        let (head, rest) = y.split_at_mut(half);
+        edges(head, &self.head, &x[..window]);
+        edges(&mut rest[n - 2 * half..], &self.tail, &x[n - window..]);
     }
 }
 
@@ -256,11 +299,9 @@ pub fn round8(x: f64) -> f64 {
 pub fn round_ties_even(x: f64) -> f64 {
     const TWO_POW_52: f64 = 4_503_599_627_370_496.0;
     let magnitude = x.abs();
-    if magnitude < TWO_POW_52 {
-        ((magnitude + TWO_POW_52) - TWO_POW_52).copysign(x)
-    } else {
-        x // integers, infinities and NaN
-    }
+    let rounded = ((magnitude + TWO_POW_52) - TWO_POW_52).copysign(x);
+    // A select rather than a branch, so that loops of roundings vectorise.
+    if magnitude < TWO_POW_52 { rounded } else { x } // integers, infinities and NaN
 }
 
 /// The six filtered signals the comfort checks compare against their bounds.

@@ -265,12 +265,14 @@ pub fn evaluate_scores_on(
     let inputs = BatchInputs::new(scene, &config);
     let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
-    let chunks: Vec<Vec<_>> = proposals
+    let order = locality_order(proposals);
+    let chunks: Vec<Vec<_>> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
             chunk
                 .iter()
-                .map(|p| {
+                .map(|&i| {
+                    let p = &proposals[i as usize];
                     let interpolated = proposal_states(&scene.ego, scene.ego_time_us, p);
                     let (simulated, heading_sin_cos) =
                         simulate_with_headings(&scene.ego, &interpolated, &scene.vehicle, &simulator);
@@ -283,10 +285,48 @@ pub fn evaluate_scores_on(
                 .collect()
         })
         .collect();
+    let mut in_order: Vec<Option<crate::scorer::ProposalMetrics>> = vec![None; proposals.len()];
+    for (&i, m) in order.iter().zip(chunks.into_iter().flatten()) {
+        in_order[i as usize] = Some(m);
+    }
     let mut metrics = Vec::with_capacity(proposals.len() + 1);
     metrics.push(reference_metrics);
-    metrics.extend(chunks.into_iter().flatten());
+    metrics.extend(in_order.into_iter().map(|m| m.expect("every proposal is scored once")));
     normalise(metrics, &config, mode)
+}
+
+/// Cell of [`locality_order`]'s grid, metres.
+const LOCALITY_CELL_M: f64 = 1.0;
+
+/// The order in which [`evaluate_scores_on`] visits the proposals: by the Morton code of
+/// their end points on a [`LOCALITY_CELL_M`] grid, so that consecutive proposals (which then
+/// drive nearly the same path) ask the same raster and occupancy cells, still in cache,
+/// instead of each its own (a vocabulary's trajectories come in no spatial order, and the map
+/// lookups were the scorer's cache misses). A proposal's metrics depend on it alone and go
+/// back to its own slot, so the order changes no result; the sort is stable, so it is
+/// deterministic, and a non-finite end point just sorts somewhere.
+fn locality_order(proposals: &[Proposal]) -> Vec<u32> {
+    let key = |p: &Proposal| {
+        let last = p[NUM_POSES - 1];
+        // 2¹⁵ m either way; farther (or non-finite) end points share the border cells.
+        let cell = |v: f64| ((v / LOCALITY_CELL_M).clamp(-32_768.0, 32_767.0) as i32 + 32_768) as u32;
+        morton(cell(last[0]), cell(last[1]))
+    };
+    let mut order: Vec<u32> = (0..proposals.len() as u32).collect();
+    order.sort_by_cached_key(|&i| key(&proposals[i as usize]));
+    order
+}
+
+/// The Morton (Z-order) code of two 16-bit cell coordinates: their bits interleaved.
+fn morton(x: u32, y: u32) -> u32 {
+    let spread = |v: u32| {
+        let mut v = v & 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        (v | (v << 1)) & 0x5555_5555
+    };
+    spread(x) | (spread(y) << 1)
 }
 
 /// How far beyond the proposals' poses the map's rasters reach, metres: the box's farthest
@@ -349,4 +389,35 @@ pub fn to_proposal(ego: &State, states: &[State; NUM_STATES]) -> Proposal {
         let (dx, dy) = (state[crate::state::idx::X] - x0, state[crate::state::idx::Y] - y0);
         [c * dx + s * dy, -s * dx + c * dy, crate::state::normalize_angle(state[crate::state::idx::HEADING] - h0)]
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The visiting order is a permutation of the proposals that brings neighbours together:
+    /// on the Hydra vocabulary (which comes in no spatial order) consecutive end points lie far
+    /// closer in it than in the vocabulary's own order.
+    #[test]
+    fn locality_order_is_a_permutation_of_nearby_neighbours() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
+        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let order = locality_order(&vocab);
+        let mut seen = vec![false; vocab.len()];
+        for &i in &order {
+            assert!(!std::mem::replace(&mut seen[i as usize], true), "proposal {i} visited twice");
+        }
+        assert!(seen.iter().all(|s| *s));
+        let mean_step = |indices: &mut dyn Iterator<Item = usize>| {
+            let ends: Vec<[f64; 3]> = indices.map(|i| vocab[i][NUM_POSES - 1]).collect();
+            let total: f64 = ends.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum();
+            total / (ends.len() - 1) as f64
+        };
+        let (given, ordered) = (mean_step(&mut (0..vocab.len())), mean_step(&mut order.iter().map(|&i| i as usize)));
+        assert!(ordered * 5.0 < given, "mean step between end points {ordered:.2} m ordered, {given:.2} m given");
+        // Non-finite end points are ordered too (the scorer refuses them later, or not).
+        let mut odd = vocab[..3].to_vec();
+        odd[1][NUM_POSES - 1] = [f64::NAN, f64::INFINITY, 0.0];
+        assert_eq!(locality_order(&odd).len(), 3);
+    }
 }

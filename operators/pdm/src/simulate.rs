@@ -67,7 +67,7 @@ pub const NEAR_STANDSTILL_SPEED_SUM: f64 = 100.0;
 
 /// Dot product of two equally long slices with four accumulators (the order of the sum
 /// differs from a plain loop only in rounding).
-#[inline]
+#[inline(always)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (mut s0, mut s1, mut s2, mut s3) = (0.0, 0.0, 0.0, 0.0);
@@ -169,6 +169,7 @@ fn add_jerk_penalty(n: &mut [f64; M * M], jerk_penalty: f64) {
 /// H = J N⁻¹ W U with J the integration; its columns are 40 solves against the factor, once
 /// per configuration. One dense 40 × 40 product per proposal replaces two triangular solves
 /// and the integration (same solution up to rounding, about 1e-13).
+/// Stored column by column (`map[column * M + row]`), as [`velocity_map_times`] reads it.
 fn velocity_map(config: &SimulatorConfig) -> Box<[f64; M * M]> {
     let factor = velocity_factor(config);
     let weight = |j: usize| if j == 0 { TRACKER_DT } else { TRACKER_DT * TRACKER_DT };
@@ -179,11 +180,25 @@ fn velocity_map(config: &SimulatorConfig) -> Box<[f64; M * M]> {
         cholesky_substitute(&factor, &mut x);
         let mut velocity = [0.0; M];
         integrate_profile(x[0], &x[1..], &mut velocity);
-        for (i, v) in velocity.iter().enumerate() {
-            map[i * M + column] = *v;
-        }
+        map[column * M..(column + 1) * M].copy_from_slice(&velocity);
     }
     map
+}
+
+/// `H · along` for the velocity map H stored by column (`map[column * M + row]`): every row's
+/// dot product at once, each summed in [`dot`]'s four interleaved partial sums (same order,
+/// same bits), so that the loop runs across rows and vectorises.
+#[inline]
+fn velocity_map_times(map: &[f64; M * M], along: &[f64; M]) -> [f64; M] {
+    // With M a multiple of four `dot` has no remainder loop to mirror.
+    const _: () = assert!(M.is_multiple_of(4));
+    let mut partial = [[0.0; M]; 4];
+    for (j, (column, a)) in map.chunks_exact(M).zip(along).enumerate() {
+        for (p, h) in partial[j % 4].iter_mut().zip(column) {
+            *p += h * a;
+        }
+    }
+    std::array::from_fn(|i| (partial[0][i] + partial[1][i]) + (partial[2][i] + partial[3][i]))
 }
 
 /// The map for `config`: shared for the default jerk penalty, computed afresh otherwise.
@@ -236,8 +251,7 @@ fn reference_profiles_with(
     // Velocity fit: (Aᵀy)_j = w_j Σ_{i ≥ j} c_i, c_i = cos dx + sin dy, solved and integrated
     // by the shared linear map.
     let along: [f64; M] = std::array::from_fn(|i| cos[i] * dx[i] + sin[i] * dy[i]);
-    let velocity: [f64; M] =
-        with_velocity_map(config, |map| std::array::from_fn(|i| dot(&map[i * M..(i + 1) * M], &along)));
+    let velocity: [f64; M] = with_velocity_map(config, |map| velocity_map_times(map, &along));
 
     // Curvature fit: A = V L W with V = diag(v), L lower-triangular ones, W = diag(dt, dt², …).
     // With z = L W x the ridge problem ‖y − A x‖² + xᵀQx becomes ‖y − V z‖² + zᵀ T z, T =

@@ -17,7 +17,7 @@ use crate::map::MapPolygon;
 /// How far an edge may pass from a cell and still mark it as crossed, in metres.
 const MARGIN_M: f64 = 1e-6;
 
-/// Cells of a raster at most; a larger window gets coarser cells.
+/// Cells of a raster at most; a larger window gets coarser cells (and cell indices fit a u32).
 const MAX_CELLS: usize = 1 << 20;
 
 /// A polygon's relation to one cell.
@@ -50,6 +50,8 @@ pub struct Raster {
     cell_m: f64,
     nx: usize,
     ny: usize,
+    /// (nx, ny) as floats, for the window test.
+    extent: [f64; 2],
     entries: CellLists,
 }
 
@@ -59,10 +61,15 @@ impl Raster {
     pub fn new(polygons: &[MapPolygon], members: &[usize], window: &Aabb, cell_m: f64) -> Self {
         let width = (window.max[0] - window.min[0]).max(0.0);
         let height = (window.max[1] - window.min[1]).max(0.0);
-        let cell_m = cell_m.max((width * height / MAX_CELLS as f64).sqrt() * 1.01).max(1e-3);
+        // A thin window is held to MAX_CELLS cells along its length too.
+        let cell_m = cell_m
+            .max((width * height / MAX_CELLS as f64).sqrt() * 1.01)
+            .max(width.max(height) / MAX_CELLS as f64 * 1.01)
+            .max(1e-3);
         let nx = ((width / cell_m).floor() as usize + 1).max(1);
         let ny = ((height / cell_m).floor() as usize + 1).max(1);
-        let mut raster = Self { origin: window.min, cell_m, nx, ny, entries: CellLists::default() };
+        let extent = [nx as f64, ny as f64];
+        let mut raster = Self { origin: window.min, cell_m, nx, ny, extent, entries: CellLists::default() };
         let mut cell_entries: Vec<(u32, u32)> = Vec::new();
         let mut crossed: Vec<bool> = Vec::new();
         for &member in members {
@@ -141,10 +148,12 @@ impl Raster {
     pub fn at(&self, p: Point) -> Option<&[u32]> {
         let fx = (p[0] - self.origin[0]) / self.cell_m;
         let fy = (p[1] - self.origin[1]) / self.cell_m;
-        if !(fx >= 0.0 && fy >= 0.0 && fx < self.nx as f64 && fy < self.ny as f64) {
+        if !(fx >= 0.0 && fy >= 0.0 && fx < self.extent[0] && fy < self.extent[1]) {
             return None;
         }
-        Some(self.entries.get(fy as usize * self.nx + fx as usize))
+        // In range, so below 2³²: a u32 conversion is exact (and, unlike usize's, one
+        // instruction on x86-64).
+        Some(self.entries.get(fy as u32 as usize * self.nx + fx as u32 as usize))
     }
 }
 
