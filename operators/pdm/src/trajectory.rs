@@ -70,14 +70,27 @@ pub fn sample_41(trajectory: &[TimedState], t0_us: i64) -> [State; NUM_STATES] {
     out
 }
 
-/// [`sample_41`] for any number of 0.1 s steps (one per slot of `out`).
+/// [`sample_41`] for any number of 0.1 s steps (one per slot of `out`). The trajectory's
+/// times increase, as nuPlan's interpolated trajectory requires.
 pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
-    let (start, end) = (trajectory[0].time_us, trajectory[trajectory.len() - 1].time_us);
+    let last = trajectory.len() - 1;
+    if last == 0 {
+        // A single state: every sample is that state.
+        out.fill(trajectory[0].state);
+        return;
+    }
+    let (start, end) = (trajectory[0].time_us, trajectory[last].time_us);
     let t0_s = t0_us as f64 * 1e-6;
+    // The knot after each sample time: the first state at or after it, at least the second
+    // and at most the last (a search over the times). The sample times never decrease, so the
+    // walk resumes where the previous sample's ended.
+    let mut hi = 1;
     for (k, slot) in out.iter_mut().enumerate() {
         let t_s = k as f64 * 0.1 + t0_s;
         let t_us = ((t_s * 1e6) as i64).clamp(start, end);
-        let hi = trajectory.partition_point(|s| s.time_us < t_us).clamp(1, trajectory.len() - 1);
+        while hi < last && trajectory[hi].time_us < t_us {
+            hi += 1;
+        }
         *slot = interpolate(&trajectory[hi - 1], &trajectory[hi], t_us);
     }
 }
