@@ -203,45 +203,39 @@ impl SavgolPlan {
                     *c += w * v;
                 }
             }
-            let mut columns = basis.chunks_exact(n).zip(&coefficients).take(*rank);
-            if let Some((column, c)) = columns.next() {
-                for (out, w) in y.iter_mut().zip(column) {
-                    *out = w * c;
-                }
-            }
-            for (column, c) in columns {
-                for (out, w) in y.iter_mut().zip(column) {
-                    *out += w * c;
-                }
-            }
+            sum_of_scaled_columns(y, basis.chunks_exact(n).zip(coefficients).take(*rank));
             return;
         }
         let (window, half) = (self.window, self.half);
         // Interior: output i sums weights[j] · x[i − start + j] over j.
         let interior = &mut y[half..n - half];
-        let first = half - self.start;
-        for (j, w) in self.weights.iter().enumerate() {
-            let samples = &x[first + j..first + j + interior.len()];
-            if j == 0 {
-                for (out, v) in interior.iter_mut().zip(samples) {
-                    *out = w * v;
-                }
-            } else {
-                for (out, v) in interior.iter_mut().zip(samples) {
-                    *out += w * v;
-                }
-            }
-        }
-        let edges = |outputs: &mut [f64], columns: &[f64], samples: &[f64]| {
-            for (j, (column, v)) in columns.chunks_exact(half.max(1)).zip(samples).enumerate() {
-                for (out, w) in outputs.iter_mut().zip(column) {
-                    *out = if j == 0 { w * v } else { *out + w * v };
-                }
-            }
-        };
+        let (first, len) = (half - self.start, interior.len());
+        sum_of_scaled_columns(
+            interior,
+            self.weights.iter().enumerate().map(|(j, w)| (&x[first + j..first + j + len], *w)),
+        );
         let (head, rest) = y.split_at_mut(half);
-        edges(head, &self.head, &x[..window]);
-        edges(&mut rest[n - 2 * half..], &self.tail, &x[n - window..]);
+        let edge_columns = half.max(1);
+        sum_of_scaled_columns(head, self.head.chunks_exact(edge_columns).zip(x[..window].iter().copied()));
+        let tail_samples = x[n - window..].iter().copied();
+        sum_of_scaled_columns(&mut rest[n - 2 * half..], self.tail.chunks_exact(edge_columns).zip(tail_samples));
+    }
+}
+
+/// `outputs[r] = Σ_j scale_j · column_j[r]`, the terms added in j order, as a dot product of
+/// row r sums them (so the same bits), but one column at a time across all outputs, a loop the
+/// compiler vectorises.
+#[inline]
+fn sum_of_scaled_columns<'a>(outputs: &mut [f64], terms: impl IntoIterator<Item = (&'a [f64], f64)>) {
+    let mut terms = terms.into_iter();
+    let Some((column, scale)) = terms.next() else { return };
+    for (out, w) in outputs.iter_mut().zip(column) {
+        *out = w * scale;
+    }
+    for (column, scale) in terms {
+        for (out, w) in outputs.iter_mut().zip(column) {
+            *out += w * scale;
+        }
     }
 }
 

@@ -80,20 +80,9 @@ impl Scene {
         DrivableMap::new(self.map_polygons.clone(), &self.route_lane_ids)
     }
 
-    /// The map indexed for scoring `[reference, proposals…]`: with its rasters over the area
+    /// The map indexed for scoring `[reference…, proposals…]`: with its rasters over the area
     /// the batch reaches when the batch is large enough for them to pay off.
-    pub fn drivable_map_for(&self, reference: &[State; NUM_STATES], proposals: &[Proposal]) -> DrivableMap {
-        self.drivable_map_over(reference, proposals)
-    }
-
-    /// The map indexed for PDM-Closed and then `[PDM-Closed, proposals…]`, built before
-    /// PDM-Closed has planned: its rasters cover the ego and the proposals (PDM-Closed's states
-    /// beyond them are asked of the polygons, with the same answers).
-    pub fn drivable_map_for_proposals(&self, proposals: &[Proposal]) -> DrivableMap {
-        self.drivable_map_over(&[], proposals)
-    }
-
-    fn drivable_map_over(&self, reference: &[State], proposals: &[Proposal]) -> DrivableMap {
+    pub fn drivable_map_for(&self, reference: &[State], proposals: &[Proposal]) -> DrivableMap {
         let mut map = self.drivable_map();
         if proposals.len() + 1 >= RASTER_FROM_PROPOSALS
             && let Some(window) = reach(self, reference, proposals)
@@ -101,6 +90,13 @@ impl Scene {
             map.index_window(&window, crate::map::raster_cell_m(proposals.len() + 1));
         }
         map
+    }
+
+    /// The map indexed for PDM-Closed and then `[PDM-Closed, proposals…]`, built before
+    /// PDM-Closed has planned: its rasters cover the ego and the proposals (PDM-Closed's states
+    /// beyond them are asked of the polygons, with the same answers).
+    pub fn drivable_map_for_proposals(&self, proposals: &[Proposal]) -> DrivableMap {
+        self.drivable_map_for(&[], proposals)
     }
 
     /// The observation of NAVSIM's non-reactive evaluation.

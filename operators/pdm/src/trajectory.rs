@@ -128,3 +128,22 @@ pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[
     }
     sample_41(&trajectory[..relative_poses.len() + 1], initial_time_us)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A proposal without poses is the initial state held (steering rate and angular terms
+    /// zeroed, as every interpolated state has them), not a panic.
+    #[test]
+    fn a_one_state_trajectory_samples_as_that_state() {
+        let mut ego = [0.5; STATE_SIZE];
+        ego[idx::HEADING] = 0.3;
+        let states = proposal_states(&ego, 7_000_000, &[]);
+        let mut held = ego;
+        held[idx::STEERING_RATE] = 0.0;
+        held[idx::ANGULAR_VELOCITY] = 0.0;
+        held[idx::ANGULAR_ACCELERATION] = 0.0;
+        assert!(states.iter().all(|s| *s == held));
+    }
+}
