@@ -35,6 +35,16 @@ impl Aabb {
         p[0] >= self.min[0] && p[0] <= self.max[0] && p[1] >= self.min[1] && p[1] <= self.max[1]
     }
 
+    /// The box holding every box of `boxes` (each coordinate an exact min or max of theirs).
+    pub fn union_of(boxes: &[Aabb]) -> Self {
+        let mut union = Self { min: [f64::INFINITY; 2], max: [f64::NEG_INFINITY; 2] };
+        for b in boxes {
+            union.min = [union.min[0].min(b.min[0]), union.min[1].min(b.min[1])];
+            union.max = [union.max[0].max(b.max[0]), union.max[1].max(b.max[1])];
+        }
+        union
+    }
+
     pub fn expanded(&self, by: f64) -> Self {
         Self { min: [self.min[0] - by, self.min[1] - by], max: [self.max[0] + by, self.max[1] + by] }
     }
@@ -42,13 +52,19 @@ impl Aabb {
 
 /// ⌊v⌋ clamped to `0..=last`, for grid cell indices (NaN gives 0). A cast truncates toward
 /// zero, which is ⌊v⌋ for v ≥ 0, and needs no call to libm's `floor` in the hot loops. The
-/// clamp comes first and the cast is to `u32`: x86-64 converts f64 to a signed 64-bit integer
-/// in one instruction, to `usize` only through a branchy sequence (a scene's scorer asks this
-/// about a thousand times per proposal). Grids have far fewer than 2³² cells a side.
+/// clamp comes first, so the conversion needs none of the range fix-ups of a saturating `as`
+/// (a scene's scorer asks this about a thousand times per proposal; the fix-ups were two
+/// thirds of its instructions). Grids have far fewer than 2³² cells a side.
 #[inline]
 pub fn clamped_cell(v: f64, last: usize) -> usize {
     debug_assert!(last <= u32::MAX as usize);
-    if v > 0.0 { v.min(last as u32 as f64) as u32 as usize } else { 0 }
+    if v > 0.0 {
+        // SAFETY: v > 0 is not NaN, and min keeps it in (0, last] with last < 2³², so its
+        // truncation is a u32.
+        unsafe { v.min(last as u32 as f64).to_int_unchecked::<u32>() as usize }
+    } else {
+        0
+    }
 }
 
 #[inline]
@@ -298,6 +314,9 @@ pub fn centroid(ring: &[Point]) -> Point {
 /// Segments per chunk of a polyline's pruning index.
 const CHUNK: usize = 16;
 
+/// Chunks per group of a polyline's pruning index.
+const GROUP: usize = 16;
+
 /// A polyline with arc lengths: shapely's `project` (line_locate_point) and NAVSIM's
 /// `PDMPath.interpolate`.
 #[derive(Debug, Clone, PartialEq)]
@@ -308,6 +327,9 @@ pub struct Polyline {
     /// Bounding box of every run of [`CHUNK`] segments, to skip runs that cannot hold the
     /// nearest segment.
     chunks: Vec<Aabb>,
+    /// Bounding box of every [`GROUP`] runs: a long line (a route's centerline has hundreds
+    /// of runs) skips most of its runs a group at a time.
+    groups: Vec<Aabb>,
     /// Segment lengths as GEOS sums them.
     segment_lengths: Vec<f64>,
     /// Arc length at each segment start, summed as GEOS does while walking the line.
@@ -341,8 +363,9 @@ impl Polyline {
         let chunks = (0..segment_lengths.len())
             .step_by(CHUNK)
             .map(|start| Aabb::of(&points[start..(start + CHUNK + 1).min(points.len())]))
-            .collect();
-        Self { points, progress, chunks, segment_lengths, segment_starts }
+            .collect::<Vec<Aabb>>();
+        let groups = chunks.chunks(GROUP).map(Aabb::union_of).collect();
+        Self { points, progress, chunks, groups, segment_lengths, segment_starts }
     }
 
     pub fn length(&self) -> f64 {
@@ -369,19 +392,26 @@ impl Polyline {
     }
 
     /// Arc length of the point of the line nearest to `p` (first nearest segment wins, as GEOS
-    /// walks the line). Runs of segments whose bounding box lies farther than the best distance
-    /// so far are skipped; they cannot hold a nearer or equally near segment.
+    /// walks the line).
+    ///
+    /// A run of segments near `p` is searched first, so that the best distance is small from
+    /// the start: the nearest run (by bounding box) of the nearest group. Then every other run
+    /// whose box is not farther than the best so far, in line order, groups farther than the
+    /// best skipped whole (a group's box holds its runs', so it is never farther than they
+    /// are). A run farther than the best cannot hold a nearer or equally near segment; an
+    /// earlier segment as near as the best wins the tie, as it would in GEOS's single walk.
     pub fn project(&self, p: Point) -> f64 {
         if self.points.len() < 2 {
             return 0.0;
         }
-        let mut best = (f64::INFINITY, 0.0);
-        for (c, aabb) in self.chunks.iter().enumerate() {
+        let box_distance = |aabb: &Aabb| {
             let dx = (aabb.min[0] - p[0]).max(p[0] - aabb.max[0]).max(0.0);
             let dy = (aabb.min[1] - p[1]).max(p[1] - aabb.max[1]).max(0.0);
-            if (dx * dx + dy * dy).sqrt() > best.0 {
-                continue;
-            }
+            (dx * dx + dy * dy).sqrt()
+        };
+        // (distance, segment, arc length) of the best segment so far.
+        let mut best = (f64::INFINITY, usize::MAX, 0.0);
+        let search_run = |c: usize, best: &mut (f64, usize, f64)| {
             let first = c * CHUNK;
             for i in first..(first + CHUNK).min(self.segment_lengths.len()) {
                 let (a, b) = (self.points[i], self.points[i + 1]);
@@ -391,12 +421,29 @@ impl Polyline {
                     if len2 > 0.0 { (((p[0] - a[0]) * sx + (p[1] - a[1]) * sy) / len2).clamp(0.0, 1.0) } else { 0.0 };
                 let (qx, qy) = (a[0] + t * sx, a[1] + t * sy);
                 let d = ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt();
-                if d < best.0 {
-                    best = (d, self.segment_starts[i] + t * self.segment_lengths[i]);
+                if d < best.0 || (d == best.0 && i < best.1) {
+                    *best = (d, i, self.segment_starts[i] + t * self.segment_lengths[i]);
+                }
+            }
+        };
+        let nearest = |boxes: &[Aabb]| {
+            (0..boxes.len()).min_by(|&a, &b| box_distance(&boxes[a]).total_cmp(&box_distance(&boxes[b]))).unwrap_or(0)
+        };
+        let group_runs = |g: usize| g * GROUP..((g + 1) * GROUP).min(self.chunks.len());
+        let nearest_group = group_runs(nearest(&self.groups));
+        let nearest_run = nearest_group.start + nearest(&self.chunks[nearest_group]);
+        search_run(nearest_run, &mut best);
+        for (g, group) in self.groups.iter().enumerate() {
+            if box_distance(group) > best.0 {
+                continue;
+            }
+            for c in group_runs(g) {
+                if c != nearest_run && !(box_distance(&self.chunks[c]) > best.0) {
+                    search_run(c, &mut best);
                 }
             }
         }
-        best.1
+        best.2
     }
 }
 
@@ -439,5 +486,49 @@ mod tests {
         assert_eq!(line.project([5.0, 3.0]), 5.0);
         assert_eq!(line.project([12.0, 4.0]), 14.0);
         assert_eq!(line.project([-3.0, 0.0]), 0.0);
+    }
+
+    /// GEOS's walk: every segment in order, the first of the nearest wins.
+    fn project_by_walking(line: &Polyline, p: Point) -> f64 {
+        let mut best = (f64::INFINITY, 0.0);
+        for i in 0..line.segment_lengths.len() {
+            let (a, b) = (line.points[i], line.points[i + 1]);
+            let (sx, sy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = sx * sx + sy * sy;
+            let t = if len2 > 0.0 { (((p[0] - a[0]) * sx + (p[1] - a[1]) * sy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            let (qx, qy) = (a[0] + t * sx, a[1] + t * sy);
+            let d = ((p[0] - qx).powi(2) + (p[1] - qy).powi(2)).sqrt();
+            if d < best.0 {
+                best = (d, line.segment_starts[i] + t * line.segment_lengths[i]);
+            }
+        }
+        best.1
+    }
+
+    proptest::proptest! {
+        /// The pruned search answers as the walk does, ties included: a line that comes back
+        /// over itself (equally near segments in different runs and groups), on its vertices
+        /// and far off.
+        #[test]
+        fn projection_matches_the_walk(
+            steps in proptest::collection::vec((-3.0..3.0f64, -3.0..3.0f64), 1..400),
+            retrace in proptest::bool::ANY,
+            probes in proptest::collection::vec((-60.0..60.0f64, -60.0..60.0f64), 1..40),
+        ) {
+            let mut points = vec![[0.0, 0.0]];
+            for (dx, dy) in &steps {
+                let last = *points.last().unwrap();
+                points.push([last[0] + dx.round(), last[1] + dy.round()]);
+            }
+            if retrace {
+                let back: Vec<Point> = points.iter().rev().skip(1).copied().collect();
+                points.extend(back);
+            }
+            let line = Polyline::new(points.clone());
+            for p in probes.iter().map(|&(x, y)| [x, y]).chain(points.iter().copied()).chain([[f64::NAN, 0.0]]) {
+                let (fast, walked) = (line.project(p), project_by_walking(&line, p));
+                proptest::prop_assert!(fast.to_bits() == walked.to_bits(), "{:?}: {} vs {}", p, fast, walked);
+            }
+        }
     }
 }

@@ -5,9 +5,11 @@
 //! polygon test at all), coarse grids of candidate polygons elsewhere, and the polygons' own
 //! point-in-polygon tests.
 
+mod answers;
 pub mod raster;
 
 use crate::geometry::{Aabb, Point, point_strictly_inside};
+use answers::{CellAnswer, CellAnswers};
 use raster::{Entry, Raster};
 
 /// nuPlan semantic map layers that take part in scoring.
@@ -198,10 +200,17 @@ pub struct DrivableMap {
     /// Per polygon, the layers the scorer asks about that it belongs to ([`layer_bits`]).
     layers: Vec<u8>,
     /// One fine raster of every polygon of those layers over the window of
-    /// [`DrivableMap::index_window`], when one was set. One raster rather than one per layer:
-    /// an ego corner asks about lanes and the drivable area, and one cell's list answers both
-    /// (the lookups were the scorer's cache misses).
-    raster: Option<Box<Raster>>,
+    /// [`DrivableMap::index_window`], when one was set, with its cells' settled answers. One
+    /// raster rather than one per layer: an ego corner asks about lanes and the drivable area,
+    /// and one cell answers both (the lookups were the scorer's cache misses).
+    window: Option<Box<WindowIndex>>,
+}
+
+/// The raster of a window and what each of its cells answers without a polygon test.
+#[derive(Debug, Clone, PartialEq)]
+struct WindowIndex {
+    raster: Raster,
+    answers: CellAnswers,
 }
 
 /// The layers of [`DrivableMap`]'s queries, as bits of its per-polygon `layers`.
@@ -272,7 +281,7 @@ impl DrivableMap {
             use_grid,
             all_lanes,
             layers,
-            raster: None,
+            window: None,
         }
     }
 
@@ -281,13 +290,23 @@ impl DrivableMap {
     /// same with or without it; points outside the window are asked of the polygons.
     pub fn index_window(&mut self, window: &Aabb, cell_m: f64) {
         let members: Vec<usize> = (0..self.polygons.len()).filter(|&i| self.layers[i] != 0).collect();
-        self.raster = Some(Box::new(Raster::new(&self.polygons, &members, window, cell_m)));
+        let raster = Raster::new(&self.polygons, &members, window, cell_m);
+        let answers = CellAnswers::new(&raster, &self.layers);
+        self.window = Some(Box::new(WindowIndex { raster, answers }));
     }
 
     /// The raster cell's entries for `p`, when `p` is inside the window.
     #[inline]
     fn cell(&self, p: Point) -> Option<&[u32]> {
-        self.raster.as_ref().and_then(|r| r.at(p))
+        self.window.as_ref().and_then(|w| w.raster.at(p))
+    }
+
+    /// The raster cell holding `p` and its settled answer, when `p` is inside the window.
+    #[inline]
+    fn answer(&self, p: Point) -> Option<(&WindowIndex, usize, CellAnswer)> {
+        let window = self.window.as_deref()?;
+        let cell = window.raster.cell_of(p)?;
+        Some((window, cell, window.answers.get(cell)))
     }
 
     /// Whether a polygon of `layer` among a raster cell's entries holds `p`: an `Inside` entry
@@ -305,10 +324,15 @@ impl DrivableMap {
     /// [`DrivableMap::in_drivable_area`]'s answer.
     #[inline]
     pub fn lanes_and_drivable_at(&self, p: Point, mut on_lane: impl FnMut(u32)) -> bool {
-        let Some(entries) = self.cell(p) else {
+        let Some((window, cell, answer)) = self.answer(p) else {
             self.for_each_lane_containing(p, on_lane);
             return self.in_drivable_area(p);
         };
+        if answer.corner_known() {
+            window.answers.for_each_lane(answer, on_lane);
+            return answer.drivable();
+        }
+        let entries = window.raster.entries(cell);
         let mut drivable = false;
         for &e in entries {
             let (i, inside) = match Entry::unpack(e) {
@@ -372,8 +396,10 @@ impl DrivableMap {
 
     #[inline]
     pub fn in_route_lane(&self, p: Point) -> bool {
-        match self.cell(p) {
-            Some(entries) => self.raster_contains(entries, layer_bits::ROUTE_LANE, p),
+        match self.answer(p) {
+            Some((window, cell, answer)) => answer
+                .route_lane()
+                .unwrap_or_else(|| self.raster_contains(window.raster.entries(cell), layer_bits::ROUTE_LANE, p)),
             None => self.any_contains(&self.route_grid, &self.route_lanes, p),
         }
     }
@@ -388,8 +414,10 @@ impl DrivableMap {
 
     #[inline]
     pub fn in_intersection(&self, p: Point) -> bool {
-        match self.cell(p) {
-            Some(entries) => self.raster_contains(entries, layer_bits::INTERSECTION, p),
+        match self.answer(p) {
+            Some((window, cell, answer)) => answer
+                .intersection()
+                .unwrap_or_else(|| self.raster_contains(window.raster.entries(cell), layer_bits::INTERSECTION, p)),
             None => self.any_contains(&self.intersection_grid, &self.intersections, p),
         }
     }

@@ -48,6 +48,8 @@ impl Entry {
 pub struct Raster {
     origin: Point,
     cell_m: f64,
+    /// 1 / cell_m, for the lookups.
+    cells_per_m: f64,
     nx: usize,
     ny: usize,
     /// (nx, ny) as floats, for the window test.
@@ -69,7 +71,8 @@ impl Raster {
         let nx = ((width / cell_m).floor() as usize + 1).max(1);
         let ny = ((height / cell_m).floor() as usize + 1).max(1);
         let extent = [nx as f64, ny as f64];
-        let mut raster = Self { origin: window.min, cell_m, nx, ny, extent, entries: CellLists::default() };
+        let mut raster =
+            Self { origin: window.min, cell_m, cells_per_m: 1.0 / cell_m, nx, ny, extent, entries: CellLists::default() };
         let mut cell_entries: Vec<(u32, u32)> = Vec::new();
         let mut crossed: Vec<bool> = Vec::new();
         for &member in members {
@@ -142,18 +145,41 @@ impl Raster {
         }
     }
 
-    /// The entries of the cell holding `p`, or `None` when `p` is outside the window (or not
-    /// finite): the caller then asks the polygons.
+    /// The cell holding `p`, or `None` when `p` is outside the window (or not finite): the
+    /// caller then asks the polygons.
+    ///
+    /// The cell is found by a multiplication with the inverse cell size rather than a
+    /// division: a point on a cell border may then land in the cell on either side of it, and
+    /// both answer alike, as no polygon edge passes within [`MARGIN_M`] of a cell whose
+    /// entries say it needs no test.
     #[inline]
-    pub fn at(&self, p: Point) -> Option<&[u32]> {
-        let fx = (p[0] - self.origin[0]) / self.cell_m;
-        let fy = (p[1] - self.origin[1]) / self.cell_m;
+    pub fn cell_of(&self, p: Point) -> Option<usize> {
+        let fx = (p[0] - self.origin[0]) * self.cells_per_m;
+        let fy = (p[1] - self.origin[1]) * self.cells_per_m;
         if !(fx >= 0.0 && fy >= 0.0 && fx < self.extent[0] && fy < self.extent[1]) {
             return None;
         }
-        // In range, so below 2³²: a u32 conversion is exact (and, unlike usize's, one
-        // instruction on x86-64).
-        Some(self.entries.get(fy as u32 as usize * self.nx + fx as u32 as usize))
+        // SAFETY: both are in [0, extent) (so not NaN), and the extents are cell counts
+        // below 2³²: their truncations are u32s.
+        let (column, row) = unsafe { (fx.to_int_unchecked::<u32>() as usize, fy.to_int_unchecked::<u32>() as usize) };
+        Some(row * self.nx + column)
+    }
+
+    /// The entries of the cell holding `p` ([`Raster::cell_of`]).
+    #[inline]
+    pub fn at(&self, p: Point) -> Option<&[u32]> {
+        self.cell_of(p).map(|cell| self.entries(cell))
+    }
+
+    /// The entries of one cell (packed [`Entry`]s in increasing polygon order).
+    #[inline]
+    pub fn entries(&self, cell: usize) -> &[u32] {
+        self.entries.get(cell)
+    }
+
+    /// Cells of the raster, numbered row by row from the window's lower-left corner.
+    pub fn cell_count(&self) -> usize {
+        self.nx * self.ny
     }
 }
 

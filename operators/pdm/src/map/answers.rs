@@ -1,0 +1,172 @@
+//! Per-cell answers of a map raster: what a point anywhere in a cell gets from the scorer's map
+//! queries, settled once when the raster is built, for the cells where no polygon test is needed.
+//!
+//! A raster cell lists the polygons that matter there ([`Entry`]). An ego corner asks which
+//! lanes hold it and whether the drivable area does; when no lane's boundary crosses the cell and
+//! the drivable answer does not hang on a boundary either, the answer is the same for every point
+//! of the cell and fits one word: flags, the number of lanes (none, one, several) and the lane or
+//! the set of lanes. Four cells in five are like that on real maps (82 % of the ego corners of
+//! the Argoverse 2 bench scene at k = 8192, 80 % on the demo run), and such a corner then reads
+//! one word instead of unpacking every entry and looking up its layers. The route-lane and
+//! intersection questions get the same treatment, each with its own "known" flag.
+//!
+//! Where a boundary does matter the word says "not known" and the caller reads the cell's
+//! entries as before; so every answer is the entries' answer (`tests/indexes.rs` checks them
+//! against the polygons).
+
+use super::layer_bits;
+use super::raster::{Entry, Raster};
+
+/// One cell's answers, packed: [`flags`] in the low byte, then the lane or set index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct CellAnswer(u32);
+
+mod flags {
+    /// The lanes holding a point and whether the drivable area holds it are the same for
+    /// every point of the cell.
+    pub const CORNER_KNOWN: u32 = 1;
+    pub const DRIVABLE: u32 = 1 << 1;
+    pub const ROUTE_KNOWN: u32 = 1 << 2;
+    pub const ROUTE: u32 = 1 << 3;
+    pub const INTERSECTION_KNOWN: u32 = 1 << 4;
+    pub const INTERSECTION: u32 = 1 << 5;
+    /// Two bits: how many lanes hold the cell (0, 1, or 2 for several).
+    pub const LANE_COUNT_SHIFT: u32 = 6;
+    pub const ONE_LANE: u32 = 1 << LANE_COUNT_SHIFT;
+    pub const SEVERAL_LANES: u32 = 2 << LANE_COUNT_SHIFT;
+    /// The lane (one lane) or the index of the lane set (several) above the flags.
+    pub const PAYLOAD_SHIFT: u32 = 8;
+    pub const PAYLOAD_LIMIT: usize = 1 << (32 - PAYLOAD_SHIFT);
+}
+
+impl CellAnswer {
+    /// Whether [`CellAnswers::for_each_lane`] and [`CellAnswer::drivable`] answer an ego corner
+    /// in this cell.
+    #[inline]
+    pub fn corner_known(self) -> bool {
+        self.0 & flags::CORNER_KNOWN != 0
+    }
+
+    /// Whether the drivable area holds the cell (meaningful when the corner is known).
+    #[inline]
+    pub fn drivable(self) -> bool {
+        self.0 & flags::DRIVABLE != 0
+    }
+
+    /// Whether a route lane holds the cell, when that is the same for all its points.
+    #[inline]
+    pub fn route_lane(self) -> Option<bool> {
+        (self.0 & flags::ROUTE_KNOWN != 0).then_some(self.0 & flags::ROUTE != 0)
+    }
+
+    /// Whether an intersection holds the cell, when that is the same for all its points.
+    #[inline]
+    pub fn intersection(self) -> Option<bool> {
+        (self.0 & flags::INTERSECTION_KNOWN != 0).then_some(self.0 & flags::INTERSECTION != 0)
+    }
+}
+
+/// The answers of every cell of one raster, and the lane sets of cells several lanes hold.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct CellAnswers {
+    cells: Vec<CellAnswer>,
+    /// Set `s` holds `set_lanes[set_offsets[s]..set_offsets[s + 1]]`, in increasing order.
+    set_offsets: Vec<u32>,
+    set_lanes: Vec<u32>,
+}
+
+impl CellAnswers {
+    /// Settles each cell of `raster` from its entries, `layers` giving each polygon's
+    /// [`layer_bits`].
+    pub fn new(raster: &Raster, layers: &[u8]) -> Self {
+        let mut answers = Self { cells: Vec::with_capacity(raster.cell_count()), set_offsets: vec![0], set_lanes: Vec::new() };
+        let mut lanes: Vec<u32> = Vec::new();
+        for cell in 0..raster.cell_count() {
+            let answer = answers.settle(raster.entries(cell), layers, &mut lanes);
+            answers.cells.push(answer);
+        }
+        answers
+    }
+
+    /// One cell's answer; `lanes` is scratch space.
+    fn settle(&mut self, entries: &[u32], layers: &[u8], lanes: &mut Vec<u32>) -> CellAnswer {
+        lanes.clear();
+        let (mut inside, mut boundary) = (0u8, 0u8);
+        for &e in entries {
+            match Entry::unpack(e) {
+                Entry::Inside(i) => {
+                    let bits = layers[i as usize];
+                    inside |= bits;
+                    if bits & layer_bits::LANE != 0 {
+                        lanes.push(i);
+                    }
+                }
+                Entry::Boundary(i) => boundary |= layers[i as usize],
+            }
+        }
+        // A layer's answer is known when an Inside entry says yes, or when no boundary of it
+        // can say yes.
+        let known = |bit: u8| inside & bit != 0 || boundary & bit == 0;
+        let mut word = 0;
+        if known(layer_bits::ROUTE_LANE) {
+            word |= flags::ROUTE_KNOWN | if inside & layer_bits::ROUTE_LANE != 0 { flags::ROUTE } else { 0 };
+        }
+        if known(layer_bits::INTERSECTION) {
+            word |= flags::INTERSECTION_KNOWN
+                | if inside & layer_bits::INTERSECTION != 0 { flags::INTERSECTION } else { 0 };
+        }
+        if inside & layer_bits::DRIVABLE != 0 {
+            word |= flags::DRIVABLE;
+        }
+        // Every lane holding a point must be named, so no lane boundary may cross the cell.
+        if boundary & layer_bits::LANE == 0 && known(layer_bits::DRIVABLE) {
+            let payload = match lanes.len() {
+                0 => Some(0),
+                1 => ((lanes[0] as usize) < flags::PAYLOAD_LIMIT)
+                    .then(|| flags::ONE_LANE | lanes[0] << flags::PAYLOAD_SHIFT),
+                _ => self.set_of(lanes).map(|set| flags::SEVERAL_LANES | (set as u32) << flags::PAYLOAD_SHIFT),
+            };
+            if let Some(payload) = payload {
+                word |= flags::CORNER_KNOWN | payload;
+            }
+        }
+        CellAnswer(word)
+    }
+
+    /// The index of a lane set: the last one when it is the same (neighbouring cells mostly
+    /// share their lanes), else a new one; `None` past what the payload holds.
+    fn set_of(&mut self, lanes: &[u32]) -> Option<usize> {
+        let sets = self.set_offsets.len() - 1;
+        if sets > 0 && self.set(sets - 1) == lanes {
+            return Some(sets - 1);
+        }
+        if sets >= flags::PAYLOAD_LIMIT {
+            return None;
+        }
+        self.set_lanes.extend_from_slice(lanes);
+        self.set_offsets.push(self.set_lanes.len() as u32);
+        Some(sets)
+    }
+
+    fn set(&self, set: usize) -> &[u32] {
+        &self.set_lanes[self.set_offsets[set] as usize..self.set_offsets[set + 1] as usize]
+    }
+
+    #[inline]
+    pub fn get(&self, cell: usize) -> CellAnswer {
+        self.cells[cell]
+    }
+
+    /// Calls `f` with each lane holding a cell whose corner answer is known, in increasing
+    /// order (as the cell's entries list them).
+    #[inline]
+    pub fn for_each_lane(&self, answer: CellAnswer, mut f: impl FnMut(u32)) {
+        debug_assert!(answer.corner_known());
+        let payload = answer.0 >> flags::PAYLOAD_SHIFT;
+        match answer.0 & (3 << flags::LANE_COUNT_SHIFT) {
+            flags::ONE_LANE => f(payload),
+            flags::SEVERAL_LANES => self.set(payload as usize).iter().for_each(|&l| f(l)),
+            _ => {}
+        }
+    }
+}
