@@ -164,7 +164,9 @@ impl BoxGrid {
         // v − v is 0 for a finite v and NaN otherwise, so the sum is 0 just when all four are
         // finite: one test without branches where `is_finite` four times was a quarter of a
         // query's cost.
-        let finite = (aabb.min[0] - aabb.min[0]) + (aabb.min[1] - aabb.min[1]) + (aabb.max[0] - aabb.max[0])
+        let finite = (aabb.min[0] - aabb.min[0])
+            + (aabb.min[1] - aabb.min[1])
+            + (aabb.max[0] - aabb.max[0])
             + (aabb.max[1] - aabb.max[1])
             == 0.0;
         if self.nx == 0 || !finite {

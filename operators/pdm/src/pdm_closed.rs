@@ -506,7 +506,7 @@ pub fn plan_on(scene: &Scene, config: &PdmClosedConfig, map: &DrivableMap) -> Pd
     let timed: Vec<TimedState> = unroll.states[selected]
         .iter()
         .enumerate()
-        .map(|(k, s)| TimedState { time_us: scene.ego_time_us + k as i64 * 100_000, state: *s })
+        .map(|(k, s)| TimedState { time_us: scene.ego_time_us + k as i64 * 100_000, value: *s })
         .collect();
     let states_41 = sample_41(&timed, scene.ego_time_us);
     // NAVSIM reads the planner's trajectory back at int((k · 0.1 + t0) · 1e6) µs: off the
@@ -563,7 +563,7 @@ fn plan_without_scoring(scene: &Scene, config: &PdmClosedConfig) -> [State; NUM_
     let timed: Vec<TimedState> = unroll.states[0]
         .iter()
         .enumerate()
-        .map(|(k, s)| TimedState { time_us: scene.ego_time_us + k as i64 * 100_000, state: *s })
+        .map(|(k, s)| TimedState { time_us: scene.ego_time_us + k as i64 * 100_000, value: *s })
         .collect();
     sample_41(&timed, scene.ego_time_us)
 }

@@ -7,9 +7,9 @@ use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
-use crate::simulate::{SimulatorConfig, simulate, simulate_with_headings};
+use crate::simulate::{SimulatorConfig, simulate, simulate_poses_with_headings};
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
-use crate::trajectory::proposal_states;
+use crate::trajectory::{proposal_poses, proposal_states};
 use crate::{PdmError, invalid};
 
 /// A proposal: 40 poses (x, y, heading) in the initial rear-axle frame at 0.1 … 4.0 s.
@@ -269,9 +269,9 @@ pub fn evaluate_scores_on(
                 .iter()
                 .map(|&i| {
                     let p = &proposals[i as usize];
-                    let interpolated = proposal_states(&scene.ego, scene.ego_time_us, p);
+                    let poses = proposal_poses(&scene.ego, scene.ego_time_us, p);
                     let (simulated, heading_sin_cos) =
-                        simulate_with_headings(&scene.ego, &interpolated, &scene.vehicle, &simulator);
+                        simulate_poses_with_headings(&scene.ego, &poses, &scene.vehicle, &simulator);
                     let mut metrics = score_proposal_with(&ctx, &simulated, &heading_sin_cos);
                     metrics.two_frame_extended_comfort = scene
                         .previous_frame_simulation(p, &config, &simulator)

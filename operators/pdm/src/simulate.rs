@@ -10,6 +10,7 @@
 use crate::state::{
     NUM_POSES, NUM_STATES, State, Vehicle, idx, normalize_angle_fast as normalize_angle, principal_value,
 };
+use crate::trajectory::Pose;
 
 /// The tracker's discretisation time, s (`discretization_time`).
 pub const TRACKER_DT: f64 = 0.1;
@@ -235,17 +236,11 @@ fn reference_profiles_with(
 ) -> ([f64; M], [f64; M]) {
     let dt = TRACKER_DT;
     let dt2 = dt * dt;
-    let mut cos = [0.0; M];
-    let mut sin = [0.0; M];
-    let mut dx = [0.0; M];
-    let mut dy = [0.0; M];
-    let mut dheading = [0.0; M];
-    for i in 0..M {
-        (sin[i], cos[i]) = heading_sin_cos[i];
-        dx[i] = poses[i + 1][0] - poses[i][0];
-        dy[i] = poses[i + 1][1] - poses[i][1];
-        dheading[i] = normalize_angle(poses[i + 1][2] - poses[i][2]);
-    }
+    let sin: [f64; M] = std::array::from_fn(|i| heading_sin_cos[i].0);
+    let cos: [f64; M] = std::array::from_fn(|i| heading_sin_cos[i].1);
+    let dx: [f64; M] = std::array::from_fn(|i| poses[i + 1][0] - poses[i][0]);
+    let dy: [f64; M] = std::array::from_fn(|i| poses[i + 1][1] - poses[i][1]);
+    let dheading: [f64; M] = std::array::from_fn(|i| normalize_angle(poses[i + 1][2] - poses[i][2]));
     let weight = |j: usize| if j == 0 { dt } else { dt2 };
 
     // Velocity fit: (Aᵀy)_j = w_j Σ_{i ≥ j} c_i, c_i = cos dx + sin dy, solved and integrated
@@ -286,16 +281,11 @@ fn reference_profiles_with(
     }
     let q = |j: usize| if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
     let g: [f64; M] = std::array::from_fn(|j| q(j) / (weight(j) * weight(j)));
-    let mut diag = [0.0; M];
-    let mut off = [0.0; M]; // off[j] = T[j][j+1] = T[j+1][j]
-    let mut rhs = [0.0; M];
-    for j in 0..M {
-        diag[j] = velocity[j] * velocity[j] + g[j] + if j + 1 < M { g[j + 1] } else { 0.0 };
-        if j + 1 < M {
-            off[j] = -g[j + 1];
-        }
-        rhs[j] = velocity[j] * dheading[j];
-    }
+    let diag: [f64; M] =
+        std::array::from_fn(|j| velocity[j] * velocity[j] + g[j] + if j + 1 < M { g[j + 1] } else { 0.0 });
+    // off[j] = T[j][j+1] = T[j+1][j]
+    let off: [f64; M] = std::array::from_fn(|j| if j + 1 < M { -g[j + 1] } else { 0.0 });
+    let rhs: [f64; M] = std::array::from_fn(|j| velocity[j] * dheading[j]);
     // Thomas algorithm (the matrix is symmetric positive definite: no pivoting needed).
     let mut c_prime = [0.0; M];
     let mut d_prime = [0.0; M];
@@ -311,10 +301,7 @@ fn reference_profiles_with(
     for j in (0..M - 1).rev() {
         z[j] = d_prime[j] - c_prime[j] * z[j + 1];
     }
-    let mut b = [0.0; M];
-    for j in 0..M {
-        b[j] = (z[j] - if j > 0 { z[j - 1] } else { 0.0 }) / weight(j);
-    }
+    let b: [f64; M] = std::array::from_fn(|j| (z[j] - if j > 0 { z[j - 1] } else { 0.0 }) / weight(j));
     let mut curvature = [0.0; M];
     integrate_profile(b[0], &b[1..], &mut curvature);
     (velocity, curvature)
@@ -325,7 +312,7 @@ fn reference_profiles_with(
 fn track(
     k: usize,
     state: &State,
-    reference: &State,
+    reference: &Pose,
     reference_sin_cos: (f64, f64),
     velocity: &[f64; M],
     curvature: &[f64; M],
@@ -334,9 +321,9 @@ fn track(
 ) -> (f64, f64) {
     let dt = TRACKER_DT;
     let horizon = config.tracking_horizon;
-    let x_error = state[idx::X] - reference[idx::X];
-    let y_error = state[idx::Y] - reference[idx::Y];
-    let heading_ref = reference[idx::HEADING];
+    let [x_ref, y_ref, heading_ref] = *reference;
+    let x_error = state[idx::X] - x_ref;
+    let y_error = state[idx::Y] - y_ref;
     let (sin_ref, cos_ref) = reference_sin_cos;
     let lateral_error = -x_error * sin_ref + y_error * cos_ref;
     let heading_error = normalize_angle(state[idx::HEADING] - heading_ref);
@@ -458,12 +445,20 @@ pub fn simulate_with_headings(
     vehicle: &Vehicle,
     config: &SimulatorConfig,
 ) -> ([State; NUM_STATES], [(f64, f64); NUM_STATES]) {
-    let mut poses = [[0.0; 3]; NUM_STATES];
-    for (pose, s) in poses.iter_mut().zip(proposal) {
-        *pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];
-    }
+    let poses = std::array::from_fn(|k| [proposal[k][idx::X], proposal[k][idx::Y], proposal[k][idx::HEADING]]);
+    simulate_poses_with_headings(initial, &poses, vehicle, config)
+}
+
+/// [`simulate_with_headings`] given only the tracker input's poses (x, y, heading): the rest
+/// of its states plays no part ([`crate::trajectory::proposal_poses`] makes them).
+pub fn simulate_poses_with_headings(
+    initial: &State,
+    poses: &[Pose; NUM_STATES],
+    vehicle: &Vehicle,
+    config: &SimulatorConfig,
+) -> ([State; NUM_STATES], [(f64, f64); NUM_STATES]) {
     let reference_sin_cos: [(f64, f64); M] = std::array::from_fn(|k| poses[k][2].sin_cos());
-    let (velocity, curvature) = reference_profiles_with(&poses, &reference_sin_cos, config);
+    let (velocity, curvature) = reference_profiles_with(poses, &reference_sin_cos, config);
     let mut out = [[0.0; crate::state::STATE_SIZE]; NUM_STATES];
     let mut heading_sin_cos = [(0.0, 0.0); NUM_STATES];
     out[0] = *initial;
@@ -474,7 +469,7 @@ pub fn simulate_with_headings(
     for k in 0..NUM_POSES {
         heading_sin_cos[k] = trig.heading_sin_cos;
         let (accel, steering_rate) =
-            track(k, &out[k], &proposal[k], reference_sin_cos[k], &velocity, &curvature, config, vehicle.wheel_base);
+            track(k, &out[k], &poses[k], reference_sin_cos[k], &velocity, &curvature, config, vehicle.wheel_base);
         let (next, steering_tan) = propagate(
             &out[k],
             trig.heading_sin_cos,

@@ -3,11 +3,50 @@
 
 use crate::state::{NUM_POSES, NUM_STATES, STATE_SIZE, State, idx};
 
-/// A timed state of an interpolated trajectory.
+/// The pose the tracker follows: x, y, heading.
+pub type Pose = [f64; 3];
+
+/// A timed value of an interpolated trajectory: a full state, or only its pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TimedState {
+pub struct Timed<T> {
     pub time_us: i64,
-    pub state: State,
+    pub value: T,
+}
+
+/// A timed state of an interpolated trajectory.
+pub type TimedState = Timed<State>;
+
+/// What nuPlan's `InterpolatedTrajectory` interpolates: every field linearly, the heading by
+/// the shortest angle (as its `AngularInterpolator` does on unwrapped angles). A pose is
+/// interpolated by the same arithmetic as the state it is part of, so sampling poses gives
+/// the samples' poses bit for bit.
+pub trait Interpolated: Copy {
+    fn lerp(a: &Self, b: &Self, f: f64) -> Self;
+}
+
+#[inline]
+fn lerp_heading(a: f64, b: f64, f: f64) -> f64 {
+    let mut headings = [a, b];
+    crate::state::unwrap(&mut headings);
+    crate::state::normalize_angle(headings[0] + f * (headings[1] - headings[0]))
+}
+
+impl Interpolated for State {
+    fn lerp(a: &Self, b: &Self, f: f64) -> Self {
+        let mut out = [0.0; STATE_SIZE];
+        #[allow(clippy::needless_range_loop)]
+        for i in 0..STATE_SIZE {
+            out[i] = a[i] + f * (b[i] - a[i]);
+        }
+        out[idx::HEADING] = lerp_heading(a[idx::HEADING], b[idx::HEADING], f);
+        out
+    }
+}
+
+impl Interpolated for Pose {
+    fn lerp(a: &Self, b: &Self, f: f64) -> Self {
+        [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), lerp_heading(a[2], b[2], f)]
+    }
 }
 
 /// Maps relative poses (x, y, heading in the frame of `origin`) to the global frame, as nuPlan's
@@ -41,25 +80,17 @@ impl RelativeToAbsolute {
     }
 }
 
-/// Linear interpolation between two states in time (heading by the shortest angle, as
-/// nuPlan's `AngularInterpolator` does on unwrapped angles).
-fn interpolate(a: &TimedState, b: &TimedState, time_us: i64) -> State {
+/// The value at `time_us` between two knots.
+#[inline]
+fn interpolate<T: Interpolated>(a: &Timed<T>, b: &Timed<T>, time_us: i64) -> T {
     if time_us == a.time_us {
-        return a.state;
+        return a.value;
     }
     if time_us == b.time_us {
-        return b.state;
+        return b.value;
     }
     let f = (time_us - a.time_us) as f64 / (b.time_us - a.time_us) as f64;
-    let mut out = [0.0; STATE_SIZE];
-    #[allow(clippy::needless_range_loop)]
-    for i in 0..STATE_SIZE {
-        out[i] = a.state[i] + f * (b.state[i] - a.state[i]);
-    }
-    let mut headings = [a.state[idx::HEADING], b.state[idx::HEADING]];
-    crate::state::unwrap(&mut headings);
-    out[idx::HEADING] = crate::state::normalize_angle(headings[0] + f * (headings[1] - headings[0]));
-    out
+    T::lerp(&a.value, &b.value, f)
 }
 
 /// Samples an interpolated trajectory at `t0 + k · 0.1 s`, k = 0 … 40, with NAVSIM's
@@ -70,13 +101,13 @@ pub fn sample_41(trajectory: &[TimedState], t0_us: i64) -> [State; NUM_STATES] {
     out
 }
 
-/// [`sample_41`] for any number of 0.1 s steps (one per slot of `out`). The trajectory's
-/// times increase, as nuPlan's interpolated trajectory requires.
-pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
+/// [`sample_41`] for any number of 0.1 s steps (one per slot of `out`), of states or poses.
+/// The trajectory's times increase, as nuPlan's interpolated trajectory requires.
+pub fn sample_into<T: Interpolated>(trajectory: &[Timed<T>], t0_us: i64, out: &mut [T]) {
     let last = trajectory.len() - 1;
     if last == 0 {
-        // A single state: every sample is that state.
-        out.fill(trajectory[0].state);
+        // A single knot: every sample is its value.
+        out.fill(trajectory[0].value);
         return;
     }
     let (start, end) = (trajectory[0].time_us, trajectory[last].time_us);
@@ -95,6 +126,36 @@ pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
     }
 }
 
+/// The knots of a proposal's interpolated trajectory: `first` at the initial time, then each
+/// relative pose in the global frame at 0.1 … 4.0 s, made a knot value by `value`. Slots past
+/// the proposal's poses hold `first` and are not part of the trajectory.
+///
+/// # Panics
+/// If `relative_poses` holds more than [`NUM_POSES`] poses ([`crate::scene::validate_proposal`]
+/// refuses such proposals first).
+#[inline]
+fn proposal_knots<T: Copy>(
+    initial: &State,
+    initial_time_us: i64,
+    relative_poses: &[[f64; 3]],
+    first: T,
+    value: impl Fn(Pose) -> T,
+) -> [Timed<T>; NUM_STATES] {
+    assert!(relative_poses.len() <= NUM_POSES, "a proposal has at most {NUM_POSES} poses");
+    let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
+    let interval = 0.1;
+    let initial_time_s = initial_time_us as f64 * 1e-6;
+    // On the stack: this runs once per proposal, tens of thousands of times per scene.
+    let mut knots = [Timed { time_us: initial_time_us, value: first }; NUM_STATES];
+    for (k, relative) in relative_poses.iter().enumerate() {
+        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
+        // seconds, then `TimePoint(int(t · 1e6))`.
+        let t = (k as f64 * interval + interval) + initial_time_s;
+        knots[k + 1] = Timed { time_us: (t * 1e6) as i64, value: value(transform.apply(relative)) };
+    }
+    knots
+}
+
 /// The tracker input for a proposal of 40 ego-frame poses at 0.1 … 4.0 s: the initial ego
 /// state, then every pose as a state with zero velocity, acceleration and steering.
 ///
@@ -102,31 +163,34 @@ pub fn sample_into(trajectory: &[TimedState], t0_us: i64, out: &mut [State]) {
 /// If `relative_poses` holds more than [`NUM_POSES`] poses ([`crate::scene::validate_proposal`]
 /// refuses such proposals first).
 pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[[f64; 3]]) -> [State; NUM_STATES] {
-    assert!(relative_poses.len() <= NUM_POSES, "a proposal has at most {NUM_POSES} poses");
-    let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
-    let interval = 0.1;
-    // On the stack: this runs once per proposal, tens of thousands of times per scene.
-    let mut trajectory = [TimedState { time_us: 0, state: [0.0; STATE_SIZE] }; NUM_STATES];
     // nuPlan's interpolated trajectory carries pose, velocity, acceleration and steering angle;
     // steering rate and angular velocity / acceleration come back as 0.
     let mut first = *initial;
     first[idx::STEERING_RATE] = 0.0;
     first[idx::ANGULAR_VELOCITY] = 0.0;
     first[idx::ANGULAR_ACCELERATION] = 0.0;
-    trajectory[0] = TimedState { time_us: initial_time_us, state: first };
-    let initial_time_s = initial_time_us as f64 * 1e-6;
-    for (k, relative) in relative_poses.iter().enumerate() {
-        let pose = transform.apply(relative);
-        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
-        // seconds, then `TimePoint(int(t · 1e6))`.
-        let t = (k as f64 * interval + interval) + initial_time_s;
-        let slot = &mut trajectory[k + 1];
-        slot.time_us = (t * 1e6) as i64;
-        slot.state[idx::X] = pose[0];
-        slot.state[idx::Y] = pose[1];
-        slot.state[idx::HEADING] = pose[2];
-    }
-    sample_41(&trajectory[..relative_poses.len() + 1], initial_time_us)
+    let knots = proposal_knots(initial, initial_time_us, relative_poses, first, |pose| {
+        let mut state = [0.0; STATE_SIZE];
+        state[idx::X] = pose[0];
+        state[idx::Y] = pose[1];
+        state[idx::HEADING] = pose[2];
+        state
+    });
+    sample_41(&knots[..relative_poses.len() + 1], initial_time_us)
+}
+
+/// The poses of [`proposal_states`] (x, y and heading of each state, the same bits): all the
+/// tracker follows ([`crate::simulate::simulate_poses_with_headings`]), at a fraction of the
+/// cost of whole states.
+///
+/// # Panics
+/// As [`proposal_states`].
+pub fn proposal_poses(initial: &State, initial_time_us: i64, relative_poses: &[[f64; 3]]) -> [Pose; NUM_STATES] {
+    let first = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
+    let knots = proposal_knots(initial, initial_time_us, relative_poses, first, |pose| pose);
+    let mut out = [[0.0; 3]; NUM_STATES];
+    sample_into(&knots[..relative_poses.len() + 1], initial_time_us, &mut out);
+    out
 }
 
 #[cfg(test)]
@@ -145,5 +209,26 @@ mod tests {
         held[idx::ANGULAR_VELOCITY] = 0.0;
         held[idx::ANGULAR_ACCELERATION] = 0.0;
         assert!(states.iter().all(|s| *s == held));
+        assert!(proposal_poses(&ego, 7_000_000, &[]).iter().all(|p| *p == [0.5, 0.5, 0.3]));
+    }
+
+    /// A proposal's poses are its states' poses, bit for bit: on the whole Hydra vocabulary
+    /// from an ego at a µs time that makes knots and samples fall apart, and at a round one.
+    #[test]
+    fn poses_are_the_states_poses() {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
+        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let mut ego = [0.0; STATE_SIZE];
+        (ego[idx::X], ego[idx::Y], ego[idx::HEADING], ego[idx::VX]) = (312.7, -45.1, 3.1, 7.0);
+        for time_us in [0, 1_234_567_891] {
+            for proposal in vocab.iter().step_by(5) {
+                let (states, poses) =
+                    (proposal_states(&ego, time_us, proposal), proposal_poses(&ego, time_us, proposal));
+                for (s, p) in states.iter().zip(&poses) {
+                    let pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];
+                    assert_eq!(pose.map(f64::to_bits), p.map(f64::to_bits));
+                }
+            }
+        }
     }
 }

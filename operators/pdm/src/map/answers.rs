@@ -79,7 +79,8 @@ impl CellAnswers {
     /// Settles each cell of `raster` from its entries, `layers` giving each polygon's
     /// [`layer_bits`].
     pub fn new(raster: &Raster, layers: &[u8]) -> Self {
-        let mut answers = Self { cells: Vec::with_capacity(raster.cell_count()), set_offsets: vec![0], set_lanes: Vec::new() };
+        let mut answers =
+            Self { cells: Vec::with_capacity(raster.cell_count()), set_offsets: vec![0], set_lanes: Vec::new() };
         let mut lanes: Vec<u32> = Vec::new();
         for cell in 0..raster.cell_count() {
             let answer = answers.settle(raster.entries(cell), layers, &mut lanes);

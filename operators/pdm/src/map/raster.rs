@@ -71,8 +71,15 @@ impl Raster {
         let nx = ((width / cell_m).floor() as usize + 1).max(1);
         let ny = ((height / cell_m).floor() as usize + 1).max(1);
         let extent = [nx as f64, ny as f64];
-        let mut raster =
-            Self { origin: window.min, cell_m, cells_per_m: 1.0 / cell_m, nx, ny, extent, entries: CellLists::default() };
+        let mut raster = Self {
+            origin: window.min,
+            cell_m,
+            cells_per_m: 1.0 / cell_m,
+            nx,
+            ny,
+            extent,
+            entries: CellLists::default(),
+        };
         let mut cell_entries: Vec<(u32, u32)> = Vec::new();
         let mut crossed: Vec<bool> = Vec::new();
         for &member in members {
