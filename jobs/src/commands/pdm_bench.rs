@@ -230,6 +230,7 @@ fn time_batch(
         vehicle: scene.vehicle,
         config: Default::default(),
         extended: &pdm::extended::ExtendedContext::NONE,
+        start_progress: Some(pdm::scorer::start_progress(&centerline, &scene.ego, &scene.vehicle)),
     };
     let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
     let t3 = Instant::now();

@@ -491,6 +491,7 @@ pub fn plan_on(scene: &Scene, config: &PdmClosedConfig, map: &DrivableMap) -> Pd
         vehicle: scene.vehicle,
         config: config.scorer,
         extended: &extended,
+        start_progress: Some(crate::scorer::start_progress(&line, &scene.ego, &scene.vehicle)),
     };
     let scores = score_batch(&ctx, &simulated);
     let mut selected = 0;

@@ -222,6 +222,7 @@ impl BatchInputs {
             vehicle: scene.vehicle,
             config,
             extended: &self.extended,
+            start_progress: Some(crate::scorer::start_progress(&self.centerline, &scene.ego, &scene.vehicle)),
         }
     }
 }

@@ -132,7 +132,7 @@ proptest! {
         let map = scene.drivable_map();
         let centerline = scene.centerline();
         let config = ScorerConfig::default();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None };
         let simulated: Vec<_> = proposals
             .iter()
             .map(|p| simulate(&scene.ego, &proposal_states(&scene.ego, 0, p), &scene.vehicle, &SimulatorConfig::default()))
@@ -202,7 +202,7 @@ proptest! {
         prop_assert_eq!(&kept.scores, &streamed);
         let map = scene.drivable_map();
         let centerline = scene.centerline();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None };
         let plain = aggregate(kept.simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
         if !pairwise {
             prop_assert_eq!(&plain, &streamed);

@@ -171,3 +171,70 @@ impl CellAnswers {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+    use crate::map::MapPolygon;
+
+    fn square(x0: f64, y0: f64, x1: f64, y1: f64) -> Vec<[f64; 2]> {
+        vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+    }
+
+    fn lanes_of(answers: &CellAnswers, answer: CellAnswer) -> Vec<u32> {
+        let mut lanes = Vec::new();
+        answers.for_each_lane(answer, |l| lanes.push(l));
+        lanes
+    }
+
+    /// Two overlapping lanes over a drivable area, one lane on the route, and an intersection:
+    /// a cell inside both lanes names both (a set shared by its neighbours), a cell in one lane
+    /// names it alone, a cell outside every lane but on the drivable area names none, and a cell
+    /// a lane's edge crosses is left to the entries.
+    #[test]
+    fn cells_settle_what_every_point_of_them_gets() {
+        let layers = [
+            layer_bits::LANE | layer_bits::ROUTE_LANE,
+            layer_bits::LANE,
+            layer_bits::DRIVABLE,
+            layer_bits::INTERSECTION,
+        ];
+        let polygons = vec![
+            MapPolygon::new("a", super::super::Layer::Lane, square(0.0, 0.0, 6.0, 4.0)),
+            MapPolygon::new("b", super::super::Layer::Lane, square(3.0, 0.0, 9.0, 4.0)),
+            MapPolygon::new("road", super::super::Layer::Roadblock, square(-2.0, -2.0, 12.0, 6.0)),
+            MapPolygon::new("x", super::super::Layer::Intersection, square(8.0, -2.0, 12.0, 6.0)),
+        ];
+        let window = Aabb { min: [-1.0, -1.0], max: [11.0, 5.0] };
+        let raster = Raster::new(&polygons, &[0, 1, 2, 3], &window, 0.5);
+        let answers = CellAnswers::new(&raster, &layers);
+        let at = |p: [f64; 2]| answers.get(raster.cell_of(p).unwrap());
+
+        let both = at([4.2, 2.2]);
+        assert!(both.corner_known() && both.drivable());
+        assert_eq!(lanes_of(&answers, both), [0, 1]);
+        assert_eq!((both.route_lane(), both.intersection()), (Some(true), Some(false)));
+        // The neighbouring cell shares the set.
+        assert_eq!(at([4.7, 2.2]), both);
+
+        let one = at([1.2, 2.2]);
+        assert!(one.corner_known());
+        assert_eq!(lanes_of(&answers, one), [0]);
+        let other = at([7.2, 2.2]);
+        assert_eq!(lanes_of(&answers, other), [1]);
+        assert_eq!(other.route_lane(), Some(false));
+
+        let shoulder = at([1.2, -0.7]);
+        assert!(shoulder.corner_known() && shoulder.drivable());
+        assert!(lanes_of(&answers, shoulder).is_empty());
+        let junction = at([10.2, 2.2]);
+        assert_eq!(junction.intersection(), Some(true));
+
+        // Lane a's left edge x = 0 borders the cell [0, 0.5) × [2, 2.5): the entries decide.
+        let edge = at([0.1, 2.2]);
+        assert!(!edge.corner_known());
+        assert_eq!(edge.route_lane(), None);
+        assert_eq!(edge.intersection(), Some(false));
+    }
+}

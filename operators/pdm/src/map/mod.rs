@@ -1,8 +1,9 @@
 //! The drivable-area map the scorer tests ego points against (NAVSIM's `PDMDrivableMap`).
 //!
 //! Queries go through three levels, each exact: a [`raster`] of fine cells over the window a
-//! batch of proposals reaches (built by [`DrivableMap::index_window`]; most points need no
-//! polygon test at all), coarse grids of candidate polygons elsewhere, and the polygons' own
+//! batch of proposals reaches (built by [`DrivableMap::index_window`], with each cell's
+//! answers settled once where no polygon boundary matters there, `answers`; most points need
+//! no polygon test at all), coarse grids of candidate polygons elsewhere, and the polygons' own
 //! point-in-polygon tests.
 
 mod answers;

@@ -168,6 +168,17 @@ pub struct ScoringContext<'a> {
     pub config: ScorerConfig,
     /// Red lights and the ego past, for v2's metrics ([`ExtendedContext::NONE`] otherwise).
     pub extended: &'a ExtendedContext,
+    /// A point and its progress along the centerline: every proposal of a batch starts at the
+    /// ego's box centre, so EP's first projection is taken once ([`start_progress`]); a
+    /// proposal starting elsewhere is projected as usual.
+    pub start_progress: Option<(Point, f64)>,
+}
+
+/// The [`ScoringContext::start_progress`] of proposals starting at `ego`.
+pub fn start_progress(centerline: &Polyline, ego: &State, vehicle: &Vehicle) -> (Point, f64) {
+    let heading = ego[idx::HEADING];
+    let centre = ego_coords_with(ego[idx::X], ego[idx::Y], heading, heading.sin_cos(), vehicle)[CENTER];
+    (centre, centerline.project(centre))
 }
 
 /// The sub-scores of one proposal, before batch normalisation.
@@ -401,7 +412,10 @@ pub fn score_proposal_with(
     let ddc = ddc_from_progress(max_window, config);
 
     // EP (raw).
-    let start = ctx.centerline.project(coords[0][CENTER]);
+    let start = match ctx.start_progress {
+        Some((point, progress)) if point == coords[0][CENTER] => progress,
+        _ => ctx.centerline.project(coords[0][CENTER]),
+    };
     let end = ctx.centerline.project(coords[NUM_STATES - 1][CENTER]);
     let progress_raw_m = (end - start).max(0.0);
 
