@@ -11,6 +11,13 @@ pub struct Aabb {
     pub max: Point,
 }
 
+/// The empty box (that of no points), which overlaps nothing.
+impl Default for Aabb {
+    fn default() -> Self {
+        Self::of(&[])
+    }
+}
+
 impl Aabb {
     pub fn of(points: &[Point]) -> Self {
         let mut min = [f64::INFINITY; 2];
@@ -438,9 +445,10 @@ impl Polyline {
                 continue;
             }
             for c in group_runs(g) {
-                if c != nearest_run && !(box_distance(&self.chunks[c]) > best.0) {
-                    search_run(c, &mut best);
+                if c == nearest_run || box_distance(&self.chunks[c]) > best.0 {
+                    continue;
                 }
+                search_run(c, &mut best);
             }
         }
         best.2

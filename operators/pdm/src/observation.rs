@@ -113,6 +113,20 @@ struct BoxGrid {
     /// monotone, so the cell of max(box min, query min) is the larger of the two cells: the
     /// query's de-duplication compares integers instead of mapping a coordinate per box.
     min_cells: Vec<(u32, u32)>,
+    /// The bounding box of every box the grid holds: a query outside it meets none (in a scene
+    /// of a few agents most ego boxes are), and is answered without looking at a cell.
+    bounds: Aabb,
+}
+
+/// Whether all four coordinates of a box are finite. v − v is 0 for a finite v and NaN
+/// otherwise, so the sum is 0 just when all four are: one test without branches, where
+/// `is_finite` four times over an iterator was a quarter of an occupancy query's cost.
+#[inline]
+#[allow(clippy::eq_op)]
+fn all_finite(aabb: &Aabb) -> bool {
+    let [x0, y0] = aabb.min;
+    let [x1, y1] = aabb.max;
+    (x0 - x0) + (y0 - y0) + (x1 - x1) + (y1 - y1) == 0.0
 }
 
 /// Grid cell size, metres: about a car's length, so an ego box meets two to four cells.
@@ -135,7 +149,13 @@ impl BoxGrid {
             max = [max[0].max(b.aabb.max[0]), max[1].max(b.aabb.max[1])];
         }
         let cells = |extent: f64| (((extent / BOX_CELL_M).floor() as usize) + 1).min(MAX_BOX_CELLS);
-        let mut grid = Self { origin: min, nx: cells(max[0] - min[0]), ny: cells(max[1] - min[1]), ..Self::default() };
+        let mut grid = Self {
+            origin: min,
+            nx: cells(max[0] - min[0]),
+            ny: cells(max[1] - min[1]),
+            bounds: Aabb { min, max },
+            ..Self::default()
+        };
         let mut pairs: Vec<(u32, u32)> = Vec::new();
         grid.min_cells = vec![(0, 0); boxes.len()];
         for (i, b) in boxes.iter().enumerate() {
@@ -161,15 +181,7 @@ impl BoxGrid {
     /// The cell ranges an AABB meets (border cells take whatever lies beyond the grid).
     #[inline]
     fn cells_of(&self, aabb: &Aabb) -> Option<(usize, usize, usize, usize)> {
-        // v − v is 0 for a finite v and NaN otherwise, so the sum is 0 just when all four are
-        // finite: one test without branches where `is_finite` four times was a quarter of a
-        // query's cost.
-        let finite = (aabb.min[0] - aabb.min[0])
-            + (aabb.min[1] - aabb.min[1])
-            + (aabb.max[0] - aabb.max[0])
-            + (aabb.max[1] - aabb.max[1])
-            == 0.0;
-        if self.nx == 0 || !finite {
+        if self.nx == 0 || !all_finite(aabb) {
             return None;
         }
         Some((
@@ -193,6 +205,9 @@ impl OccupancyMap {
     #[inline]
     pub fn for_each_candidate(&self, aabb: &Aabb, mut f: impl FnMut(&OccupiedBox)) {
         let grid = &self.grid;
+        if !grid.bounds.overlaps(aabb) {
+            return;
+        }
         let Some((x0, x1, y0, y1)) = grid.cells_of(aabb) else { return };
         let single = x0 == x1 && y0 == y1;
         for y in y0..=y1 {
@@ -363,4 +378,31 @@ pub fn str_tree_ranks(aabbs: &[Aabb]) -> Vec<usize> {
         }
     }
     ranks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The branch-free test says what `is_finite` says of all four coordinates, at the
+    /// extremes of the finite range too; a query box that is not finite meets no box.
+    #[test]
+    fn a_box_is_finite_when_its_four_coordinates_are() {
+        let values =
+            [0.0, -0.0, 1.5, -7e3, f64::MAX, f64::MIN, f64::MIN_POSITIVE, f64::INFINITY, f64::NEG_INFINITY, f64::NAN];
+        for &a in &values {
+            for &b in &values {
+                let aabb = Aabb { min: [a, 1.0], max: [2.0, b] };
+                assert_eq!(all_finite(&aabb), a.is_finite() && b.is_finite(), "{a} {b}");
+            }
+        }
+        let map = OccupancyMap::new(vec![OccupiedBox::new(0, box_corners(0.0, 0.0, 0.3, 4.0, 2.0))]);
+        let mut met = 0;
+        map.for_each_candidate(&Aabb { min: [-1.0, -1.0], max: [1.0, 1.0] }, |_| met += 1);
+        map.for_each_candidate(&Aabb { min: [f64::NEG_INFINITY, -1.0], max: [1.0, 1.0] }, |_| met += 10);
+        map.for_each_candidate(&Aabb { min: [-1.0, -1.0], max: [f64::NAN, 1.0] }, |_| met += 100);
+        // Outside the boxes' bounds: answered before any cell is read.
+        map.for_each_candidate(&Aabb { min: [50.0, 50.0], max: [51.0, 51.0] }, |_| met += 1000);
+        assert_eq!(met, 1);
+    }
 }

@@ -134,14 +134,20 @@ pub fn normalize_angle_fast(a: f64) -> f64 {
 /// nuPlan's `principal_value`: `(a + π) mod 2π − π` with a floored modulo.
 #[inline]
 pub fn principal_value(a: f64) -> f64 {
+    rem_two_pi(a + std::f64::consts::PI) - std::f64::consts::PI
+}
+
+/// `x.rem_euclid(2π)`, without the call to `fmod` where x is already in [0, 2π) (most angles
+/// here): there the remainder is x itself, exactly, as `fmod` returns it.
+#[inline]
+fn rem_two_pi(x: f64) -> f64 {
     let two_pi = 2.0 * std::f64::consts::PI;
-    (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+    if (0.0..two_pi).contains(&x) { x } else { x.rem_euclid(two_pi) }
 }
 
 /// `np.unwrap` on a sequence of angles (discontinuity π, period 2π).
 pub fn unwrap(angles: &mut [f64]) {
     let pi = std::f64::consts::PI;
-    let two_pi = 2.0 * pi;
     let mut correction = 0.0;
     let mut previous = angles.first().copied().unwrap_or(0.0);
     for angle in angles.iter_mut().skip(1) {
@@ -150,11 +156,11 @@ pub fn unwrap(angles: &mut [f64]) {
         previous = original;
         // numpy: ddmod = mod(d + π, 2π) − π, with −π turned into π where d > 0; no
         // correction where |d| < π.
-        let mut ddmod = (d + pi).rem_euclid(two_pi) - pi;
-        if ddmod == -pi && d > 0.0 {
-            ddmod = pi;
-        }
         if d.abs() >= pi {
+            let mut ddmod = rem_two_pi(d + pi) - pi;
+            if ddmod == -pi && d > 0.0 {
+                ddmod = pi;
+            }
             correction += ddmod - d;
         }
         *angle = original + correction;
@@ -164,6 +170,17 @@ pub fn unwrap(angles: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shortcut's remainder is `rem_euclid`'s, bit for bit, at the edges of [0, 2π) too.
+    #[test]
+    fn remainder_by_two_pi_is_rem_euclid() {
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let edges = [0.0, -0.0, two_pi, -two_pi, two_pi.next_down(), two_pi.next_up(), 1e-300, -1e-300, 3.0, 7.0, -7.0];
+        let special = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];
+        for x in edges.into_iter().chain(special).chain((0..5000).map(|i| i as f64 * 0.0123 - 30.0)) {
+            assert_eq!(rem_two_pi(x).to_bits(), x.rem_euclid(two_pi).to_bits(), "{x}");
+        }
+    }
 
     #[test]
     fn pacifica_geometry() {
