@@ -42,9 +42,10 @@ impl Aabb {
         p[0] >= self.min[0] && p[0] <= self.max[0] && p[1] >= self.min[1] && p[1] <= self.max[1]
     }
 
-    /// The box holding every box of `boxes` (each coordinate an exact min or max of theirs).
-    pub fn union_of(boxes: &[Aabb]) -> Self {
-        let mut union = Self { min: [f64::INFINITY; 2], max: [f64::NEG_INFINITY; 2] };
+    /// The box holding every box of `boxes` (each coordinate an exact min or max of theirs;
+    /// the empty box when there are none).
+    pub fn union_of<'a>(boxes: impl IntoIterator<Item = &'a Aabb>) -> Self {
+        let mut union = Self::default();
         for b in boxes {
             union.min = [union.min[0].min(b.min[0]), union.min[1].min(b.min[1])];
             union.max = [union.max[0].max(b.max[0]), union.max[1].max(b.max[1])];
@@ -433,8 +434,10 @@ impl Polyline {
                 }
             }
         };
+        // The first box at the least distance (any box would do: it only seeds the search).
         let nearest = |boxes: &[Aabb]| {
-            (0..boxes.len()).min_by(|&a, &b| box_distance(&boxes[a]).total_cmp(&box_distance(&boxes[b]))).unwrap_or(0)
+            let distances = boxes.iter().map(box_distance).enumerate();
+            distances.fold((0, f64::INFINITY), |best, (i, d)| if d < best.1 { (i, d) } else { best }).0
         };
         let group_runs = |g: usize| g * GROUP..((g + 1) * GROUP).min(self.chunks.len());
         let nearest_group = group_runs(nearest(&self.groups));

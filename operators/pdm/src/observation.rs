@@ -105,7 +105,6 @@ pub struct OccupancyMap {
 /// Box indices by grid cell.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct BoxGrid {
-    origin: Point,
     nx: usize,
     ny: usize,
     boxes: CellLists,
@@ -113,8 +112,9 @@ struct BoxGrid {
     /// monotone, so the cell of max(box min, query min) is the larger of the two cells: the
     /// query's de-duplication compares integers instead of mapping a coordinate per box.
     min_cells: Vec<(u32, u32)>,
-    /// The bounding box of every box the grid holds: a query outside it meets none (in a scene
-    /// of a few agents most ego boxes are), and is answered without looking at a cell.
+    /// The bounding box of every box the grid holds, its lower-left corner the grid's origin: a
+    /// query outside it meets none (in a scene of a few agents most ego boxes are), and is
+    /// answered without looking at a cell.
     bounds: Aabb,
 }
 
@@ -137,23 +137,16 @@ const MAX_BOX_CELLS: usize = 256;
 
 impl BoxGrid {
     fn new(boxes: &[OccupiedBox]) -> Self {
-        let finite: Vec<&OccupiedBox> =
-            boxes.iter().filter(|b| b.aabb.min.iter().chain(&b.aabb.max).all(|v| v.is_finite())).collect();
-        if finite.is_empty() {
-            return Self::default();
-        }
-        let mut min = [f64::INFINITY; 2];
-        let mut max = [f64::NEG_INFINITY; 2];
-        for b in &finite {
-            min = [min[0].min(b.aabb.min[0]), min[1].min(b.aabb.min[1])];
-            max = [max[0].max(b.aabb.max[0]), max[1].max(b.aabb.max[1])];
+        let finite = boxes.iter().map(|b| &b.aabb).filter(|aabb| all_finite(aabb));
+        let bounds = Aabb::union_of(finite);
+        if !all_finite(&bounds) {
+            return Self::default(); // no finite box
         }
         let cells = |extent: f64| (((extent / BOX_CELL_M).floor() as usize) + 1).min(MAX_BOX_CELLS);
         let mut grid = Self {
-            origin: min,
-            nx: cells(max[0] - min[0]),
-            ny: cells(max[1] - min[1]),
-            bounds: Aabb { min, max },
+            nx: cells(bounds.max[0] - bounds.min[0]),
+            ny: cells(bounds.max[1] - bounds.min[1]),
+            bounds,
             ..Self::default()
         };
         let mut pairs: Vec<(u32, u32)> = Vec::new();
@@ -175,7 +168,7 @@ impl BoxGrid {
     #[inline]
     fn cell(&self, v: f64, axis: usize) -> usize {
         let cells = if axis == 0 { self.nx } else { self.ny };
-        crate::geometry::clamped_cell((v - self.origin[axis]) * (1.0 / BOX_CELL_M), cells - 1)
+        crate::geometry::clamped_cell((v - self.bounds.min[axis]) * (1.0 / BOX_CELL_M), cells - 1)
     }
 
     /// The cell ranges an AABB meets (border cells take whatever lies beyond the grid).
