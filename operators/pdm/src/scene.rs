@@ -7,7 +7,9 @@ use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
-use crate::simulate::{SimulatorConfig, simulate, simulate_poses_with_headings};
+use crate::simulate::{
+    LANES, NO_SIMULATION, Simulated, SimulatorConfig, simulate, simulate_lanes, simulate_poses_with_headings,
+};
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
 use crate::trajectory::{proposal_poses, proposal_states};
 use crate::{PdmError, invalid};
@@ -266,20 +268,27 @@ pub fn evaluate_scores_on(
     let chunks: Vec<Vec<_>> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            chunk
-                .iter()
-                .map(|&i| {
-                    let p = &proposals[i as usize];
-                    let poses = proposal_poses(&scene.ego, scene.ego_time_us, p);
-                    let (simulated, heading_sin_cos) =
-                        simulate_poses_with_headings(&scene.ego, &poses, &scene.vehicle, &simulator);
-                    let mut metrics = score_proposal_with(&ctx, &simulated, &heading_sin_cos);
-                    metrics.two_frame_extended_comfort = scene
-                        .previous_frame_simulation(p, &config, &simulator)
-                        .map(|before| two_frame_extended_comfort(&simulated, &before));
-                    metrics
-                })
-                .collect()
+            let poses_of = |i: u32| proposal_poses(&scene.ego, scene.ego_time_us, &proposals[i as usize]);
+            let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
+                let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
+                metrics.two_frame_extended_comfort = scene
+                    .previous_frame_simulation(&proposals[i as usize], &config, &simulator)
+                    .map(|before| two_frame_extended_comfort(simulated, &before));
+                metrics
+            };
+            let mut metrics = Vec::with_capacity(chunk.len());
+            let mut groups = chunk.chunks_exact(LANES);
+            let mut simulated = [NO_SIMULATION; LANES];
+            for group in &mut groups {
+                let poses: [_; LANES] = std::array::from_fn(|lane| poses_of(group[lane]));
+                simulate_lanes(&scene.ego, poses.each_ref(), &scene.vehicle, &simulator, &mut simulated);
+                metrics.extend(group.iter().zip(&simulated).map(|(&i, s)| score(i, s)));
+            }
+            for &i in groups.remainder() {
+                let simulated = simulate_poses_with_headings(&scene.ego, &poses_of(i), &scene.vehicle, &simulator);
+                metrics.push(score(i, &simulated));
+            }
+            metrics
         })
         .collect();
     let mut in_order: Vec<Option<crate::scorer::ProposalMetrics>> = vec![None; proposals.len()];
