@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pdm::scene::{Normalisation, Proposal, evaluate, evaluate_scores};
+use pdm::scene::{Normalisation, Proposal, evaluate, evaluate_vocabulary};
 use pdm::scorer::{ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
 use pdm::state::{NUM_STATES, State};
@@ -235,9 +235,18 @@ fn time_batch(
     let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
     let t3 = Instant::now();
     std::hint::black_box(scores);
-    // As step 2 scores: chunks converted, simulated and scored in turn, no states kept.
+    // As step 2 scores: chunks converted, simulated and scored in turn, no states kept, the
+    // vocabulary prepared once for the whole run (so outside the timing).
+    let vocabulary = pdm::vocab::Vocabulary::new(proposals.to_vec());
     let t4 = Instant::now();
-    std::hint::black_box(evaluate_scores(scene, observation, reference, proposals, ctx.config, Normalisation::Batch));
+    std::hint::black_box(evaluate_vocabulary(
+        scene,
+        observation,
+        reference,
+        &vocabulary,
+        ctx.config,
+        Normalisation::Batch,
+    ));
     let t5 = Instant::now();
     [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t5 - t4).as_secs_f64()]
 }

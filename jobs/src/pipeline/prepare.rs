@@ -50,7 +50,8 @@ pub struct Prepared {
     pub prompts: Vec<PromptEntry>,
     pub slots: Vec<Slot>,
     pub regular: Vec<schemas::RegularSampleRow>,
-    pub vocabulary: Vec<Proposal>,
+    /// The vocabulary's proposals, prepared for scoring scene after scene.
+    pub vocabulary: pdm::vocab::Vocabulary,
     pub vocabulary_rows: Vec<VocabularyRow>,
     pub vocabulary_id: String,
     pub inputs: Vec<InputDigest>,
@@ -64,7 +65,7 @@ pub struct Prepared {
     pub score_context: String,
 }
 
-fn load_vocabulary(spec: &JobSpec) -> Result<(Vec<Proposal>, Vec<VocabularyRow>, String)> {
+fn load_vocabulary(spec: &JobSpec) -> Result<(pdm::vocab::Vocabulary, Vec<VocabularyRow>, String)> {
     let path = &spec.vocabulary.path;
     let all = pdm::vocab::from_npy(path).with_context(|| format!("vocabulary.path = {}", path.display()))?;
     let n = all.len();
@@ -93,7 +94,7 @@ fn load_vocabulary(spec: &JobSpec) -> Result<(Vec<Proposal>, Vec<VocabularyRow>,
             poses_xyh: all[source].to_vec(),
         })
         .collect();
-    Ok((proposals, rows, vocabulary_id))
+    Ok((pdm::vocab::Vocabulary::new(proposals), rows, vocabulary_id))
 }
 
 fn ingest(spec: &JobSpec) -> Result<(operators::ingest::Ingested, Vec<InputDigest>)> {

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use operators::decode::Role;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use operators::score_totals::{aggregation_of, totals};
-use pdm::scene::{Normalisation, evaluate_scores_on};
+use pdm::scene::{Normalisation, evaluate_vocabulary_on};
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
 use schemas::{CandidateRow, ErrorRow, ExtendedMetrics, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
@@ -168,7 +168,7 @@ impl<'a> Scorer<'a> {
         let closed = pdm::pdm_closed::plan_on(scene, &closed_config, &map);
         let observation = scene.logged_observation();
         let scores = self.threads.install(|| {
-            evaluate_scores_on(
+            evaluate_vocabulary_on(
                 &map,
                 scene,
                 &observation,

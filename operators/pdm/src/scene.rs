@@ -11,7 +11,8 @@ use crate::simulate::{
     LANES, NO_SIMULATION, Simulated, SimulatorConfig, simulate, simulate_lanes, simulate_poses_with_headings,
 };
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
-use crate::trajectory::{proposal_poses, proposal_states};
+use crate::trajectory::{RelativeCosSin, proposal_poses_with, proposal_states, relative_headings_cos_sin};
+use crate::vocab::Vocabulary;
 use crate::{PdmError, invalid};
 
 /// A proposal: 40 poses (x, y, heading) in the initial rear-axle frame at 0.1 … 4.0 s.
@@ -260,6 +261,49 @@ pub fn evaluate_scores_on(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
+    let cos_sin: Vec<RelativeCosSin> = proposals.par_iter().map(|p| relative_headings_cos_sin(p)).collect();
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, &cos_sin, config, mode)
+}
+
+/// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin taken
+/// once for every scene it is scored on): the same scores.
+pub fn evaluate_vocabulary_on(
+    map: &DrivableMap,
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    vocabulary: &Vocabulary,
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
+    let (proposals, cos_sin) = (vocabulary.proposals(), vocabulary.relative_cos_sin());
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, cos_sin, config, mode)
+}
+
+/// [`evaluate_scores`] for a prepared vocabulary.
+pub fn evaluate_vocabulary(
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    vocabulary: &Vocabulary,
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
+    let map = scene.drivable_map_for(reference, vocabulary);
+    evaluate_vocabulary_on(&map, scene, observation, reference, vocabulary, config, mode)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate_with_cos_sin(
+    map: &DrivableMap,
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    proposals: &[Proposal],
+    cos_sin: &[RelativeCosSin],
+    config: ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
     let simulator = SimulatorConfig::default();
     let inputs = BatchInputs::new(scene, &config);
     let ctx = inputs.context(scene, map, observation, config);
@@ -268,7 +312,10 @@ pub fn evaluate_scores_on(
     let chunks: Vec<Vec<_>> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let poses_of = |i: u32| proposal_poses(&scene.ego, scene.ego_time_us, &proposals[i as usize]);
+            let poses_of = |i: u32| {
+                let i = i as usize;
+                proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &cos_sin[i])
+            };
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
                 let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
                 metrics.two_frame_extended_comfort = scene

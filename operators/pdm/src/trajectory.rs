@@ -70,14 +70,37 @@ impl RelativeToAbsolute {
 
     #[inline]
     fn apply(&self, r: &[f64; 3]) -> [f64; 3] {
+        self.apply_with(r, relative_cos_sin(r))
+    }
+
+    /// [`Self::apply`] given the cos and sin of the relative heading.
+    #[inline]
+    fn apply_with(&self, r: &[f64; 3], (cr, sr): (f64, f64)) -> [f64; 3] {
         let (c, s, origin) = (self.cos, self.sin, self.origin);
-        let (cr, sr) = (r[2].cos(), r[2].sin());
         let x = c * r[0] + -s * r[1] + origin[0];
         let y = s * r[0] + c * r[1] + origin[1];
         let m00 = c * cr + -s * sr;
         let m10 = s * cr + c * sr;
         [x, y, m10.atan2(m00)]
     }
+}
+
+/// The cos and sin of a relative pose's heading, as the transform out of the origin's frame
+/// takes them.
+#[inline]
+fn relative_cos_sin(r: &[f64; 3]) -> (f64, f64) {
+    (r[2].cos(), r[2].sin())
+}
+
+/// The cos and sin of each relative heading of a proposal: all the transform to a scene's
+/// frame needs of it that does not depend on the scene, so a vocabulary computes them once
+/// ([`crate::vocab::Vocabulary`]) instead of once per scene. Slots past the proposal's poses
+/// are (1, 0) and unread.
+pub type RelativeCosSin = [(f64, f64); NUM_POSES];
+
+/// [`RelativeCosSin`] of `relative_poses`.
+pub fn relative_headings_cos_sin(relative_poses: &[[f64; 3]]) -> RelativeCosSin {
+    std::array::from_fn(|k| relative_poses.get(k).map_or((1.0, 0.0), relative_cos_sin))
 }
 
 /// The value at `time_us` between two knots.
@@ -138,6 +161,7 @@ fn proposal_knots<T: Copy>(
     initial: &State,
     initial_time_us: i64,
     relative_poses: &[[f64; 3]],
+    relative_cos_sin: impl Fn(usize, &[f64; 3]) -> (f64, f64),
     first: T,
     value: impl Fn(Pose) -> T,
 ) -> [Timed<T>; NUM_STATES] {
@@ -151,7 +175,8 @@ fn proposal_knots<T: Copy>(
         // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
         // seconds, then `TimePoint(int(t · 1e6))`.
         let t = (k as f64 * interval + interval) + initial_time_s;
-        knots[k + 1] = Timed { time_us: (t * 1e6) as i64, value: value(transform.apply(relative)) };
+        let pose = transform.apply_with(relative, relative_cos_sin(k, relative));
+        knots[k + 1] = Timed { time_us: (t * 1e6) as i64, value: value(pose) };
     }
     knots
 }
@@ -169,13 +194,20 @@ pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[
     first[idx::STEERING_RATE] = 0.0;
     first[idx::ANGULAR_VELOCITY] = 0.0;
     first[idx::ANGULAR_ACCELERATION] = 0.0;
-    let knots = proposal_knots(initial, initial_time_us, relative_poses, first, |pose| {
-        let mut state = [0.0; STATE_SIZE];
-        state[idx::X] = pose[0];
-        state[idx::Y] = pose[1];
-        state[idx::HEADING] = pose[2];
-        state
-    });
+    let knots = proposal_knots(
+        initial,
+        initial_time_us,
+        relative_poses,
+        |_, r| relative_cos_sin(r),
+        first,
+        |pose| {
+            let mut state = [0.0; STATE_SIZE];
+            state[idx::X] = pose[0];
+            state[idx::Y] = pose[1];
+            state[idx::HEADING] = pose[2];
+            state
+        },
+    );
     sample_41(&knots[..relative_poses.len() + 1], initial_time_us)
 }
 
@@ -186,8 +218,32 @@ pub fn proposal_states(initial: &State, initial_time_us: i64, relative_poses: &[
 /// # Panics
 /// As [`proposal_states`].
 pub fn proposal_poses(initial: &State, initial_time_us: i64, relative_poses: &[[f64; 3]]) -> [Pose; NUM_STATES] {
+    poses_of_knots(initial, initial_time_us, relative_poses, |_, r| relative_cos_sin(r))
+}
+
+/// [`proposal_poses`] given the relative headings' cos and sin
+/// ([`relative_headings_cos_sin`] of `relative_poses`): the same bits.
+///
+/// # Panics
+/// As [`proposal_states`].
+pub fn proposal_poses_with(
+    initial: &State,
+    initial_time_us: i64,
+    relative_poses: &[[f64; 3]],
+    cos_sin: &RelativeCosSin,
+) -> [Pose; NUM_STATES] {
+    poses_of_knots(initial, initial_time_us, relative_poses, |k, _| cos_sin[k])
+}
+
+#[inline]
+fn poses_of_knots(
+    initial: &State,
+    initial_time_us: i64,
+    relative_poses: &[[f64; 3]],
+    relative_cos_sin: impl Fn(usize, &[f64; 3]) -> (f64, f64),
+) -> [Pose; NUM_STATES] {
     let first = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
-    let knots = proposal_knots(initial, initial_time_us, relative_poses, first, |pose| pose);
+    let knots = proposal_knots(initial, initial_time_us, relative_poses, relative_cos_sin, first, |pose| pose);
     let mut out = [[0.0; 3]; NUM_STATES];
     sample_into(&knots[..relative_poses.len() + 1], initial_time_us, &mut out);
     out
@@ -212,7 +268,8 @@ mod tests {
         assert!(proposal_poses(&ego, 7_000_000, &[]).iter().all(|p| *p == [0.5, 0.5, 0.3]));
     }
 
-    /// A proposal's poses are its states' poses, bit for bit: on the whole Hydra vocabulary
+    /// A proposal's poses are its states' poses, bit for bit, with and without the cached
+    /// relative headings' cos and sin: on the whole Hydra vocabulary
     /// from an ego at a µs time that makes knots and samples fall apart, and at a round one.
     #[test]
     fn poses_are_the_states_poses() {
@@ -224,9 +281,11 @@ mod tests {
             for proposal in vocab.iter().step_by(5) {
                 let (states, poses) =
                     (proposal_states(&ego, time_us, proposal), proposal_poses(&ego, time_us, proposal));
-                for (s, p) in states.iter().zip(&poses) {
+                let cached = proposal_poses_with(&ego, time_us, proposal, &relative_headings_cos_sin(proposal));
+                for ((s, p), c) in states.iter().zip(&poses).zip(&cached) {
                     let pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];
                     assert_eq!(pose.map(f64::to_bits), p.map(f64::to_bits));
+                    assert_eq!(c.map(f64::to_bits), p.map(f64::to_bits));
                 }
             }
         }

@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::PdmError;
 use crate::scene::Proposal;
 use crate::state::NUM_POSES;
+use crate::trajectory::{RelativeCosSin, relative_headings_cos_sin};
 
 /// Reads a vocabulary from `.npy` bytes.
 pub fn from_npy_bytes(bytes: &[u8], path: &str) -> Result<Vec<Proposal>, PdmError> {
@@ -36,4 +37,38 @@ pub fn from_npy_bytes(bytes: &[u8], path: &str) -> Result<Vec<Proposal>, PdmErro
 pub fn from_npy(path: &Path) -> Result<Vec<Proposal>, PdmError> {
     let bytes = std::fs::read(path).map_err(|source| PdmError::Io { path: path.display().to_string(), source })?;
     from_npy_bytes(&bytes, &path.display().to_string())
+}
+
+/// A planning vocabulary prepared for scoring scene after scene: its proposals, and the cos and
+/// sin of every relative heading, the part of the transform to a scene's frame that no scene
+/// changes ([`crate::trajectory::RelativeCosSin`]), computed once here instead of in every
+/// scene's batch. Derefs to its proposals.
+#[derive(Debug, Clone, Default)]
+pub struct Vocabulary {
+    proposals: Vec<Proposal>,
+    relative_cos_sin: Vec<RelativeCosSin>,
+}
+
+impl Vocabulary {
+    pub fn new(proposals: Vec<Proposal>) -> Self {
+        let relative_cos_sin = proposals.iter().map(|p| relative_headings_cos_sin(p)).collect();
+        Self { proposals, relative_cos_sin }
+    }
+
+    pub fn proposals(&self) -> &[Proposal] {
+        &self.proposals
+    }
+
+    /// The relative headings' cos and sin, one entry per proposal.
+    pub fn relative_cos_sin(&self) -> &[RelativeCosSin] {
+        &self.relative_cos_sin
+    }
+}
+
+impl std::ops::Deref for Vocabulary {
+    type Target = [Proposal];
+
+    fn deref(&self) -> &[Proposal] {
+        &self.proposals
+    }
 }
