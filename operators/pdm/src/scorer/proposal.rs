@@ -1,0 +1,331 @@
+//! One proposal's sub-scores, stage by stage as the data moves: the ego boxes, what the map
+//! says under them, NC, DAC, DDC, EP's raw progress, TTC, comfort and v2's metrics.
+
+use super::{ProposalMetrics, ScorerConfig, ScoringContext, ddc_from_progress, window_len};
+use crate::comfort;
+use crate::extended;
+use crate::geometry::{Aabb, Point, convex_quads_intersect, segment_intersects_convex};
+use crate::map::DrivableMap;
+use crate::observation::Observation;
+use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, idx};
+
+/// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
+/// and the centre.
+type EgoBoxes = [[Point; 5]; NUM_STATES];
+
+/// nuPlan's `get_agent_relative_angle`: the angle between the ego heading and the vector to
+/// the agent (NaN when they coincide, so neither ahead nor behind).
+#[inline]
+fn relative_angle(ego: &State, target: Point) -> f64 {
+    let (vx, vy) = (target[0] - ego[idx::X], target[1] - ego[idx::Y]);
+    let norm = (vx * vx + vy * vy).sqrt();
+    let (ex, ey) = (ego[idx::HEADING].cos(), ego[idx::HEADING].sin());
+    (ex * (vx / norm) + ey * (vy / norm)).acos()
+}
+
+const AHEAD_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+const BEHIND_RAD: f64 = 150.0 * std::f64::consts::PI / 180.0;
+
+fn is_agent_ahead(ego: &State, target: Point) -> bool {
+    relative_angle(ego, target) < AHEAD_RAD
+}
+
+fn is_agent_behind(ego: &State, target: Point) -> bool {
+    relative_angle(ego, target) > BEHIND_RAD
+}
+
+/// Speeds at or below this count as stopped in the collision classifier.
+const CLASSIFIER_STOPPED_SPEED: f64 = 5e-2;
+
+/// What the map says of the ego box's corners: whether more than one lane holds a corner,
+/// whether one lane holds all four (the two facts NAVSIM's multiple-lanes area is made of), and
+/// whether a corner is off the drivable area; each corner asked of the map once.
+#[inline]
+fn areas_under_corners(map: &DrivableMap, corners: &[Point]) -> CornerAreas {
+    // Each lane holding a corner, with one bit per corner it holds.
+    let mut held: [(u32, u8); 32] = [(0, 0); 32];
+    let mut count = 0;
+    let mut overflow = false;
+    let mut off_drivable = false;
+    for (k, corner) in corners.iter().enumerate() {
+        off_drivable |= !map.lanes_and_drivable_at(*corner, |lane| {
+            if let Some((_, corners_held)) = held[..count].iter_mut().find(|(l, _)| *l == lane) {
+                *corners_held |= 1 << k;
+            } else if count < held.len() {
+                held[count] = (lane, 1 << k);
+                count += 1;
+            } else {
+                overflow = true;
+            }
+        });
+    }
+    if overflow {
+        // More lanes than the list holds: a lane holding all four holds the first corner.
+        let mut holds_all = false;
+        map.for_each_lane_containing(corners[0], |lane| {
+            let polygon = &map.polygons[lane as usize];
+            holds_all |= corners[1..].iter().all(|c| polygon.contains(*c));
+        });
+        return CornerAreas { several_lanes: true, one_lane_holds_all: holds_all, off_drivable };
+    }
+    let all = (1u8 << corners.len()) - 1;
+    CornerAreas {
+        several_lanes: count > 1,
+        one_lane_holds_all: held[..count].iter().any(|(_, corners_held)| *corners_held == all),
+        off_drivable,
+    }
+}
+
+struct CornerAreas {
+    several_lanes: bool,
+    one_lane_holds_all: bool,
+    off_drivable: bool,
+}
+
+/// Scores one simulated proposal.
+pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
+    score_proposal_with(ctx, states, &std::array::from_fn(|t| states[t][idx::HEADING].sin_cos()))
+}
+
+/// [`score_proposal`] given every state's `heading.sin_cos()`
+/// ([`crate::simulate::simulate_with_headings`] returns them).
+pub fn score_proposal_with(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+) -> ProposalMetrics {
+    let config = &ctx.config;
+    let coords: EgoBoxes = std::array::from_fn(|t| {
+        ego_coords_with(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
+    });
+    let areas = ego_areas(ctx.map, &coords);
+    let collisions = no_at_fault_collisions(ctx.observation, states, &coords, &areas);
+    let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
+    let (ddc, oncoming_progress) = driving_direction(ctx.map, config, &coords, &areas.oncoming);
+    let progress_raw_m = progress(ctx, &coords);
+    let (ttc, ttc_time_idx) = time_to_collision(ctx, states, heading_sin_cos, &coords, &areas, &collisions);
+    let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
+
+    let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
+        let steps = extended::lane_keeping_steps(config.lane_keeping_horizon_window);
+        (
+            extended::traffic_light_compliance(&coords, &ctx.extended.red_lights),
+            extended::lane_keeping(&coords, ctx.map, ctx.centerline, config.lane_keeping_deviation_limit, steps),
+            ctx.extended.history.as_ref().map_or(1.0, |h| h.comfort(states, &ctx.vehicle)),
+        )
+    } else {
+        (1.0, 1.0, 1.0)
+    };
+
+    ProposalMetrics {
+        no_at_fault_collisions: collisions.nc,
+        drivable_area_compliance: dac,
+        driving_direction_compliance: ddc,
+        time_to_collision_within_bound: ttc,
+        comfort,
+        progress_raw_m,
+        collision_time_idx: collisions.collision_time_idx,
+        ttc_time_idx,
+        ego_area_multiple_lanes: areas.multiple_lanes,
+        ego_area_non_drivable: areas.non_drivable,
+        ego_area_oncoming: areas.oncoming,
+        oncoming_progress,
+        traffic_light_compliance,
+        lane_keeping,
+        history_comfort,
+        two_frame_extended_comfort: None,
+    }
+}
+
+/// NAVSIM's ego areas of every step.
+struct EgoAreas {
+    multiple_lanes: [bool; NUM_STATES],
+    non_drivable: [bool; NUM_STATES],
+    oncoming: [bool; NUM_STATES],
+}
+
+fn ego_areas(map: &DrivableMap, coords: &EgoBoxes) -> EgoAreas {
+    let mut areas = EgoAreas {
+        multiple_lanes: [false; NUM_STATES],
+        non_drivable: [false; NUM_STATES],
+        oncoming: [false; NUM_STATES],
+    };
+    for t in 0..NUM_STATES {
+        let corners = &coords[t][..4];
+        let under = areas_under_corners(map, corners);
+        areas.multiple_lanes[t] = under.several_lanes && !under.one_lane_holds_all;
+        areas.non_drivable[t] = under.off_drivable;
+        areas.oncoming[t] = !map.in_route_lane(coords[t][CENTER]);
+    }
+    areas
+}
+
+/// NC, its first at-fault step, and what TTC reuses of the search.
+struct Collisions {
+    nc: f64,
+    collision_time_idx: Option<usize>,
+    /// Per step, whether NC looked at it and whether any box touched the ego there (ignored
+    /// ones included): TTC's first projection is the ego box itself, so it can skip a step
+    /// where nothing touched.
+    examined: [bool; NUM_STATES],
+    contact: [bool; NUM_STATES],
+}
+
+/// NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
+/// collision step, so the search stops there.
+fn no_at_fault_collisions(
+    observation: &Observation,
+    states: &[State; NUM_STATES],
+    coords: &EgoBoxes,
+    areas: &EgoAreas,
+) -> Collisions {
+    let mut ignored: Vec<u32> = observation.collided.clone();
+    let mut nc = 1.0f64;
+    let mut collision_time_idx = None;
+    let mut examined = [false; NUM_STATES];
+    let mut contact = [false; NUM_STATES];
+    for t in 0..NUM_STATES {
+        let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
+        let aabb = Aabb::of(&ego);
+        examined[t] = true;
+        observation.at(t).for_each_candidate(&aabb, |b| {
+            // nc is 0 only after an at-fault contact at this very step (the loop stops there).
+            if nc == 0.0 {
+                return;
+            }
+            let touching = convex_quads_intersect(&ego, &b.corners);
+            contact[t] |= touching;
+            if !touching || ignored.contains(&b.object) {
+                return;
+            }
+            let object = &observation.objects[b.object as usize];
+            let s = &states[t];
+            let ego_speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
+            #[derive(PartialEq)]
+            enum Collision {
+                StoppedEgo,
+                StoppedTrack,
+                ActiveRear,
+                ActiveFront,
+                ActiveLateral,
+            }
+            let kind = if ego_speed <= CLASSIFIER_STOPPED_SPEED {
+                Collision::StoppedEgo
+            } else if object.is_stopped() {
+                Collision::StoppedTrack
+            } else if is_agent_behind(s, b.centroid) {
+                Collision::ActiveRear
+            } else if segment_intersects_convex(coords[t][FRONT_LEFT], coords[t][FRONT_RIGHT], &b.corners) {
+                Collision::ActiveFront
+            } else {
+                Collision::ActiveLateral
+            };
+            let at_fault = kind == Collision::ActiveFront
+                || kind == Collision::StoppedTrack
+                || (kind == Collision::ActiveLateral && (areas.multiple_lanes[t] || areas.non_drivable[t]));
+            if at_fault {
+                let value = if object.object_type.is_agent() { 0.0 } else { 0.5 };
+                nc = nc.min(value);
+                collision_time_idx = Some(collision_time_idx.map_or(t, |c: usize| c.min(t)));
+            } else {
+                ignored.push(b.object);
+            }
+        });
+        if nc == 0.0 {
+            break;
+        }
+    }
+    Collisions { nc, collision_time_idx, examined, contact }
+}
+
+/// DDC (v1.1: a 1 s window over time, per proposal; v2 leaves intersections out) and the
+/// distance driven in oncoming lanes per step.
+fn driving_direction(
+    map: &DrivableMap,
+    config: &ScorerConfig,
+    coords: &EgoBoxes,
+    oncoming: &[bool; NUM_STATES],
+) -> (f64, [f64; NUM_STATES]) {
+    let mut oncoming_progress = [0.0; NUM_STATES];
+    for t in 1..NUM_STATES {
+        if oncoming[t] && !(config.extended && map.in_intersection(coords[t][CENTER])) {
+            let (a, b) = (coords[t - 1][CENTER], coords[t][CENTER]);
+            oncoming_progress[t] = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        }
+    }
+    let horizon = window_len(config);
+    let max_window = (0..NUM_STATES)
+        .map(|t| oncoming_progress[t.saturating_sub(horizon)..=t].iter().sum::<f64>())
+        .fold(f64::NEG_INFINITY, f64::max);
+    (ddc_from_progress(max_window, config), oncoming_progress)
+}
+
+/// EP's raw progress along the centerline, metres, clipped at 0.
+fn progress(ctx: &ScoringContext, coords: &EgoBoxes) -> f64 {
+    let start = match ctx.start_progress {
+        Some((point, progress)) if point == coords[0][CENTER] => progress,
+        _ => ctx.centerline.project(coords[0][CENTER]),
+    };
+    let end = ctx.centerline.project(coords[NUM_STATES - 1][CENTER]);
+    (end - start).max(0.0)
+}
+
+/// TTC and its step. The first infraction decides both: the search stops there.
+fn time_to_collision(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+    coords: &EgoBoxes,
+    areas: &EgoAreas,
+    collisions: &Collisions,
+) -> (f64, Option<usize>) {
+    let (config, observation, map) = (&ctx.config, ctx.observation, ctx.map);
+    let mut ttc = 1.0f64;
+    let mut ttc_time_idx = None;
+    let mut ttc_ignored: Vec<u32> = observation.collided.clone();
+    // NAVSIM projects the box 0, 0.3, 0.6 and 0.9 s ahead; v2 stops where the last projection
+    // would leave the horizon, v1 reads the observation's 5 s.
+    let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
+    let ttc_steps = if config.extended { NUM_STATES - (projection_steps - 1) / 3 * 3 } else { NUM_STATES };
+    for t in 0..ttc_steps {
+        let s = &states[t];
+        let speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
+        if speed < config.stopped_speed_threshold {
+            continue; // a stopped ego is never in a TTC infraction
+        }
+        let (sin, cos) = heading_sin_cos[t];
+        let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
+        let mut in_intersection: Option<bool> = None;
+        for f in (0..if config.extended { projection_steps } else { 10 }).step_by(3) {
+            if f == 0 && collisions.examined[t] && !collisions.contact[t] {
+                // The unprojected box, against the same step's boxes: NC found none touching.
+                continue;
+            }
+            let delta_t = f as f64 * crate::state::DT;
+            let projected: [Point; 4] =
+                std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
+            let aabb = Aabb::of(&projected);
+            observation.at(t + f).for_each_candidate(&aabb, |b| {
+                if ttc == 0.0 || ttc_ignored.contains(&b.object) || !convex_quads_intersect(&projected, &b.corners) {
+                    return;
+                }
+                let special_area = areas.multiple_lanes[t]
+                    || areas.non_drivable[t]
+                    || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
+                if is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid)) {
+                    ttc = 0.0;
+                    ttc_time_idx = Some(t);
+                } else {
+                    ttc_ignored.push(b.object);
+                }
+            });
+            if ttc == 0.0 {
+                break;
+            }
+        }
+        if ttc == 0.0 {
+            break;
+        }
+    }
+    (ttc, ttc_time_idx)
+}
