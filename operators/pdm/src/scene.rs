@@ -293,6 +293,8 @@ pub fn evaluate_vocabulary(
     evaluate_vocabulary_on(&map, scene, observation, reference, vocabulary, config, mode)
 }
 
+// Never inlined: its name is what `--toggle-collect` counts the streamed path by (pdm/README).
+#[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn evaluate_with_cos_sin(
     map: &DrivableMap,

@@ -182,8 +182,9 @@ fn bad_input_is_a_clear_error() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
 
-    /// Large batches take the map's rasters and, streamed, chunks: the scores stay those of
-    /// the plain polygon tests on the kept states, bit for bit.
+    /// Large batches take the map's rasters and, streamed, chunks of proposals simulated four
+    /// in lockstep (a prepared vocabulary or not): the scores stay those of the plain polygon
+    /// tests on the kept states, bit for bit.
     #[test]
     fn streamed_and_rastered_scoring_equals_the_plain_scoring(
         speed in 0.0..15.0f64,
@@ -200,6 +201,9 @@ proptest! {
         let kept = evaluate(&scene, &observation, &reference, &proposals, config, mode);
         let streamed = evaluate_scores(&scene, &observation, &reference, &proposals, config, mode);
         prop_assert_eq!(&kept.scores, &streamed);
+        let vocabulary = pdm::vocab::Vocabulary::new(proposals.clone());
+        let prepared = pdm::scene::evaluate_vocabulary(&scene, &observation, &reference, &vocabulary, config, mode);
+        prop_assert_eq!(&prepared, &streamed);
         let map = scene.drivable_map();
         let centerline = scene.centerline();
         let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None };

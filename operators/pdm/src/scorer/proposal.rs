@@ -150,12 +150,11 @@ fn ego_areas(map: &DrivableMap, coords: &EgoBoxes) -> EgoAreas {
         non_drivable: [false; NUM_STATES],
         oncoming: [false; NUM_STATES],
     };
-    for t in 0..NUM_STATES {
-        let corners = &coords[t][..4];
-        let under = areas_under_corners(map, corners);
+    for (t, ego_box) in coords.iter().enumerate() {
+        let under = areas_under_corners(map, &ego_box[..4]);
         areas.multiple_lanes[t] = under.several_lanes && !under.one_lane_holds_all;
         areas.non_drivable[t] = under.off_drivable;
-        areas.oncoming[t] = !map.in_route_lane(coords[t][CENTER]);
+        areas.oncoming[t] = !map.in_route_lane(ego_box[CENTER]);
     }
     areas
 }
