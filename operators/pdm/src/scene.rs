@@ -11,7 +11,7 @@ use crate::simulate::{
     LANES, NO_SIMULATION, Simulated, SimulatorConfig, simulate, simulate_lanes, simulate_poses_with_headings,
 };
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
-use crate::trajectory::{RelativeCosSin, proposal_poses_with, proposal_states, relative_headings_cos_sin};
+use crate::trajectory::{RelativeCosSin, proposal_poses, proposal_poses_with, proposal_states};
 use crate::vocab::Vocabulary;
 use crate::{PdmError, invalid};
 
@@ -261,8 +261,7 @@ pub fn evaluate_scores_on(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
-    let cos_sin: Vec<RelativeCosSin> = proposals.par_iter().map(|p| relative_headings_cos_sin(p)).collect();
-    evaluate_with_cos_sin(map, scene, observation, reference, proposals, &cos_sin, config, mode)
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, None, config, mode)
 }
 
 /// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin taken
@@ -277,7 +276,7 @@ pub fn evaluate_vocabulary_on(
     mode: Normalisation,
 ) -> BatchScores {
     let (proposals, cos_sin) = (vocabulary.proposals(), vocabulary.relative_cos_sin());
-    evaluate_with_cos_sin(map, scene, observation, reference, proposals, cos_sin, config, mode)
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, Some(cos_sin), config, mode)
 }
 
 /// [`evaluate_scores`] for a prepared vocabulary.
@@ -293,6 +292,8 @@ pub fn evaluate_vocabulary(
     evaluate_vocabulary_on(&map, scene, observation, reference, vocabulary, config, mode)
 }
 
+/// The streamed scoring of both: the proposals' relative-heading cos and sin from a prepared
+/// vocabulary when given, taken with each proposal's poses otherwise (the same bits).
 // Never inlined: its name is what `--toggle-collect` counts the streamed path by (pdm/README).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
@@ -302,7 +303,7 @@ fn evaluate_with_cos_sin(
     observation: &Observation,
     reference: &[State; NUM_STATES],
     proposals: &[Proposal],
-    cos_sin: &[RelativeCosSin],
+    cos_sin: Option<&[RelativeCosSin]>,
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
@@ -316,7 +317,10 @@ fn evaluate_with_cos_sin(
         .map(|chunk| {
             let poses_of = |i: u32| {
                 let i = i as usize;
-                proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &cos_sin[i])
+                match cos_sin {
+                    Some(cos_sin) => proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &cos_sin[i]),
+                    None => proposal_poses(&scene.ego, scene.ego_time_us, &proposals[i]),
+                }
             };
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
                 let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
@@ -455,8 +459,7 @@ mod tests {
     /// closer in it than in the vocabulary's own order.
     #[test]
     fn locality_order_is_a_permutation_of_nearby_neighbours() {
-        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
-        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let vocab = crate::vocab::hydra_8192();
         let order = locality_order(&vocab);
         let mut seen = vec![false; vocab.len()];
         for &i in &order {
