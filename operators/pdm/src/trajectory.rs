@@ -273,8 +273,7 @@ mod tests {
     /// from an ego at a µs time that makes knots and samples fall apart, and at a round one.
     #[test]
     fn poses_are_the_states_poses() {
-        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
-        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let vocab = crate::vocab::hydra_8192();
         let mut ego = [0.0; STATE_SIZE];
         (ego[idx::X], ego[idx::Y], ego[idx::HEADING], ego[idx::VX]) = (312.7, -45.1, 3.1, 7.0);
         for time_us in [0, 1_234_567_891] {

@@ -39,6 +39,13 @@ pub fn from_npy(path: &Path) -> Result<Vec<Proposal>, PdmError> {
     from_npy_bytes(&bytes, &path.display().to_string())
 }
 
+/// The repository's Hydra vocabulary (`data/vocab/hydra_8192.npy`), for the unit tests.
+#[cfg(test)]
+pub(crate) fn hydra_8192() -> Vec<Proposal> {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
+    from_npy(&path).expect("data/vocab/hydra_8192.npy is part of the repository")
+}
+
 /// A planning vocabulary prepared for scoring scene after scene: its proposals, and the cos and
 /// sin of every relative heading, the part of the transform to a scene's frame that no scene
 /// changes ([`crate::trajectory::RelativeCosSin`]), computed once here instead of in every

@@ -136,8 +136,7 @@ mod tests {
     /// is taken: over the whole Hydra vocabulary, from several ego speeds.
     #[test]
     fn fast_and_exact_curvature_fits_agree() {
-        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
-        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let vocab = crate::vocab::hydra_8192();
         let fast = SimulatorConfig::default();
         let exact = SimulatorConfig { fast_curvature_fit: false, ..fast };
         let mut worst: f64 = 0.0;
@@ -161,8 +160,7 @@ mod tests {
     /// lanes that drive) and from speed, with a steering initial state.
     #[test]
     fn lanes_are_proposals_simulated_alone() {
-        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data/vocab/hydra_8192.npy");
-        let vocab = crate::vocab::from_npy(&path).unwrap();
+        let vocab = crate::vocab::hydra_8192();
         let config = SimulatorConfig::default();
         let vehicle = Vehicle::PACIFICA;
         for (v0, steering) in [(0.0, 0.0), (0.1, 0.02), (6.0, -0.1), (14.0, 0.0)] {
