@@ -8,10 +8,10 @@ use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
 use crate::simulate::{
-    LANES, NO_SIMULATION, Simulated, SimulatorConfig, simulate, simulate_lanes, simulate_poses_with_headings,
+    LANES, NO_SIMULATION, ReferenceFit, Simulated, SimulatorConfig, simulate, simulate_fitted, simulate_lanes,
 };
-use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle};
-use crate::trajectory::{RelativeCosSin, proposal_poses, proposal_poses_with, proposal_states};
+use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle, idx};
+use crate::trajectory::{Pose, SamplingPlan, proposal_poses, proposal_poses_with, proposal_states};
 use crate::vocab::Vocabulary;
 use crate::{PdmError, invalid};
 
@@ -182,8 +182,22 @@ pub fn evaluate(
     interpolated.push(*reference);
     interpolated
         .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
-    let simulated: Vec<[State; NUM_STATES]> =
-        interpolated.par_iter().map(|s| simulate(&scene.ego, s, &scene.vehicle, &simulator)).collect();
+    // The reference is fitted as given, in the global frame; each proposal in its own frame
+    // (`ReferenceFit::of_proposal`), as the streamed path fits it.
+    let plan = SamplingPlan::at(scene.ego_time_us);
+    let simulated: Vec<[State; NUM_STATES]> = interpolated
+        .par_iter()
+        .enumerate()
+        .map(|(row, states)| match row {
+            0 => simulate(&scene.ego, states, &scene.vehicle, &simulator),
+            _ => {
+                let fit = ReferenceFit::of_proposal(&plan, &proposals[row - 1], &simulator);
+                let poses: [Pose; NUM_STATES] =
+                    std::array::from_fn(|k| [states[k][idx::X], states[k][idx::Y], states[k][idx::HEADING]]);
+                simulate_fitted(&scene.ego, &poses, fit.as_ref(), &scene.vehicle, &simulator).0
+            }
+        })
+        .collect();
     let previous_simulated: Vec<[State; NUM_STATES]> =
         proposals.par_iter().filter_map(|p| scene.previous_frame_simulation(p, &config, &simulator)).collect();
     let map = scene.drivable_map_for(reference, proposals);
@@ -264,8 +278,8 @@ pub fn evaluate_scores_on(
     evaluate_with_cos_sin(map, scene, observation, reference, proposals, None, config, mode)
 }
 
-/// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin taken
-/// once for every scene it is scored on): the same scores.
+/// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin and its
+/// reference fits taken once for every scene it is scored on): the same scores.
 pub fn evaluate_vocabulary_on(
     map: &DrivableMap,
     scene: &Scene,
@@ -275,8 +289,9 @@ pub fn evaluate_vocabulary_on(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
-    let (proposals, cos_sin) = (vocabulary.proposals(), vocabulary.relative_cos_sin());
-    evaluate_with_cos_sin(map, scene, observation, reference, proposals, Some(cos_sin), config, mode)
+    let fits = vocabulary.reference_fits(&SamplingPlan::at(scene.ego_time_us), &SimulatorConfig::default());
+    let prepared = PreparedParts { cos_sin: vocabulary.relative_cos_sin(), fits: &fits };
+    evaluate_with_cos_sin(map, scene, observation, reference, vocabulary.proposals(), Some(prepared), config, mode)
 }
 
 /// [`evaluate_scores`] for a prepared vocabulary.
@@ -292,8 +307,16 @@ pub fn evaluate_vocabulary(
     evaluate_vocabulary_on(&map, scene, observation, reference, vocabulary, config, mode)
 }
 
-/// The streamed scoring of both: the proposals' relative-heading cos and sin from a prepared
-/// vocabulary when given, taken with each proposal's poses otherwise (the same bits).
+/// What a prepared vocabulary gives the streamed scoring, one entry per proposal.
+#[derive(Clone, Copy)]
+struct PreparedParts<'a> {
+    cos_sin: &'a [crate::trajectory::RelativeCosSin],
+    fits: &'a [Option<ReferenceFit>],
+}
+
+/// The streamed scoring of both: the proposals' relative-heading cos and sin and their fits
+/// from a prepared vocabulary when given, computed with each proposal's poses otherwise (the
+/// same bits).
 // Never inlined: its name is what `--toggle-collect` counts the streamed path by (pdm/README).
 #[inline(never)]
 #[allow(clippy::too_many_arguments)]
@@ -303,7 +326,7 @@ fn evaluate_with_cos_sin(
     observation: &Observation,
     reference: &[State; NUM_STATES],
     proposals: &[Proposal],
-    cos_sin: Option<&[RelativeCosSin]>,
+    prepared: Option<PreparedParts>,
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
@@ -311,17 +334,19 @@ fn evaluate_with_cos_sin(
     let inputs = BatchInputs::new(scene, &config);
     let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
+    let plan = SamplingPlan::at(scene.ego_time_us);
     let order = locality_order(proposals);
     let chunks: Vec<Vec<_>> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
             let poses_of = |i: u32| {
                 let i = i as usize;
-                match cos_sin {
-                    Some(cos_sin) => proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &cos_sin[i]),
+                match prepared {
+                    Some(p) => proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &p.cos_sin[i]),
                     None => proposal_poses(&scene.ego, scene.ego_time_us, &proposals[i]),
                 }
             };
+            let fit_of = |i: u32| ReferenceFit::of_proposal(&plan, &proposals[i as usize], &simulator);
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
                 let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
                 metrics.two_frame_extended_comfort = scene
@@ -334,11 +359,27 @@ fn evaluate_with_cos_sin(
             let mut simulated = [NO_SIMULATION; LANES];
             for group in &mut groups {
                 let poses: [_; LANES] = std::array::from_fn(|lane| poses_of(group[lane]));
-                simulate_lanes(&scene.ego, poses.each_ref(), &scene.vehicle, &simulator, &mut simulated);
+                let computed: [Option<ReferenceFit>; LANES];
+                let fits: [Option<&ReferenceFit>; LANES] = match prepared {
+                    Some(p) => std::array::from_fn(|lane| p.fits[group[lane] as usize].as_ref()),
+                    None => {
+                        computed = std::array::from_fn(|lane| fit_of(group[lane]));
+                        std::array::from_fn(|lane| computed[lane].as_ref())
+                    }
+                };
+                simulate_lanes(&scene.ego, poses.each_ref(), fits, &scene.vehicle, &simulator, &mut simulated);
                 metrics.extend(group.iter().zip(&simulated).map(|(&i, s)| score(i, s)));
             }
             for &i in groups.remainder() {
-                let simulated = simulate_poses_with_headings(&scene.ego, &poses_of(i), &scene.vehicle, &simulator);
+                let computed;
+                let fit = match prepared {
+                    Some(p) => p.fits[i as usize].as_ref(),
+                    None => {
+                        computed = fit_of(i);
+                        computed.as_ref()
+                    }
+                };
+                let simulated = simulate_fitted(&scene.ego, &poses_of(i), fit, &scene.vehicle, &simulator);
                 metrics.push(score(i, &simulated));
             }
             metrics

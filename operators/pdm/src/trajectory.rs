@@ -135,18 +135,84 @@ pub fn sample_into<T: Interpolated>(trajectory: &[Timed<T>], t0_us: i64, out: &m
     }
     let (start, end) = (trajectory[0].time_us, trajectory[last].time_us);
     let t0_s = t0_us as f64 * 1e-6;
+    sample_at(trajectory, (0..out.len()).map(|k| sample_time_us(t0_s, k, start, end)), out);
+}
+
+/// The time of sample `k` of [`sample_into`]: `t0 + k · 0.1 s` in µs as NAVSIM rounds it,
+/// clipped to the trajectory's span.
+#[inline]
+fn sample_time_us(t0_s: f64, k: usize, start: i64, end: i64) -> i64 {
+    let t_s = k as f64 * 0.1 + t0_s;
+    ((t_s * 1e6) as i64).clamp(start, end)
+}
+
+/// Samples a trajectory of at least two knots at non-decreasing times within its span.
+#[inline]
+fn sample_at<T: Interpolated>(trajectory: &[Timed<T>], times_us: impl Iterator<Item = i64>, out: &mut [T]) {
+    let last = trajectory.len() - 1;
     // The knot after each sample time: the first state at or after it, at least the second
     // and at most the last (a search over the times). The sample times never decrease, so the
     // walk resumes where the previous sample's ended.
     let mut hi = 1;
-    for (k, slot) in out.iter_mut().enumerate() {
-        let t_s = k as f64 * 0.1 + t0_s;
-        let t_us = ((t_s * 1e6) as i64).clamp(start, end);
+    for (slot, t_us) in out.iter_mut().zip(times_us) {
         while hi < last && trajectory[hi].time_us < t_us {
             hi += 1;
         }
         *slot = interpolate(&trajectory[hi - 1], &trajectory[hi], t_us);
     }
+}
+
+/// The time of knot `k + 1` of a proposal's interpolated trajectory (its pose `k`): nuPlan's
+/// `_get_fixed_timesteps`, arange(0, horizon, dt) + dt + the start time in seconds, then
+/// `TimePoint(int(t · 1e6))`.
+#[inline]
+fn knot_time_us(initial_time_s: f64, k: usize) -> i64 {
+    let interval = 0.1;
+    let t = (k as f64 * interval + interval) + initial_time_s;
+    (t * 1e6) as i64
+}
+
+/// Where the 41 tracker-input samples of a 40-pose proposal fall among its knots, for one start
+/// time: every knot's and every sample's time, in µs after the start. Interpolation reads only
+/// differences of these times, so two start times with the same plan sample every proposal by
+/// the same fractions, and what depends on a proposal's sampled poses in its own frame (its
+/// reference fit, [`relative_tracker_poses`]) is the same for both. Start times round
+/// differently when they are large (µs since an epoch), so plans differ between scenes; within
+/// a generated pool's scenes they are one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct SamplingPlan {
+    knot_offsets_us: [i64; NUM_STATES],
+    sample_offsets_us: [i64; NUM_STATES],
+}
+
+impl SamplingPlan {
+    /// The plan of a proposal whose first knot (the initial state) is at `initial_time_us`.
+    pub fn at(initial_time_us: i64) -> Self {
+        let initial_time_s = initial_time_us as f64 * 1e-6;
+        let knot_offsets_us = std::array::from_fn(|knot| match knot {
+            0 => 0,
+            _ => knot_time_us(initial_time_s, knot - 1) - initial_time_us,
+        });
+        let end = initial_time_us + knot_offsets_us[NUM_POSES];
+        let sample_offsets_us =
+            std::array::from_fn(|k| sample_time_us(initial_time_s, k, initial_time_us, end) - initial_time_us);
+        Self { knot_offsets_us, sample_offsets_us }
+    }
+}
+
+/// A 40-pose proposal's tracker-input poses in its own frame: the samples of `plan` of the
+/// trajectory that starts at the origin (0, 0, 0) and passes through the proposal's relative
+/// poses. The same interpolation as [`proposal_poses`] of the same proposal from an ego state
+/// whose start time has this plan, only without the transform to the ego's frame: each pose
+/// is that pose moved into the ego's frame, up to rounding.
+pub fn relative_tracker_poses(plan: &SamplingPlan, relative_poses: &[[f64; 3]; NUM_POSES]) -> [Pose; NUM_STATES] {
+    let knots: [Timed<Pose>; NUM_STATES] = std::array::from_fn(|knot| Timed {
+        time_us: plan.knot_offsets_us[knot],
+        value: if knot == 0 { [0.0; 3] } else { relative_poses[knot - 1] },
+    });
+    let mut out = [[0.0; 3]; NUM_STATES];
+    sample_at(&knots, plan.sample_offsets_us.into_iter(), &mut out);
+    out
 }
 
 /// The knots of a proposal's interpolated trajectory: `first` at the initial time, then each
@@ -167,16 +233,12 @@ fn proposal_knots<T: Copy>(
 ) -> [Timed<T>; NUM_STATES] {
     assert!(relative_poses.len() <= NUM_POSES, "a proposal has at most {NUM_POSES} poses");
     let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
-    let interval = 0.1;
     let initial_time_s = initial_time_us as f64 * 1e-6;
     // On the stack: this runs once per proposal, tens of thousands of times per scene.
     let mut knots = [Timed { time_us: initial_time_us, value: first }; NUM_STATES];
     for (k, relative) in relative_poses.iter().enumerate() {
-        // nuPlan's `_get_fixed_timesteps`: arange(0, horizon, dt) + dt + the start time in
-        // seconds, then `TimePoint(int(t · 1e6))`.
-        let t = (k as f64 * interval + interval) + initial_time_s;
         let pose = transform.apply_with(relative, relative_cos_sin(k, relative));
-        knots[k + 1] = Timed { time_us: (t * 1e6) as i64, value: value(pose) };
+        knots[k + 1] = Timed { time_us: knot_time_us(initial_time_s, k), value: value(pose) };
     }
     knots
 }
@@ -285,6 +347,30 @@ mod tests {
                     let pose = [s[idx::X], s[idx::Y], s[idx::HEADING]];
                     assert_eq!(pose.map(f64::to_bits), p.map(f64::to_bits));
                     assert_eq!(c.map(f64::to_bits), p.map(f64::to_bits));
+                }
+            }
+        }
+    }
+
+    /// A proposal's poses in its own frame are its poses from an ego at the origin: x and y
+    /// bit for bit (the transform out of the origin's frame is exact), the heading to
+    /// atan2's rounding; at start times whose samples fall on the knots and apart from them.
+    #[test]
+    fn relative_poses_are_the_poses_from_the_origin() {
+        let vocab = crate::vocab::hydra_8192();
+        let origin = [0.0; STATE_SIZE];
+        let plans: Vec<i64> = vec![0, 1_234_567_891, 1_666_000_000_123_457];
+        assert_ne!(SamplingPlan::at(plans[0]), SamplingPlan::at(plans[2]));
+        assert_eq!(SamplingPlan::at(0), SamplingPlan::at(10_000_000));
+        assert_ne!(SamplingPlan::at(0), SamplingPlan::at(2_000_000));
+        for time_us in plans {
+            let plan = SamplingPlan::at(time_us);
+            for proposal in vocab.iter().step_by(9) {
+                let from_origin = proposal_poses(&origin, time_us, proposal);
+                let own = relative_tracker_poses(&plan, proposal);
+                for (a, b) in from_origin.iter().zip(&own) {
+                    assert_eq!([a[0], a[1]].map(f64::to_bits), [b[0], b[1]].map(f64::to_bits), "{time_us}");
+                    assert!((a[2] - b[2]).abs() < 1e-15, "{time_us}: {} vs {}", a[2], b[2]);
                 }
             }
         }

@@ -191,11 +191,15 @@ proptest! {
         agents in agents(),
         ids in prop::collection::vec(0usize..8192, 140..300),
         pairwise in any::<bool>(),
+        // At 0 every sample falls on its knot; µs since the epoch round apart (another
+        // sampling plan, another set of the vocabulary's fits).
+        ego_time_us in prop_oneof![Just(0i64), 1_600_000_000_000_000..1_700_000_000_000_000i64],
     ) {
-        let scene = scene(speed, agents);
+        let mut scene = scene(speed, agents);
+        scene.ego_time_us = ego_time_us;
         let proposals: Vec<Proposal> = ids.into_iter().map(|i| vocabulary()[i]).collect();
         let observation = from_logged_tracks(&scene.agents);
-        let reference = proposal_states(&scene.ego, 0, &proposals[0]);
+        let reference = proposal_states(&scene.ego, ego_time_us, &proposals[0]);
         let mode = if pairwise { Normalisation::Pairwise } else { Normalisation::Batch };
         let config = ScorerConfig::default();
         let kept = evaluate(&scene, &observation, &reference, &proposals, config, mode);

@@ -11,7 +11,7 @@
 //! else shares its batch. Branches become selects (both sides computed, one kept per lane),
 //! and what only libm computes (sin, cos, tan, fmod) is called once per lane.
 
-use super::{M, SIM_DT, Simulated, SimulatorConfig, TRACKER_DT};
+use super::{M, ReferenceFit, SIM_DT, Simulated, SimulatorConfig, TRACKER_DT};
 use crate::state::{NUM_POSES, NUM_STATES, STATE_SIZE, State, idx, normalize_angle_fast, principal_value};
 use crate::trajectory::Pose;
 
@@ -29,12 +29,11 @@ fn per_lane<const L: usize>(mut value: impl FnMut(usize) -> f64) -> Lanes<L> {
 }
 
 /// What one lane's proposal gives the tracker: its 41 poses, the sin and cos of the first 40
-/// headings, and the reference velocity and curvature profiles fitted to them.
+/// headings, and the reference velocity and curvature profiles fitted to it.
 pub(super) struct Reference<'a> {
     pub poses: &'a [Pose; NUM_STATES],
     pub sin_cos: [(f64, f64); M],
-    pub velocity: [f64; M],
-    pub curvature: [f64; M],
+    pub fit: &'a ReferenceFit,
 }
 
 /// The fields of the current state the next step reads, per lane, with the trigonometry of the
@@ -119,7 +118,7 @@ fn track<const L: usize>(
     });
     let heading_error = per_lane::<L>(|l| normalize_angle_fast(state.heading[l] - references[l].poses[k][2]));
     let v = state.speed;
-    let v_ref = per_lane::<L>(|l| references[l].velocity[r]);
+    let v_ref = per_lane::<L>(|l| references[l].fit.velocity[r]);
 
     let b_lon = horizon as f64 * dt;
     let inverse = -1.0 / (b_lon * config.q_longitudinal * b_lon + config.r_longitudinal);
@@ -147,7 +146,7 @@ fn track<const L: usize>(
         }
         let kappa_at = if k + j < r { k + j } else { r };
         for l in 0..L {
-            let kappa = references[l].curvature[kappa_at];
+            let kappa = references[l].fit.curvature[kappa_at];
             let s01 = v_j[l] * dt;
             let s12 = v_j[l] * dt / wheel_base;
             let affine = -v_j[l] * kappa * dt;

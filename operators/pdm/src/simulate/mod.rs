@@ -10,8 +10,9 @@ mod lanes;
 
 pub use fit::{NEAR_STANDSTILL_SPEED_SUM, reference_profiles};
 
+use crate::scene::Proposal;
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle, idx};
-use crate::trajectory::Pose;
+use crate::trajectory::{Pose, SamplingPlan, relative_tracker_poses};
 
 /// The tracker's discretisation time, s (`discretization_time`).
 pub const TRACKER_DT: f64 = 0.1;
@@ -99,29 +100,92 @@ pub fn simulate_poses_with_headings(
     vehicle: &Vehicle,
     config: &SimulatorConfig,
 ) -> Simulated {
-    let mut out = [NO_SIMULATION];
-    simulate_lanes(initial, [poses], vehicle, config, &mut out);
-    let [simulated] = out;
-    simulated
+    simulate_fitted(initial, poses, None, vehicle, config)
 }
 
-/// [`simulate_poses_with_headings`] of `L` proposals at once, stepped in lockstep
-/// ([`lanes`]), into `out` (one slot per proposal; what it held is overwritten): each
-/// proposal's states are the same bits as when it is simulated alone.
+/// The velocity and curvature profiles the tracker follows (40 values each), fitted to a
+/// proposal's poses by [`reference_profiles`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceFit {
+    pub velocity: [f64; M],
+    pub curvature: [f64; M],
+}
+
+impl ReferenceFit {
+    /// The fit to `poses`.
+    pub fn of(poses: &[Pose; NUM_STATES], config: &SimulatorConfig) -> Self {
+        let (velocity, curvature) = reference_profiles(poses, config);
+        Self { velocity, curvature }
+    }
+
+    /// The fit of a 40-pose ego-frame proposal, made in the proposal's own frame
+    /// ([`relative_tracker_poses`]), or `None` where the frame decides it.
+    ///
+    /// The profiles are speeds along the path and curvatures: moving the poses into a scene's
+    /// frame changes them by rounding only, so every scene whose start time has `plan` can
+    /// share them (a [`crate::vocab::Vocabulary`] keeps them). Where the proposal (nearly)
+    /// stands still, Σ v² below [`FRAME_SENSITIVE_SPEED_SUM`], the data no longer determine
+    /// the curvature and NAVSIM's fit follows the rounding of the global coordinates: there
+    /// the proposal must be fitted in the scene's frame, as NAVSIM fits it (`None`). Both
+    /// scoring paths take every proposal's fit from here, so they agree bit for bit; a
+    /// trajectory given as global states (PDM-Closed's) is fitted in the global frame.
+    pub fn of_proposal(plan: &SamplingPlan, proposal: &Proposal, config: &SimulatorConfig) -> Option<Self> {
+        let fit = Self::of(&relative_tracker_poses(plan, proposal), config);
+        let speed_sum: f64 = fit.velocity.iter().map(|v| v * v).sum();
+        (speed_sum >= FRAME_SENSITIVE_SPEED_SUM).then_some(fit)
+    }
+}
+
+/// Below this Σ v_i² (m²/s² over the 40 reference velocities, a mean speed under 0.16 m/s) a
+/// proposal's fit is made in the scene's frame ([`ReferenceFit::of_proposal`]). Measured over
+/// the Hydra vocabulary from an ego 4.8 km from the map origin, at five speeds: fitted in its
+/// own frame instead, a proposal's simulated states move by up to 4.6e-6 at Σ v² ~ 1e-8,
+/// 3.1e-10 at ~1e-3, 3.4e-11 at ~0.1, and at most 1.0e-11 from 1 on (2.3e-12 at Σ v² ≥ 10),
+/// against the reference cases' 1e-9. 14 % of the vocabulary's proposals lie below.
+pub const FRAME_SENSITIVE_SPEED_SUM: f64 = 1.0;
+
+/// Simulates `L` proposals at once from their tracker-input poses and fits (fitted to the
+/// poses where a fit is `None`), stepped in lockstep ([`lanes`]), into `out` (one slot per
+/// proposal; what it held is overwritten): each proposal's states are the same bits as when
+/// it is simulated alone ([`simulate_fitted`]).
 pub fn simulate_lanes<const L: usize>(
     initial: &State,
     poses: [&[Pose; NUM_STATES]; L],
+    fits: [Option<&ReferenceFit>; L],
     vehicle: &Vehicle,
     config: &SimulatorConfig,
     out: &mut [Simulated; L],
 ) {
-    let references: [lanes::Reference; L] = std::array::from_fn(|lane| {
-        let poses = poses[lane];
-        let sin_cos: [(f64, f64); M] = std::array::from_fn(|k| poses[k][2].sin_cos());
-        let (velocity, curvature) = fit::reference_profiles_with(poses, &sin_cos, config);
-        lanes::Reference { poses, sin_cos, velocity, curvature }
+    let sin_cos: [[(f64, f64); M]; L] =
+        std::array::from_fn(|lane| std::array::from_fn(|k| poses[lane][k][2].sin_cos()));
+    let fitted: [Option<ReferenceFit>; L] = std::array::from_fn(|lane| match fits[lane] {
+        Some(_) => None,
+        None => {
+            let (velocity, curvature) = fit::reference_profiles_with(poses[lane], &sin_cos[lane], config);
+            Some(ReferenceFit { velocity, curvature })
+        }
+    });
+    let references: [lanes::Reference; L] = std::array::from_fn(|lane| lanes::Reference {
+        poses: poses[lane],
+        sin_cos: sin_cos[lane],
+        fit: fits[lane].or(fitted[lane].as_ref()).expect("a fit given or fitted"),
     });
     lanes::simulate(initial, &references, config, vehicle.wheel_base, out);
+}
+
+/// One proposal simulated from its tracker-input poses and its fit (fitted to the poses where
+/// it is `None`).
+pub fn simulate_fitted(
+    initial: &State,
+    poses: &[Pose; NUM_STATES],
+    fit: Option<&ReferenceFit>,
+    vehicle: &Vehicle,
+    config: &SimulatorConfig,
+) -> Simulated {
+    let mut out = [NO_SIMULATION];
+    simulate_lanes(initial, [poses], [fit], vehicle, config, &mut out);
+    let [simulated] = out;
+    simulated
 }
 
 /// An empty slot for [`simulate_lanes`]' output.
@@ -157,7 +221,8 @@ mod tests {
 
     /// A proposal stepped in lockstep with others gets the states and headings it gets alone,
     /// bit for bit: over the vocabulary, from a standstill (lanes that brake to a stop beside
-    /// lanes that drive) and from speed, with a steering initial state.
+    /// lanes that drive) and from speed, with a steering initial state, lanes with a fit made
+    /// in the proposal's frame beside lanes fitted to their poses.
     #[test]
     fn lanes_are_proposals_simulated_alone() {
         let vocab = crate::vocab::hydra_8192();
@@ -169,11 +234,18 @@ mod tests {
             (ego[idx::VX], ego[idx::AX], ego[idx::STEERING_ANGLE]) = (v0, 0.4, steering);
             let poses: Vec<[Pose; NUM_STATES]> =
                 vocab.iter().step_by(13).map(|p| crate::trajectory::proposal_poses(&ego, 1_000_000, p)).collect();
-            for group in poses.chunks_exact(LANES) {
+            let fits: Vec<Option<ReferenceFit>> = vocab
+                .iter()
+                .step_by(13)
+                .map(|p| ReferenceFit::of_proposal(&crate::trajectory::SamplingPlan::at(1_000_000), p, &config))
+                .collect();
+            assert!(fits.iter().any(Option::is_none) && fits.iter().any(Option::is_some));
+            for (group, fits) in poses.chunks_exact(LANES).zip(fits.chunks_exact(LANES)) {
                 let mut lanes = [NO_SIMULATION; LANES];
-                simulate_lanes(&ego, std::array::from_fn(|l| &group[l]), &vehicle, &config, &mut lanes);
-                for (poses, (states, headings)) in group.iter().zip(&lanes) {
-                    let (alone_states, alone_headings) = simulate_poses_with_headings(&ego, poses, &vehicle, &config);
+                let fits: [Option<&ReferenceFit>; LANES] = std::array::from_fn(|l| fits[l].as_ref());
+                simulate_lanes(&ego, std::array::from_fn(|l| &group[l]), fits, &vehicle, &config, &mut lanes);
+                for ((poses, fit), (states, headings)) in group.iter().zip(fits).zip(&lanes) {
+                    let (alone_states, alone_headings) = simulate_fitted(&ego, poses, fit, &vehicle, &config);
                     let bits = |s: &[State; NUM_STATES]| s.map(|state| state.map(f64::to_bits));
                     assert_eq!(bits(states), bits(&alone_states), "v0 {v0}");
                     let bits = |h: &[(f64, f64); NUM_STATES]| h.map(|(s, c)| (s.to_bits(), c.to_bits()));
