@@ -116,6 +116,12 @@ struct BoxGrid {
     /// query outside it meets none (in a scene of a few agents most ego boxes are), and is
     /// answered without looking at a cell.
     bounds: Aabb,
+    /// One bit per cell, set where the cell lists a box; rows of `words_per_row` words. A
+    /// query meets no box unless a cell of its range is set: most ego boxes of a real scene
+    /// lie among the agents' bounds but in empty cells, and these bits (a few hundred bytes
+    /// per step, where the lists' offsets are kilobytes) answer them from the L1 cache.
+    occupied: Vec<u64>,
+    words_per_row: usize,
 }
 
 /// Whether all four coordinates of a box are finite. v − v is 0 for a finite v and NaN
@@ -161,8 +167,29 @@ impl BoxGrid {
                 }
             }
         }
+        grid.words_per_row = grid.nx.div_ceil(64);
+        grid.occupied = vec![0; grid.words_per_row * grid.ny];
+        for &(cell, _) in &pairs {
+            let (y, x) = (cell as usize / grid.nx, cell as usize % grid.nx);
+            grid.occupied[y * grid.words_per_row + x / 64] |= 1 << (x % 64);
+        }
         grid.boxes = CellLists::from_pairs(pairs, grid.nx * grid.ny);
         grid
+    }
+
+    /// Whether any cell of the range lists a box.
+    #[inline]
+    fn any_occupied(&self, x0: usize, x1: usize, y0: usize, y1: usize) -> bool {
+        let (first_word, last_word) = (x0 / 64, x1 / 64);
+        (y0..=y1).any(|y| {
+            let row = &self.occupied[y * self.words_per_row..(y + 1) * self.words_per_row];
+            (first_word..=last_word).any(|w| {
+                let low = if w == first_word { x0 % 64 } else { 0 };
+                let high = if w == last_word { x1 % 64 } else { 63 };
+                let mask = (u64::MAX >> (63 - high)) & (u64::MAX << low);
+                row[w] & mask != 0
+            })
+        })
     }
 
     #[inline]
@@ -202,6 +229,9 @@ impl OccupancyMap {
             return;
         }
         let Some((x0, x1, y0, y1)) = grid.cells_of(aabb) else { return };
+        if !grid.any_occupied(x0, x1, y0, y1) {
+            return;
+        }
         let single = x0 == x1 && y0 == y1;
         for y in y0..=y1 {
             for x in x0..=x1 {

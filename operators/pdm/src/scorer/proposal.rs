@@ -98,12 +98,13 @@ pub fn score_proposal_with(
     let coords: EgoBoxes = std::array::from_fn(|t| {
         ego_coords_with(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
     });
+    let ego_aabbs: [Aabb; NUM_STATES] = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
     let areas = ego_areas(ctx.map, &coords);
-    let collisions = no_at_fault_collisions(ctx.observation, states, &coords, &areas);
+    let collisions = no_at_fault_collisions(ctx.observation, states, &coords, &ego_aabbs, &areas);
     let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
     let (ddc, oncoming_progress) = driving_direction(ctx.map, config, &coords, &areas.oncoming);
     let progress_raw_m = progress(ctx, &coords);
-    let (ttc, ttc_time_idx) = time_to_collision(ctx, states, heading_sin_cos, &coords, &areas, &collisions);
+    let (ttc, ttc_time_idx) = time_to_collision(ctx, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions);
     let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
 
     let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
@@ -163,9 +164,10 @@ fn ego_areas(map: &DrivableMap, coords: &EgoBoxes) -> EgoAreas {
 struct Collisions {
     nc: f64,
     collision_time_idx: Option<usize>,
-    /// Per step, whether NC looked at it and whether any box touched the ego there (ignored
-    /// ones included): TTC's first projection is the ego box itself, so it can skip a step
-    /// where nothing touched.
+    /// Per step, whether NC looked at it and whether a box TTC does not ignore from the start
+    /// may touch the ego there: TTC's first projection is the ego box itself, so it can skip
+    /// a step where none does. A box NC had already ignored is not tested again; it counts as
+    /// touching, and TTC tests it (unless it ignores it by then).
     examined: [bool; NUM_STATES],
     contact: [bool; NUM_STATES],
 }
@@ -176,6 +178,7 @@ fn no_at_fault_collisions(
     observation: &Observation,
     states: &[State; NUM_STATES],
     coords: &EgoBoxes,
+    ego_aabbs: &[Aabb; NUM_STATES],
     areas: &EgoAreas,
 ) -> Collisions {
     let mut ignored: Vec<u32> = observation.collided.clone();
@@ -185,16 +188,21 @@ fn no_at_fault_collisions(
     let mut contact = [false; NUM_STATES];
     for t in 0..NUM_STATES {
         let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
-        let aabb = Aabb::of(&ego);
         examined[t] = true;
-        observation.at(t).for_each_candidate(&aabb, |b| {
+        observation.at(t).for_each_candidate(&ego_aabbs[t], |b| {
             // nc is 0 only after an at-fault contact at this very step (the loop stops there).
             if nc == 0.0 {
                 return;
             }
+            if ignored.contains(&b.object) {
+                // Nothing NC has left to learn of it, so it is not tested; an object touching
+                // from the start TTC ignores too.
+                contact[t] |= !observation.collided.contains(&b.object);
+                return;
+            }
             let touching = convex_quads_intersect(&ego, &b.corners);
             contact[t] |= touching;
-            if !touching || ignored.contains(&b.object) {
+            if !touching {
                 return;
             }
             let object = &observation.objects[b.object as usize];
@@ -275,6 +283,7 @@ fn time_to_collision(
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
     coords: &EgoBoxes,
+    ego_aabbs: &[Aabb; NUM_STATES],
     areas: &EgoAreas,
     collisions: &Collisions,
 ) -> (f64, Option<usize>) {
@@ -301,11 +310,23 @@ fn time_to_collision(
                 continue;
             }
             let delta_t = f as f64 * crate::state::DT;
-            let projected: [Point; 4] =
-                std::array::from_fn(|c| [coords[t][c][0] + dx_per_s * delta_t, coords[t][c][1] + dy_per_s * delta_t]);
-            let aabb = Aabb::of(&projected);
+            let (dx, dy) = (dx_per_s * delta_t, dy_per_s * delta_t);
+            // The projection is a translation, and rounding is monotone: the projected
+            // corners' bounding box is the ego box's moved by the same step, bit for bit. The
+            // corners themselves are made only for a box that may touch.
+            let ego_aabb = &ego_aabbs[t];
+            let aabb = Aabb {
+                min: [ego_aabb.min[0] + dx, ego_aabb.min[1] + dy],
+                max: [ego_aabb.max[0] + dx, ego_aabb.max[1] + dy],
+            };
+            let mut projected: Option<[Point; 4]> = None;
             observation.at(t + f).for_each_candidate(&aabb, |b| {
-                if ttc == 0.0 || ttc_ignored.contains(&b.object) || !convex_quads_intersect(&projected, &b.corners) {
+                if ttc == 0.0 || ttc_ignored.contains(&b.object) {
+                    return;
+                }
+                let projected = projected
+                    .get_or_insert_with(|| std::array::from_fn(|c| [coords[t][c][0] + dx, coords[t][c][1] + dy]));
+                if !convex_quads_intersect(projected, &b.corners) {
                     return;
                 }
                 let special_area = areas.multiple_lanes[t]
