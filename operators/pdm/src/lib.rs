@@ -3,7 +3,8 @@
 //! far faster.
 //!
 //! * [`state`]: the 11-float state layout, the Pacifica ego and its box.
-//! * [`trajectory`]: ego-frame poses to the 41 tracker-input states.
+//! * [`trajectory`]: ego-frame poses to the 41 tracker-input states; [`tracker_input`]: a
+//!   vocabulary proposal made ready for the tracker in a scene.
 //! * [`simulate`]: the LQR tracker and kinematic bicycle.
 //! * [`observation`]: per-step occupancy maps (2 Hz logs interpolated to 10 Hz, or the
 //!   constant-velocity forecast of PDM-Closed) and objects as first seen.
@@ -32,6 +33,7 @@ pub mod scene;
 pub mod scorer;
 pub mod simulate;
 pub mod state;
+pub mod tracker_input;
 pub mod trajectory;
 pub mod vocab;
 

@@ -11,7 +11,8 @@ use crate::simulate::{
     LANES, NO_SIMULATION, ReferenceFit, Simulated, SimulatorConfig, simulate, simulate_fitted, simulate_lanes,
 };
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle, idx};
-use crate::trajectory::{Pose, SamplingPlan, proposal_poses, proposal_poses_with, proposal_states};
+use crate::tracker_input::{Fit, TrackerInput};
+use crate::trajectory::{Pose, SamplingPlan, proposal_states, relative_headings_cos_sin};
 use crate::vocab::Vocabulary;
 use crate::{PdmError, invalid};
 
@@ -182,8 +183,8 @@ pub fn evaluate(
     interpolated.push(*reference);
     interpolated
         .extend(proposals.par_iter().map(|p| proposal_states(&scene.ego, scene.ego_time_us, p)).collect::<Vec<_>>());
-    // The reference is fitted as given, in the global frame; each proposal in its own frame
-    // (`ReferenceFit::of_proposal`), as the streamed path fits it.
+    // The reference is fitted as given, in the global frame; each proposal as the streamed
+    // path makes it ready (`TrackerInput`).
     let plan = SamplingPlan::at(scene.ego_time_us);
     let simulated: Vec<[State; NUM_STATES]> = interpolated
         .par_iter()
@@ -191,10 +192,12 @@ pub fn evaluate(
         .map(|(row, states)| match row {
             0 => simulate(&scene.ego, states, &scene.vehicle, &simulator),
             _ => {
-                let fit = ReferenceFit::of_proposal(&plan, &proposals[row - 1], &simulator);
+                let proposal = &proposals[row - 1];
                 let poses: [Pose; NUM_STATES] =
                     std::array::from_fn(|k| [states[k][idx::X], states[k][idx::Y], states[k][idx::HEADING]]);
-                simulate_fitted(&scene.ego, &poses, fit.as_ref(), &scene.vehicle, &simulator).0
+                let fit = Fit::of_proposal(&plan, proposal, &simulator);
+                let input = TrackerInput::with_poses(scene, &plan, poses, &relative_headings_cos_sin(proposal), fit);
+                simulate_fitted(&scene.ego, &input.poses, input.given(), &scene.vehicle, &simulator).0
             }
         })
         .collect();
@@ -339,14 +342,6 @@ fn evaluate_with_cos_sin(
     let chunks: Vec<Vec<_>> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let poses_of = |i: u32| {
-                let i = i as usize;
-                match prepared {
-                    Some(p) => proposal_poses_with(&scene.ego, scene.ego_time_us, &proposals[i], &p.cos_sin[i]),
-                    None => proposal_poses(&scene.ego, scene.ego_time_us, &proposals[i]),
-                }
-            };
-            let fit_of = |i: u32| ReferenceFit::of_proposal(&plan, &proposals[i as usize], &simulator);
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
                 let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
                 metrics.two_frame_extended_comfort = scene
@@ -357,29 +352,20 @@ fn evaluate_with_cos_sin(
             let mut metrics = Vec::with_capacity(chunk.len());
             let mut groups = chunk.chunks_exact(LANES);
             let mut simulated = [NO_SIMULATION; LANES];
+            let mut inputs: [TrackerInput; LANES] = Default::default();
             for group in &mut groups {
-                let poses: [_; LANES] = std::array::from_fn(|lane| poses_of(group[lane]));
-                let computed: [Option<ReferenceFit>; LANES];
-                let fits: [Option<&ReferenceFit>; LANES] = match prepared {
-                    Some(p) => std::array::from_fn(|lane| p.fits[group[lane] as usize].as_ref()),
-                    None => {
-                        computed = std::array::from_fn(|lane| fit_of(group[lane]));
-                        std::array::from_fn(|lane| computed[lane].as_ref())
-                    }
-                };
-                simulate_lanes(&scene.ego, poses.each_ref(), fits, &scene.vehicle, &simulator, &mut simulated);
+                for (input, &i) in inputs.iter_mut().zip(group) {
+                    make_input(input, scene, &plan, proposals, prepared, &simulator, i);
+                }
+                let poses = std::array::from_fn(|lane| &inputs[lane].poses);
+                let given = std::array::from_fn(|lane| inputs[lane].given());
+                simulate_lanes(&scene.ego, poses, given, &scene.vehicle, &simulator, &mut simulated);
                 metrics.extend(group.iter().zip(&simulated).map(|(&i, s)| score(i, s)));
             }
             for &i in groups.remainder() {
-                let computed;
-                let fit = match prepared {
-                    Some(p) => p.fits[i as usize].as_ref(),
-                    None => {
-                        computed = fit_of(i);
-                        computed.as_ref()
-                    }
-                };
-                let simulated = simulate_fitted(&scene.ego, &poses_of(i), fit, &scene.vehicle, &simulator);
+                let input = &mut inputs[0];
+                make_input(input, scene, &plan, proposals, prepared, &simulator, i);
+                let simulated = simulate_fitted(&scene.ego, &input.poses, input.given(), &scene.vehicle, &simulator);
                 metrics.push(score(i, &simulated));
             }
             metrics
@@ -393,6 +379,27 @@ fn evaluate_with_cos_sin(
     metrics.push(reference_metrics);
     metrics.extend(in_order.into_iter().map(|m| m.expect("every proposal is scored once")));
     normalise(metrics, &config, mode)
+}
+
+/// Makes proposal `i`'s tracker input in `input`: its relative headings' cos and sin and its
+/// fit from the prepared vocabulary when given, computed here otherwise.
+fn make_input<'p>(
+    input: &mut TrackerInput<'p>,
+    scene: &Scene,
+    plan: &SamplingPlan,
+    proposals: &[Proposal],
+    prepared: Option<PreparedParts<'p>>,
+    simulator: &SimulatorConfig,
+    i: u32,
+) {
+    let (i, proposal) = (i as usize, &proposals[i as usize]);
+    match prepared {
+        Some(p) => input.make(scene, plan, proposal, &p.cos_sin[i], Fit::shared(p.fits[i].as_ref())),
+        None => {
+            let fit = Fit::of_proposal(plan, proposal, simulator);
+            input.make(scene, plan, proposal, &relative_headings_cos_sin(proposal), fit);
+        }
+    }
 }
 
 /// Cell of [`locality_order`]'s grid, metres.

@@ -75,13 +75,36 @@ impl RelativeToAbsolute {
 
     /// [`Self::apply`] given the cos and sin of the relative heading.
     #[inline]
-    fn apply_with(&self, r: &[f64; 3], (cr, sr): (f64, f64)) -> [f64; 3] {
+    fn apply_with(&self, r: &[f64; 3], relative_cos_sin: (f64, f64)) -> [f64; 3] {
         let (c, s, origin) = (self.cos, self.sin, self.origin);
         let x = c * r[0] + -s * r[1] + origin[0];
         let y = s * r[0] + c * r[1] + origin[1];
-        let m00 = c * cr + -s * sr;
-        let m10 = s * cr + c * sr;
+        let (m10, m00) = self.rotation_sin_cos(relative_cos_sin);
         [x, y, m10.atan2(m00)]
+    }
+
+    /// The first column of the composed rotation, (m10, m00): the sin and cos of the absolute
+    /// heading, up to the rounding of the product.
+    #[inline]
+    fn rotation_sin_cos(&self, (cr, sr): (f64, f64)) -> (f64, f64) {
+        let (c, s) = (self.cos, self.sin);
+        (s * cr + c * sr, c * cr + -s * sr)
+    }
+}
+
+/// The sin and cos of the headings of a proposal's first 40 tracker-input poses, for a plan
+/// whose samples fall on the knots ([`SamplingPlan::samples_on_knots`]): the initial
+/// heading's from libm, then each pose's from the rotation the transform out of the ego's
+/// frame composes (nuPlan's 3 × 3 product, whose atan2 is the pose's heading), so without a
+/// call to libm. The rotation's column has norm 1 to within an ulp or two, so these differ
+/// from libm's sin and cos of the heading by rounding only; the tracker reads them for the
+/// lateral error, where such a difference moves nothing beyond 1e-15 (proposals fitted in
+/// the scene's frame take libm's, [`crate::simulate::GivenReference`]).
+pub fn knot_headings_sin_cos(initial: &State, relative_cos_sin: &RelativeCosSin, out: &mut [(f64, f64); NUM_POSES]) {
+    let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
+    out[0] = initial[idx::HEADING].sin_cos();
+    for (slot, cos_sin) in out[1..].iter_mut().zip(relative_cos_sin) {
+        *slot = transform.rotation_sin_cos(*cos_sin);
     }
 }
 
@@ -186,6 +209,12 @@ pub struct SamplingPlan {
 }
 
 impl SamplingPlan {
+    /// Whether every sample falls on a knot (sample k at knot k), so the tracker input's
+    /// poses are the knots' own: true for start times that round evenly, 0 among them.
+    pub fn samples_on_knots(&self) -> bool {
+        self.sample_offsets_us == self.knot_offsets_us
+    }
+
     /// The plan of a proposal whose first knot (the initial state) is at `initial_time_us`.
     pub fn at(initial_time_us: i64) -> Self {
         let initial_time_s = initial_time_us as f64 * 1e-6;
@@ -294,7 +323,25 @@ pub fn proposal_poses_with(
     relative_poses: &[[f64; 3]],
     cos_sin: &RelativeCosSin,
 ) -> [Pose; NUM_STATES] {
-    poses_of_knots(initial, initial_time_us, relative_poses, |k, _| cos_sin[k])
+    let mut out = [[0.0; 3]; NUM_STATES];
+    proposal_poses_into(initial, initial_time_us, relative_poses, cos_sin, &mut out);
+    out
+}
+
+/// [`proposal_poses_with`] into `out`.
+///
+/// # Panics
+/// As [`proposal_states`].
+pub fn proposal_poses_into(
+    initial: &State,
+    initial_time_us: i64,
+    relative_poses: &[[f64; 3]],
+    cos_sin: &RelativeCosSin,
+    out: &mut [Pose; NUM_STATES],
+) {
+    let first = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
+    let knots = proposal_knots(initial, initial_time_us, relative_poses, |k, _| cos_sin[k], first, |pose| pose);
+    sample_into(&knots[..relative_poses.len() + 1], initial_time_us, out);
 }
 
 #[inline]

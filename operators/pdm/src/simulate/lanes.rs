@@ -32,7 +32,7 @@ fn per_lane<const L: usize>(mut value: impl FnMut(usize) -> f64) -> Lanes<L> {
 /// headings, and the reference velocity and curvature profiles fitted to it.
 pub(super) struct Reference<'a> {
     pub poses: &'a [Pose; NUM_STATES],
-    pub sin_cos: [(f64, f64); M],
+    pub sin_cos: &'a [(f64, f64); M],
     pub fit: &'a ReferenceFit,
 }
 

@@ -144,46 +144,64 @@ impl ReferenceFit {
 /// against the reference cases' 1e-9. 14 % of the vocabulary's proposals lie below.
 pub const FRAME_SENSITIVE_SPEED_SUM: f64 = 1.0;
 
-/// Simulates `L` proposals at once from their tracker-input poses and fits (fitted to the
-/// poses where a fit is `None`), stepped in lockstep ([`lanes`]), into `out` (one slot per
+/// What a proposal brings to the tracker ready-made: its fit made in its own frame
+/// ([`ReferenceFit::of_proposal`]) and, where the transform to the scene gave them, the sin
+/// and cos of its first 40 poses' headings ([`crate::trajectory::knot_headings_sin_cos`]).
+/// A proposal without one is fitted to its poses in the scene's frame, with libm's sin and
+/// cos of each heading, as NAVSIM fits it.
+#[derive(Debug, Clone, Copy)]
+pub struct GivenReference<'a> {
+    pub fit: &'a ReferenceFit,
+    pub heading_sin_cos: Option<&'a [(f64, f64); M]>,
+}
+
+/// Simulates `L` proposals at once from their tracker-input poses and what each brings
+/// ready-made (`None`: fitted here), stepped in lockstep ([`lanes`]), into `out` (one slot per
 /// proposal; what it held is overwritten): each proposal's states are the same bits as when
 /// it is simulated alone ([`simulate_fitted`]).
 pub fn simulate_lanes<const L: usize>(
     initial: &State,
     poses: [&[Pose; NUM_STATES]; L],
-    fits: [Option<&ReferenceFit>; L],
+    given: [Option<GivenReference>; L],
     vehicle: &Vehicle,
     config: &SimulatorConfig,
     out: &mut [Simulated; L],
 ) {
-    let sin_cos: [[(f64, f64); M]; L] =
-        std::array::from_fn(|lane| std::array::from_fn(|k| poses[lane][k][2].sin_cos()));
-    let fitted: [Option<ReferenceFit>; L] = std::array::from_fn(|lane| match fits[lane] {
+    // libm's sin and cos of the headings, for the lanes that bring none.
+    let mut computed_sin_cos = [[(0.0, 0.0); M]; L];
+    for (lane, sin_cos) in computed_sin_cos.iter_mut().enumerate() {
+        if given[lane].and_then(|g| g.heading_sin_cos).is_none() {
+            *sin_cos = std::array::from_fn(|k| poses[lane][k][2].sin_cos());
+        }
+    }
+    let sin_cos: [&[(f64, f64); M]; L] =
+        std::array::from_fn(|lane| given[lane].and_then(|g| g.heading_sin_cos).unwrap_or(&computed_sin_cos[lane]));
+    let fitted: [Option<ReferenceFit>; L] = std::array::from_fn(|lane| match given[lane] {
         Some(_) => None,
         None => {
-            let (velocity, curvature) = fit::reference_profiles_with(poses[lane], &sin_cos[lane], config);
+            let (velocity, curvature) = fit::reference_profiles_with(poses[lane], sin_cos[lane], config);
             Some(ReferenceFit { velocity, curvature })
         }
     });
     let references: [lanes::Reference; L] = std::array::from_fn(|lane| lanes::Reference {
         poses: poses[lane],
         sin_cos: sin_cos[lane],
-        fit: fits[lane].or(fitted[lane].as_ref()).expect("a fit given or fitted"),
+        fit: given[lane].map(|g| g.fit).or(fitted[lane].as_ref()).expect("a fit given or fitted"),
     });
     lanes::simulate(initial, &references, config, vehicle.wheel_base, out);
 }
 
-/// One proposal simulated from its tracker-input poses and its fit (fitted to the poses where
-/// it is `None`).
+/// One proposal simulated from its tracker-input poses and what it brings ready-made
+/// (`None`: fitted here).
 pub fn simulate_fitted(
     initial: &State,
     poses: &[Pose; NUM_STATES],
-    fit: Option<&ReferenceFit>,
+    given: Option<GivenReference>,
     vehicle: &Vehicle,
     config: &SimulatorConfig,
 ) -> Simulated {
     let mut out = [NO_SIMULATION];
-    simulate_lanes(initial, [poses], [fit], vehicle, config, &mut out);
+    simulate_lanes(initial, [poses], [given], vehicle, config, &mut out);
     let [simulated] = out;
     simulated
 }
@@ -242,10 +260,11 @@ mod tests {
             assert!(fits.iter().any(Option::is_none) && fits.iter().any(Option::is_some));
             for (group, fits) in poses.chunks_exact(LANES).zip(fits.chunks_exact(LANES)) {
                 let mut lanes = [NO_SIMULATION; LANES];
-                let fits: [Option<&ReferenceFit>; LANES] = std::array::from_fn(|l| fits[l].as_ref());
-                simulate_lanes(&ego, std::array::from_fn(|l| &group[l]), fits, &vehicle, &config, &mut lanes);
-                for ((poses, fit), (states, headings)) in group.iter().zip(fits).zip(&lanes) {
-                    let (alone_states, alone_headings) = simulate_fitted(&ego, poses, fit, &vehicle, &config);
+                let given: [Option<GivenReference>; LANES] =
+                    std::array::from_fn(|l| fits[l].as_ref().map(|fit| GivenReference { fit, heading_sin_cos: None }));
+                simulate_lanes(&ego, std::array::from_fn(|l| &group[l]), given, &vehicle, &config, &mut lanes);
+                for ((poses, given), (states, headings)) in group.iter().zip(given).zip(&lanes) {
+                    let (alone_states, alone_headings) = simulate_fitted(&ego, poses, given, &vehicle, &config);
                     let bits = |s: &[State; NUM_STATES]| s.map(|state| state.map(f64::to_bits));
                     assert_eq!(bits(states), bits(&alone_states), "v0 {v0}");
                     let bits = |h: &[(f64, f64); NUM_STATES]| h.map(|(s, c)| (s.to_bits(), c.to_bits()));
