@@ -10,6 +10,9 @@ use crate::trajectory::{Pose, RelativeCosSin, SamplingPlan, knot_headings_sin_co
 
 /// A proposal's fit: shared from a prepared vocabulary, made for this scene alone, or left
 /// to the tracker (made in the scene's frame: the proposal nearly stands still).
+// The own fit is held inline: a `TrackerInput` is reused in place per lane, so the variant is
+// not moved per proposal, where a box would allocate per proposal.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy)]
 pub enum Fit<'a> {
     Shared(&'a ReferenceFit),
