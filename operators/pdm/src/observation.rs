@@ -181,15 +181,29 @@ impl BoxGrid {
     #[inline]
     fn any_occupied(&self, x0: usize, x1: usize, y0: usize, y1: usize) -> bool {
         let (first_word, last_word) = (x0 / 64, x1 / 64);
-        (y0..=y1).any(|y| {
+        if first_word == last_word {
+            // The range's columns within one word of each row: one mask for all rows.
+            let mask = (u64::MAX >> (63 - x1 % 64)) & (u64::MAX << (x0 % 64));
+            let mut index = y0 * self.words_per_row + first_word;
+            for _ in y0..=y1 {
+                if self.occupied[index] & mask != 0 {
+                    return true;
+                }
+                index += self.words_per_row;
+            }
+            return false;
+        }
+        for y in y0..=y1 {
             let row = &self.occupied[y * self.words_per_row..(y + 1) * self.words_per_row];
-            (first_word..=last_word).any(|w| {
+            for (w, word) in row.iter().enumerate().take(last_word + 1).skip(first_word) {
                 let low = if w == first_word { x0 % 64 } else { 0 };
                 let high = if w == last_word { x1 % 64 } else { 63 };
-                let mask = (u64::MAX >> (63 - high)) & (u64::MAX << low);
-                row[w] & mask != 0
-            })
-        })
+                if word & (u64::MAX >> (63 - high)) & (u64::MAX << low) != 0 {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     #[inline]
