@@ -22,8 +22,8 @@ use crate::summary::TextTable;
 /// scene it first reproduces NAVSIM's k = 1024 metrics (batch [PDM-Closed, 1024 proposals]),
 /// then times batches of 1 + k vocabulary proposals: conversion to states, simulation, scoring,
 /// each divided by 1 + k, on one thread; the whole batch as step 2 scores it ("streamed":
-/// chunks converted, simulated and scored in turn, no states kept); and the largest batch on
-/// every core with rayon.
+/// chunks converted, simulated and scored in turn, no states kept); and the largest batch with
+/// every state kept (`evaluate`, as `pdm check` runs it) on one thread and on every core.
 /// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
 /// scene (intersections, where scoring costs most). Prints tables; writes nothing.
@@ -345,32 +345,24 @@ pub fn run(args: BenchArgs) -> Result<()> {
             });
             table.row(timing_row(name, agents, k, &runs, navsim));
         }
-        // One large batch on every core.
+        // One large batch, kept states and all (`evaluate`, what `pdm check` runs), on one
+        // thread and then on every core: the same work both times, so the ratio is the threads'.
         let k = args.k.iter().copied().max().unwrap_or(1024).min(vocab.len());
         let proposals = &vocab[..k];
-        let single = median(
-            (0..args.repeat.max(1))
-                .map(|_| {
-                    pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals))[..3].iter().sum()
-                })
-                .collect(),
-        );
-        let all = median(
-            (0..args.repeat.max(1))
-                .map(|_| {
-                    let t = Instant::now();
-                    std::hint::black_box(evaluate(
-                        &case.scene,
-                        &observation,
-                        &reference,
-                        proposals,
-                        case.config,
-                        Normalisation::Batch,
-                    ));
-                    t.elapsed().as_secs_f64()
-                })
-                .collect(),
-        );
+        let time_evaluate = || {
+            let t = Instant::now();
+            std::hint::black_box(evaluate(
+                &case.scene,
+                &observation,
+                &reference,
+                proposals,
+                case.config,
+                Normalisation::Batch,
+            ));
+            t.elapsed().as_secs_f64()
+        };
+        let single = median((0..args.repeat.max(1)).map(|_| pool1.install(time_evaluate)).collect());
+        let all = median((0..args.repeat.max(1)).map(|_| time_evaluate()).collect());
         parallel.row(vec![
             name.to_string(),
             k.to_string(),
@@ -407,7 +399,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     );
     print!("{}", table.render());
     if !synthetic.is_empty() {
-        println!("\nthe largest batch, to-states + simulate + score:");
+        println!("\nthe largest batch, every state kept (`evaluate`), one thread against all:");
         print!("{}", parallel.render());
     }
     let _ = (0..1).into_par_iter();
