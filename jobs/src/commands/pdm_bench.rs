@@ -223,6 +223,7 @@ fn time_batch(
     let t2 = Instant::now();
     let map = scene.drivable_map_for(reference, proposals);
     let centerline = scene.centerline();
+    let reach = pdm::reach::ObjectReach::new(observation);
     let ctx = ScoringContext {
         observation,
         map: &map,
@@ -231,6 +232,7 @@ fn time_batch(
         config: Default::default(),
         extended: &pdm::extended::ExtendedContext::NONE,
         start_progress: Some(pdm::scorer::start_progress(&centerline, &scene.ego, &scene.vehicle)),
+        reach: reach.as_ref(),
     };
     let scores = aggregate(simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &ctx.config);
     let t3 = Instant::now();

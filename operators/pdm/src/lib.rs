@@ -8,7 +8,7 @@
 //! * [`simulate`]: the LQR tracker and kinematic bicycle.
 //! * [`observation`]: per-step occupancy maps (2 Hz logs interpolated to 10 Hz, or the
 //!   constant-velocity forecast of PDM-Closed) and objects as first seen.
-//! * [`map`]: drivable-area polygons by layer.
+//! * [`map`]: drivable-area polygons by layer; [`reach`]: the objects a proposal can reach.
 //! * [`scorer`]: NC, DAC, DDC, TTC, EP, comfort and the aggregation, configurable between
 //!   NAVSIM v1.1 (default), v1.0 and the paper's formula.
 //! * [`comfort`]: scipy's Savitzky–Golay filter and the six comfort checks.
@@ -29,6 +29,7 @@ pub mod idm;
 pub mod map;
 pub mod observation;
 pub mod pdm_closed;
+pub mod reach;
 pub mod scene;
 pub mod scorer;
 pub mod simulate;

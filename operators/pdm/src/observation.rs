@@ -129,7 +129,7 @@ struct BoxGrid {
 /// `is_finite` four times over an iterator was a quarter of an occupancy query's cost.
 #[inline]
 #[allow(clippy::eq_op)]
-fn all_finite(aabb: &Aabb) -> bool {
+pub(crate) fn all_finite(aabb: &Aabb) -> bool {
     let [x0, y0] = aabb.min;
     let [x1, y1] = aabb.max;
     (x0 - x0) + (y0 - y0) + (x1 - x1) + (y1 - y1) == 0.0

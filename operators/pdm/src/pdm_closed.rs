@@ -492,6 +492,8 @@ pub fn plan_on(scene: &Scene, config: &PdmClosedConfig, map: &DrivableMap) -> Pd
         config: config.scorer,
         extended: &extended,
         start_progress: Some(crate::scorer::start_progress(&line, &scene.ego, &scene.vehicle)),
+        // A handful of proposals: the objects' reach would cost more than it saves.
+        reach: None,
     };
     let scores = score_batch(&ctx, &simulated);
     let mut selected = 0;

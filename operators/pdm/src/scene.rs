@@ -6,6 +6,7 @@ use crate::extended::{ExtendedContext, ExtendedInputs, comfort::two_frame_extend
 use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
+use crate::reach::ObjectReach;
 use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
 use crate::simulate::{
     LANES, NO_SIMULATION, ReferenceFit, Simulated, SimulatorConfig, simulate, simulate_fitted, simulate_lanes,
@@ -204,7 +205,7 @@ pub fn evaluate(
     let previous_simulated: Vec<[State; NUM_STATES]> =
         proposals.par_iter().filter_map(|p| scene.previous_frame_simulation(p, &config, &simulator)).collect();
     let map = scene.drivable_map_for(reference, proposals);
-    let inputs = BatchInputs::new(scene, &config);
+    let inputs = BatchInputs::new(scene, observation, &config);
     let ctx = inputs.context(scene, &map, observation, config);
     let mut metrics: Vec<_> = simulated.par_iter().map(|s| score_proposal(&ctx, s)).collect();
     if !previous_simulated.is_empty() {
@@ -217,15 +218,20 @@ pub fn evaluate(
 }
 
 /// What scoring one batch on a scene reads besides the observation and the map, built once per
-/// batch: the centerline and v2's red lights and ego past.
+/// batch: the centerline, v2's red lights and ego past, and the objects' reach.
 struct BatchInputs {
     centerline: Polyline,
     extended: ExtendedContext,
+    reach: Option<ObjectReach>,
 }
 
 impl BatchInputs {
-    fn new(scene: &Scene, config: &ScorerConfig) -> Self {
-        Self { centerline: scene.centerline(), extended: scene.extended_context(config) }
+    fn new(scene: &Scene, observation: &Observation, config: &ScorerConfig) -> Self {
+        Self {
+            centerline: scene.centerline(),
+            extended: scene.extended_context(config),
+            reach: ObjectReach::new(observation),
+        }
     }
 
     fn context<'a>(
@@ -243,6 +249,7 @@ impl BatchInputs {
             config,
             extended: &self.extended,
             start_progress: Some(crate::scorer::start_progress(&self.centerline, &scene.ego, &scene.vehicle)),
+            reach: self.reach.as_ref(),
         }
     }
 }
@@ -334,7 +341,7 @@ fn evaluate_with_cos_sin(
     mode: Normalisation,
 ) -> BatchScores {
     let simulator = SimulatorConfig::default();
-    let inputs = BatchInputs::new(scene, &config);
+    let inputs = BatchInputs::new(scene, observation, &config);
     let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
     let plan = SamplingPlan::at(scene.ego_time_us);

@@ -1,12 +1,14 @@
 //! Properties of the scorer over random scenes and vocabulary proposals, and its answers to
 //! bad input.
 
+use pdm::geometry::Aabb;
 use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType, from_logged_tracks};
+use pdm::reach::{Candidates, MAX_NEAR_OBJECTS, ObjectReach};
 use pdm::scene::{Normalisation, Proposal, Scene, evaluate, evaluate_scores, validate_proposal};
 use pdm::scorer::{ScorerConfig, ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
-use pdm::state::{STATE_SIZE, State, Vehicle, idx};
+use pdm::state::{STATE_SIZE, State, Vehicle, ego_coords_with, idx};
 use pdm::trajectory::proposal_states;
 use proptest::prelude::*;
 
@@ -132,7 +134,7 @@ proptest! {
         let map = scene.drivable_map();
         let centerline = scene.centerline();
         let config = ScorerConfig::default();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None, reach: None };
         let simulated: Vec<_> = proposals
             .iter()
             .map(|p| simulate(&scene.ego, &proposal_states(&scene.ego, 0, p), &scene.vehicle, &SimulatorConfig::default()))
@@ -145,6 +147,42 @@ proptest! {
             if normaliser > config.progress_distance_threshold {
                 let ep = alone.progress_raw_m * batch.multiplicative_product[i] / normaliser;
                 prop_assert!((ep - batch.ego_progress[i]).abs() < 1e-15);
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    /// NC and TTC testing the few objects within a proposal's reach directly give the scores of
+    /// every query walking the grid, bit for bit, wherever the agents are; with at most
+    /// `MAX_NEAR_OBJECTS` agents every stretch of steps takes the direct path.
+    #[test]
+    fn the_objects_reach_changes_no_score(
+        speed in 0.0..15.0f64,
+        agents in agents(),
+        ids in prop::collection::vec(0usize..8192, 24..48),
+        extended in any::<bool>(),
+    ) {
+        let scene = scene(speed, agents);
+        let observation = from_logged_tracks(&scene.agents);
+        let reach = ObjectReach::new(&observation).expect("one box per object and step");
+        let map = scene.drivable_map();
+        let centerline = scene.centerline();
+        let config = if extended { ScorerConfig::navsim_v2_epdms() } else { ScorerConfig::default() };
+        let plain = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None, reach: None };
+        let direct = ScoringContext { reach: Some(&reach), ..plain };
+        for i in ids {
+            let states = simulate(&scene.ego, &proposal_states(&scene.ego, 0, &vocabulary()[i]), &scene.vehicle, &SimulatorConfig::default());
+            prop_assert_eq!(score_proposal(&direct, &states), score_proposal(&plain, &states));
+            if scene.agents.len() <= MAX_NEAR_OBJECTS {
+                let ego_aabbs = std::array::from_fn(|t| {
+                    let s = &states[t];
+                    Aabb::of(&ego_coords_with(s[idx::X], s[idx::Y], s[idx::HEADING], s[idx::HEADING].sin_cos(), &scene.vehicle)[..4])
+                });
+                let candidates = Candidates::for_proposal(&observation, Some(&reach), &config, &states, &ego_aabbs);
+                prop_assert!(candidates.direct_stretches() > 0);
             }
         }
     }
@@ -210,7 +248,7 @@ proptest! {
         prop_assert_eq!(&prepared, &streamed);
         let map = scene.drivable_map();
         let centerline = scene.centerline();
-        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None };
+        let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None, reach: None };
         let plain = aggregate(kept.simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
         if !pairwise {
             prop_assert_eq!(&plain, &streamed);

@@ -173,6 +173,10 @@ pub struct ScoringContext<'a> {
     /// ego's box centre, so EP's first projection is taken once ([`start_progress`]); a
     /// proposal starting elsewhere is projected as usual.
     pub start_progress: Option<(Point, f64)>,
+    /// The objects' reach over the scene ([`crate::reach::ObjectReach::new`] of `observation`):
+    /// NC and TTC test the few objects a proposal can reach directly. `None`: every query
+    /// walks the step's grid (the same scores).
+    pub reach: Option<&'a crate::reach::ObjectReach>,
 }
 
 /// The [`ScoringContext::start_progress`] of proposals starting at `ego`.

@@ -6,7 +6,7 @@ use crate::comfort;
 use crate::extended;
 use crate::geometry::{Aabb, Point, convex_quads_intersect, segment_intersects_convex};
 use crate::map::DrivableMap;
-use crate::observation::Observation;
+use crate::reach::{Candidates, ttc_last_projection_step, ttc_projection_steps};
 use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, idx};
 
 /// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
@@ -100,11 +100,13 @@ pub fn score_proposal_with(
     });
     let ego_aabbs: [Aabb; NUM_STATES] = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
     let areas = ego_areas(ctx.map, &coords);
-    let collisions = no_at_fault_collisions(ctx.observation, states, &coords, &ego_aabbs, &areas);
+    let candidates = Candidates::for_proposal(ctx.observation, ctx.reach, config, states, &ego_aabbs);
+    let collisions = no_at_fault_collisions(&candidates, states, &coords, &ego_aabbs, &areas);
     let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
     let (ddc, oncoming_progress) = driving_direction(ctx.map, config, &coords, &areas.oncoming);
     let progress_raw_m = progress(ctx, &coords);
-    let (ttc, ttc_time_idx) = time_to_collision(ctx, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions);
+    let (ttc, ttc_time_idx) =
+        time_to_collision(ctx, &candidates, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions);
     let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
 
     let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
@@ -175,12 +177,13 @@ struct Collisions {
 /// NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
 /// collision step, so the search stops there.
 fn no_at_fault_collisions(
-    observation: &Observation,
+    candidates: &Candidates,
     states: &[State; NUM_STATES],
     coords: &EgoBoxes,
     ego_aabbs: &[Aabb; NUM_STATES],
     areas: &EgoAreas,
 ) -> Collisions {
+    let observation = candidates.observation();
     let mut ignored: Vec<u32> = observation.collided.clone();
     let mut nc = 1.0f64;
     let mut collision_time_idx = None;
@@ -189,7 +192,7 @@ fn no_at_fault_collisions(
     for t in 0..NUM_STATES {
         let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
         examined[t] = true;
-        observation.at(t).for_each_candidate(&ego_aabbs[t], |b| {
+        candidates.for_each(t, &ego_aabbs[t], |b| {
             // nc is 0 only after an at-fault contact at this very step (the loop stops there).
             if nc == 0.0 {
                 return;
@@ -278,8 +281,10 @@ fn progress(ctx: &ScoringContext, coords: &EgoBoxes) -> f64 {
 }
 
 /// TTC and its step. The first infraction decides both: the search stops there.
+#[allow(clippy::too_many_arguments)]
 fn time_to_collision(
     ctx: &ScoringContext,
+    candidates: &Candidates,
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
     coords: &EgoBoxes,
@@ -293,8 +298,8 @@ fn time_to_collision(
     let mut ttc_ignored: Vec<u32> = observation.collided.clone();
     // NAVSIM projects the box 0, 0.3, 0.6 and 0.9 s ahead; v2 stops where the last projection
     // would leave the horizon, v1 reads the observation's 5 s.
-    let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
-    let ttc_steps = if config.extended { NUM_STATES - (projection_steps - 1) / 3 * 3 } else { NUM_STATES };
+    let last_projection = ttc_last_projection_step(config);
+    let ttc_steps = if config.extended { NUM_STATES - last_projection } else { NUM_STATES };
     for t in 0..ttc_steps {
         let s = &states[t];
         let speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
@@ -304,7 +309,7 @@ fn time_to_collision(
         let (sin, cos) = heading_sin_cos[t];
         let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
         let mut in_intersection: Option<bool> = None;
-        for f in (0..if config.extended { projection_steps } else { 10 }).step_by(3) {
+        for f in ttc_projection_steps(config) {
             if f == 0 && collisions.examined[t] && !collisions.contact[t] {
                 // The unprojected box, against the same step's boxes: NC found none touching.
                 continue;
@@ -320,7 +325,7 @@ fn time_to_collision(
                 max: [ego_aabb.max[0] + dx, ego_aabb.max[1] + dy],
             };
             let mut projected: Option<[Point; 4]> = None;
-            observation.at(t + f).for_each_candidate(&aabb, |b| {
+            candidates.for_each(t + f, &aabb, |b| {
                 if ttc == 0.0 || ttc_ignored.contains(&b.object) {
                     return;
                 }

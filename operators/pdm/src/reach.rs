@@ -1,0 +1,223 @@
+//! The objects a proposal can reach, for NC's and TTC's box queries.
+//!
+//! NC and TTC ask a step's occupancy map for the boxes near an ego box about 170 times per
+//! proposal. Most of a real scene's objects are nowhere near a given proposal: an AV2 scene
+//! holds 86 of them, and a proposal's whole path, its TTC projections included, passes a few.
+//! [`ObjectReach`] keeps, once per scene, each object's bounding box over every stretch of 10
+//! steps and where its box lies in every step's map; [`Candidates::for_proposal`] takes, per
+//! stretch, the objects whose bounding box there meets what the proposal's queries landing in
+//! the stretch can reach, and where they are few, such a query tests their boxes at its step
+//! directly instead of walking the map's grid. Either way a query reports exactly
+//! the boxes whose bounding box overlaps the query's (the grid's contract), so the scores are
+//! the same bits; only the order of the boxes within one query may differ, which NC and TTC
+//! do not depend on (`OccupancyMap::for_each_candidate`).
+
+use crate::geometry::Aabb;
+use crate::observation::{Observation, OccupiedBox, all_finite};
+use crate::scorer::ScorerConfig;
+use crate::state::{DT, NUM_STATES, State, idx, planar_norm};
+
+/// At most this many objects within one stretch of a proposal's reach are tested directly;
+/// with more, that stretch's queries walk the map's grid (testing a dozen boxes per query
+/// costs what the grid does). Measured on the AV2 bench scene: 4 and 16 cost more than 8.
+pub const MAX_NEAR_OBJECTS: usize = 8;
+
+/// At most this many objects within the proposal's whole reach are sorted into its stretches.
+const MAX_REACHED_OBJECTS: usize = 32;
+
+/// The steps are taken in stretches of this many: a stretch's objects are those its own
+/// queries can meet, far fewer than the whole path's where objects move.
+const STRETCH_STEPS: usize = 10;
+
+/// Observations of at most this many stretches (80 steps) get the objects' reach.
+const MAX_STRETCHES: usize = 8;
+
+/// No box of the object in that map.
+const NO_BOX: u32 = u32::MAX;
+
+/// Each object's bounding box over every stretch of steps and the index of its box in every
+/// step's map, built once per scene.
+#[derive(Debug, Clone)]
+pub struct ObjectReach {
+    objects: usize,
+    stretches: usize,
+    /// Per object, the union of its finite boxes' bounding boxes over all steps (the empty box
+    /// if none).
+    bounds: Vec<Aabb>,
+    /// `stretch_bounds[stretch * objects + object]`: the same over the stretch's steps.
+    stretch_bounds: Vec<Aabb>,
+    /// `box_index[map * objects + object]`: the object's box in that map, or [`NO_BOX`].
+    box_index: Vec<u32>,
+}
+
+impl ObjectReach {
+    /// `None` where a map holds two boxes of one object (each query then walks the grid, which
+    /// reports both) or the observation is longer than [`MAX_STRETCHES`] stretches.
+    pub fn new(observation: &Observation) -> Option<Self> {
+        let objects = observation.objects.len();
+        let stretches = observation.steps().div_ceil(STRETCH_STEPS);
+        if stretches > MAX_STRETCHES {
+            return None;
+        }
+        let mut box_index = vec![NO_BOX; observation.maps.len() * objects];
+        for (m, map) in observation.maps.iter().enumerate() {
+            for (i, b) in map.boxes.iter().enumerate() {
+                // The grid holds finite boxes only: a box it leaves out is never a candidate.
+                if !all_finite(&b.aabb) {
+                    continue;
+                }
+                let slot = box_index.get_mut(m * objects + b.object as usize)?;
+                if *slot != NO_BOX {
+                    return None;
+                }
+                *slot = i as u32;
+            }
+        }
+        let mut stretch_bounds = vec![Aabb::default(); stretches * objects];
+        for (step, &m) in observation.global_to_local.iter().enumerate() {
+            let map = &observation.maps[m];
+            for (object, &i) in box_index[m * objects..(m + 1) * objects].iter().enumerate() {
+                if i != NO_BOX {
+                    let bounds = &mut stretch_bounds[step / STRETCH_STEPS * objects + object];
+                    *bounds = Aabb::union_of([&*bounds, &map.boxes[i as usize].aabb]);
+                }
+            }
+        }
+        let bounds =
+            (0..objects).map(|o| Aabb::union_of((0..stretches).map(|s| &stretch_bounds[s * objects + o]))).collect();
+        Some(Self { objects, stretches, bounds, stretch_bounds, box_index })
+    }
+}
+
+/// Where a proposal's queries find their candidate boxes.
+pub struct Candidates<'a> {
+    observation: &'a Observation,
+    near: Option<Near<'a>>,
+}
+
+/// The few objects within each stretch of a proposal's reach.
+struct Near<'a> {
+    reach: &'a ObjectReach,
+    objects: [[u32; MAX_NEAR_OBJECTS]; MAX_STRETCHES],
+    /// Per stretch, how many objects it lists, or `None`: too many, its queries walk the grid.
+    counts: [Option<u8>; MAX_STRETCHES],
+}
+
+impl<'a> Candidates<'a> {
+    /// The candidates of a proposal whose ego boxes are `ego_aabbs` at `states`: NC asks about
+    /// the boxes themselves, TTC about them moved along the heading at the step's speed for
+    /// up to [`ttc_lookahead_s`]; a stretch's reach is the union of the boxes whose queries
+    /// land in it, grown by the farthest such move.
+    pub fn for_proposal(
+        observation: &'a Observation,
+        reach: Option<&'a ObjectReach>,
+        config: &ScorerConfig,
+        states: &[State; NUM_STATES],
+        ego_aabbs: &[Aabb; NUM_STATES],
+    ) -> Self {
+        let near = reach.and_then(|reach| {
+            let max_speed = states.iter().map(|s| planar_norm(s[idx::VX], s[idx::VY])).fold(0.0, f64::max);
+            let lookahead_s = ttc_lookahead_s(config);
+            // A projection moves a box by (cos, sin)·speed·Δt, each factor at most 1, the
+            // speed or Δt: the margin covers their rounding many times over.
+            let grow = max_speed * lookahead_s * (1.0 + 1e-9) + 1e-6;
+            let whole = Aabb::union_of(ego_aabbs.iter()).expanded(grow);
+            if !all_finite(&whole) {
+                return None;
+            }
+            let mut reached = [0u32; MAX_REACHED_OBJECTS];
+            let mut count = 0;
+            for (object, bounds) in reach.bounds.iter().enumerate() {
+                if bounds.overlaps(&whole) {
+                    if count == MAX_REACHED_OBJECTS {
+                        return None;
+                    }
+                    reached[count] = object as u32;
+                    count += 1;
+                }
+            }
+            let projected_steps = ttc_last_projection_step(config);
+            let mut near =
+                Near { reach, objects: [[0; MAX_NEAR_OBJECTS]; MAX_STRETCHES], counts: [None; MAX_STRETCHES] };
+            for stretch in 0..reach.stretches {
+                // The ego boxes whose queries (their own step, or projected up to
+                // `projected_steps` ahead) land in the stretch's steps.
+                let first = (stretch * STRETCH_STEPS).saturating_sub(projected_steps).min(NUM_STATES);
+                let last = ((stretch + 1) * STRETCH_STEPS).min(NUM_STATES);
+                let queries = Aabb::union_of(ego_aabbs[first..last].iter()).expanded(grow);
+                let bounds = &reach.stretch_bounds[stretch * reach.objects..(stretch + 1) * reach.objects];
+                let mut listed = 0;
+                near.counts[stretch] = Some(0);
+                for &object in &reached[..count] {
+                    if bounds[object as usize].overlaps(&queries) {
+                        if listed == MAX_NEAR_OBJECTS {
+                            near.counts[stretch] = None;
+                            break;
+                        }
+                        near.objects[stretch][listed] = object;
+                        listed += 1;
+                        near.counts[stretch] = Some(listed as u8);
+                    }
+                }
+            }
+            Some(near)
+        });
+        Self { observation, near }
+    }
+
+    pub fn observation(&self) -> &'a Observation {
+        self.observation
+    }
+
+    /// How many stretches of steps test their objects directly (the rest walk the grid).
+    pub fn direct_stretches(&self) -> usize {
+        self.near.as_ref().map_or(0, |near| near.counts.iter().filter(|c| c.is_some()).count())
+    }
+
+    /// Calls `f` with every box of step `step` whose bounding box overlaps `aabb`, each once
+    /// (`OccupancyMap::for_each_candidate`'s answer, perhaps in another order).
+    #[inline]
+    pub fn for_each(&self, step: usize, aabb: &Aabb, mut f: impl FnMut(&OccupiedBox)) {
+        let stretch = step / STRETCH_STEPS;
+        let listed = match &self.near {
+            Some(near) if stretch < MAX_STRETCHES => near.counts[stretch].map(|count| (near, count as usize)),
+            _ => None,
+        };
+        let Some((near, count)) = listed else {
+            return self.observation.at(step).for_each_candidate(aabb, f);
+        };
+        if count == 0 || !all_finite(aabb) {
+            return;
+        }
+        let m = self.observation.global_to_local[step];
+        let map = &self.observation.maps[m];
+        let row = &near.reach.box_index[m * near.reach.objects..(m + 1) * near.reach.objects];
+        for &object in &near.objects[stretch][..count] {
+            let i = row[object as usize];
+            if i != NO_BOX {
+                let b = &map.boxes[i as usize];
+                if b.aabb.overlaps(aabb) {
+                    f(b);
+                }
+            }
+        }
+    }
+}
+
+/// The steps TTC projects the ego box ahead by: NAVSIM projects it 0, 0.3, 0.6 and 0.9 s
+/// ahead; v2 takes its horizon window.
+pub fn ttc_projection_steps(config: &ScorerConfig) -> std::iter::StepBy<std::ops::Range<usize>> {
+    let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
+    (0..if config.extended { projection_steps } else { 10 }).step_by(3)
+}
+
+/// The last of [`ttc_projection_steps`].
+pub fn ttc_last_projection_step(config: &ScorerConfig) -> usize {
+    let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
+    (if config.extended { projection_steps } else { 10 } - 1) / 3 * 3
+}
+
+/// How far ahead TTC's last projection lies, seconds.
+pub fn ttc_lookahead_s(config: &ScorerConfig) -> f64 {
+    ttc_last_projection_step(config) as f64 * DT
+}
