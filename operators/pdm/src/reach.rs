@@ -19,7 +19,7 @@ use crate::state::{DT, NUM_STATES, State, idx, planar_norm};
 
 /// At most this many objects within one stretch of a proposal's reach are tested directly;
 /// with more, that stretch's queries walk the map's grid (testing a dozen boxes per query
-/// costs what the grid does). Measured on the AV2 bench scene: 4 and 16 cost more than 8.
+/// costs what the grid does). On the AV2 bench scene 4 costs more than 8; 12 and 16 the same.
 pub const MAX_NEAR_OBJECTS: usize = 8;
 
 /// At most this many objects within the proposal's whole reach are sorted into its stretches.
@@ -48,6 +48,9 @@ pub struct ObjectReach {
     stretch_bounds: Vec<Aabb>,
     /// `box_index[map * objects + object]`: the object's box in that map, or [`NO_BOX`].
     box_index: Vec<u32>,
+    /// `box_aabbs[map * objects + object]`: that box's bounding box (the empty box, which
+    /// overlaps nothing, where there is none), so a query reads no box record it rejects.
+    box_aabbs: Vec<Aabb>,
 }
 
 impl ObjectReach {
@@ -85,7 +88,15 @@ impl ObjectReach {
         }
         let bounds =
             (0..objects).map(|o| Aabb::union_of((0..stretches).map(|s| &stretch_bounds[s * objects + o]))).collect();
-        Some(Self { objects, stretches, bounds, stretch_bounds, box_index })
+        let box_aabbs =
+            box_index
+                .iter()
+                .enumerate()
+                .map(|(slot, &i)| {
+                    if i == NO_BOX { Aabb::default() } else { observation.maps[slot / objects].boxes[i as usize].aabb }
+                })
+                .collect();
+        Some(Self { objects, stretches, bounds, stretch_bounds, box_index, box_aabbs })
     }
 }
 
@@ -191,14 +202,11 @@ impl<'a> Candidates<'a> {
         }
         let m = self.observation.global_to_local[step];
         let map = &self.observation.maps[m];
-        let row = &near.reach.box_index[m * near.reach.objects..(m + 1) * near.reach.objects];
+        let row = m * near.reach.objects..(m + 1) * near.reach.objects;
+        let (indices, aabbs) = (&near.reach.box_index[row.clone()], &near.reach.box_aabbs[row]);
         for &object in &near.objects[stretch][..count] {
-            let i = row[object as usize];
-            if i != NO_BOX {
-                let b = &map.boxes[i as usize];
-                if b.aabb.overlaps(aabb) {
-                    f(b);
-                }
+            if aabbs[object as usize].overlaps(aabb) {
+                f(&map.boxes[indices[object as usize] as usize]);
             }
         }
     }
