@@ -15,7 +15,7 @@
 use crate::geometry::Aabb;
 use crate::observation::{Observation, OccupiedBox, all_finite};
 use crate::scorer::ScorerConfig;
-use crate::state::{DT, NUM_STATES, State, idx, planar_norm};
+use crate::state::{DT, NUM_STATES, State, idx};
 
 /// At most this many objects within one stretch of a proposal's reach are tested directly;
 /// with more, that stretch's queries walk the map's grid (testing a dozen boxes per query
@@ -114,6 +114,14 @@ struct Near<'a> {
     counts: [Option<u8>; MAX_STRETCHES],
 }
 
+impl<'a> Near<'a> {
+    /// No object within the proposal's reach: every stretch lists none.
+    fn none_in_reach(reach: &'a ObjectReach) -> Self {
+        let counts = std::array::from_fn(|stretch| (stretch < reach.stretches).then_some(0));
+        Near { reach, objects: [[0; MAX_NEAR_OBJECTS]; MAX_STRETCHES], counts }
+    }
+}
+
 impl<'a> Candidates<'a> {
     /// The candidates of a proposal whose ego boxes are `ego_aabbs` at `states`: NC asks about
     /// the boxes themselves, TTC about them moved along the heading at the step's speed for
@@ -127,12 +135,23 @@ impl<'a> Candidates<'a> {
         ego_aabbs: &[Aabb; NUM_STATES],
     ) -> Self {
         let near = reach.and_then(|reach| {
-            let max_speed = states.iter().map(|s| planar_norm(s[idx::VX], s[idx::VY])).fold(0.0, f64::max);
+            if reach.objects == 0 {
+                return Some(Near::none_in_reach(reach));
+            }
+            // The root of the largest squared speed, not the largest of 41 `hypot` calls: the
+            // two differ by a rounding, which the growth's margin covers; an overflow to
+            // infinity leaves the reach unbounded, and the queries then walk the grid.
+            let max_speed_squared = states
+                .iter()
+                .map(|s| s[idx::VX] * s[idx::VX] + s[idx::VY] * s[idx::VY])
+                .fold(0.0, |a, b| if b > a { b } else { a });
+            let max_speed = max_speed_squared.sqrt();
             let lookahead_s = ttc_lookahead_s(config);
             // A projection moves a box by (cos, sin)·speed·Δt, each factor at most 1, the
             // speed or Δt: the margin covers their rounding many times over.
             let grow = max_speed * lookahead_s * (1.0 + 1e-9) + 1e-6;
-            let whole = Aabb::union_of(ego_aabbs.iter()).expanded(grow);
+            let own = own_stretch_hulls(ego_aabbs);
+            let whole = Aabb::union_of(own.iter()).expanded(grow);
             if !all_finite(&whole) {
                 return None;
             }
@@ -147,15 +166,17 @@ impl<'a> Candidates<'a> {
                     count += 1;
                 }
             }
-            let projected_steps = ttc_last_projection_step(config);
+            if count == 0 {
+                return Some(Near::none_in_reach(reach));
+            }
+            // A stretch's queries come from its own steps' boxes and, projected, from those
+            // up to `projected_steps` before it: the hulls of as many stretches back cover them.
+            let stretches_back = ttc_last_projection_step(config).div_ceil(STRETCH_STEPS);
             let mut near =
                 Near { reach, objects: [[0; MAX_NEAR_OBJECTS]; MAX_STRETCHES], counts: [None; MAX_STRETCHES] };
             for stretch in 0..reach.stretches {
-                // The ego boxes whose queries (their own step, or projected up to
-                // `projected_steps` ahead) land in the stretch's steps.
-                let first = (stretch * STRETCH_STEPS).saturating_sub(projected_steps).min(NUM_STATES);
-                let last = ((stretch + 1) * STRETCH_STEPS).min(NUM_STATES);
-                let queries = Aabb::union_of(ego_aabbs[first..last].iter()).expanded(grow);
+                let queries =
+                    Aabb::union_of(own[stretch.saturating_sub(stretches_back)..=stretch].iter()).expanded(grow);
                 let bounds = &reach.stretch_bounds[stretch * reach.objects..(stretch + 1) * reach.objects];
                 let mut listed = 0;
                 near.counts[stretch] = Some(0);
@@ -178,6 +199,12 @@ impl<'a> Candidates<'a> {
 
     pub fn observation(&self) -> &'a Observation {
         self.observation
+    }
+
+    /// Whether every query of the proposal finds no box: no object lies within its reach, so
+    /// NC and TTC have nothing to test.
+    pub fn reach_nothing(&self) -> bool {
+        self.near.as_ref().is_some_and(|near| near.counts[..near.reach.stretches].iter().all(|c| *c == Some(0)))
     }
 
     /// How many stretches of steps test their objects directly (the rest walk the grid).
@@ -210,6 +237,26 @@ impl<'a> Candidates<'a> {
             }
         }
     }
+}
+
+/// Per stretch, the bounding box of the ego boxes of its own steps (the empty box past the
+/// last). A coordinate that is NaN is left out: such a box's queries find nothing.
+fn own_stretch_hulls(ego_aabbs: &[Aabb; NUM_STATES]) -> [Aabb; MAX_STRETCHES] {
+    const { assert!(NUM_STATES <= MAX_STRETCHES * STRETCH_STEPS) };
+    let mut hulls = [Aabb::default(); MAX_STRETCHES];
+    for (t, b) in ego_aabbs.iter().enumerate() {
+        let hull = &mut hulls[t / STRETCH_STEPS];
+        // Plain comparisons (one instruction each), not `f64::min`'s NaN handling.
+        for axis in 0..2 {
+            if b.min[axis] < hull.min[axis] {
+                hull.min[axis] = b.min[axis];
+            }
+            if b.max[axis] > hull.max[axis] {
+                hull.max[axis] = b.max[axis];
+            }
+        }
+    }
+    hulls
 }
 
 /// The steps TTC projects the ego box ahead by: NAVSIM projects it 0, 0.3, 0.6 and 0.9 s

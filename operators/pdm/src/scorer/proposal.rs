@@ -101,12 +101,21 @@ pub fn score_proposal_with(
     let ego_aabbs: [Aabb; NUM_STATES] = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
     let areas = ego_areas(ctx.map, &coords);
     let candidates = Candidates::for_proposal(ctx.observation, ctx.reach, config, states, &ego_aabbs);
-    let collisions = no_at_fault_collisions(&candidates, states, &coords, &ego_aabbs, &areas);
+    // Where no object lies within the proposal's reach, every query would find nothing.
+    let nothing_reached = candidates.reach_nothing();
+    let collisions = if nothing_reached {
+        Collisions::none()
+    } else {
+        no_at_fault_collisions(&candidates, states, &coords, &ego_aabbs, &areas)
+    };
     let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
     let (ddc, oncoming_progress) = driving_direction(ctx.map, config, &coords, &areas.oncoming);
     let progress_raw_m = progress(ctx, &coords);
-    let (ttc, ttc_time_idx) =
-        time_to_collision(ctx, &candidates, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions);
+    let (ttc, ttc_time_idx) = if nothing_reached {
+        (1.0, None)
+    } else {
+        time_to_collision(ctx, &candidates, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions)
+    };
     let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
 
     let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
@@ -172,6 +181,13 @@ struct Collisions {
     /// touching, and TTC tests it (unless it ignores it by then).
     examined: [bool; NUM_STATES],
     contact: [bool; NUM_STATES],
+}
+
+impl Collisions {
+    /// No box anywhere near the proposal: no collision, nothing for TTC.
+    fn none() -> Self {
+        Collisions { nc: 1.0, collision_time_idx: None, examined: [true; NUM_STATES], contact: [false; NUM_STATES] }
+    }
 }
 
 /// NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
