@@ -397,7 +397,8 @@ pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
     let ay: [f64; NUM_STATES] = std::array::from_fn(|k| states[k][idx::AY]);
     // The bicycle model's states have no lateral acceleration: a filtered zero signal is ±0,
     // inside the bounds.
-    if ay.iter().any(|a| *a != 0.0) && !within(&filtered(&plans.acceleration, &ay), LAT_ACCEL_BOUNDS) {
+    let no_lateral_acceleration = ay.iter().all(|a| *a == 0.0);
+    if !no_lateral_acceleration && !within(&filtered(&plans.acceleration, &ay), LAT_ACCEL_BOUNDS) {
         return false;
     }
     if !within(&filtered(&plans.yaw_acceleration, &heading), YAW_ACCEL_BOUNDS) {
@@ -405,6 +406,15 @@ pub fn is_comfortable(states: &[State; NUM_STATES]) -> bool {
     }
     if !within(&jerk(plans, &ax), LON_JERK_BOUNDS) {
         return false;
+    }
+    if no_lateral_acceleration && (ax.iter().all(|a| *a >= 0.0) || ax.iter().all(|a| *a <= 0.0)) {
+        // The magnitude is then ±ax at every step (a generated scene's initial state has no
+        // lateral acceleration either), and its jerk ±the lon jerk to the bit: the filters
+        // and the rounding are odd, negation is exact, and a zero's sign, the one thing |ax|
+        // can change, moves no sum that is not itself zero. Inside the tighter lon-jerk
+        // bound, it is inside the magnitude's.
+        const { assert!(MAX_ABS_MAG_JERK >= MAX_ABS_LON_JERK) };
+        return true;
     }
     let magnitude: [f64; NUM_STATES] =
         std::array::from_fn(|k| crate::state::planar_norm(states[k][idx::AX], states[k][idx::AY]));
@@ -486,6 +496,34 @@ mod tests {
         for seed in 0..400 {
             let states = wobbly_states(seed);
             let all = flags(&signals(&states)).iter().all(|f| *f);
+            assert_eq!(is_comfortable(&states), all, "seed {seed}");
+            if all { comfortable += 1 } else { not += 1 }
+        }
+        assert!(comfortable > 20 && not > 20, "both outcomes exercised: {comfortable} / {not}");
+    }
+
+    /// Without lateral acceleration and with ax of one sign (zeros of either sign among it),
+    /// the magnitude's jerk is ±the lon jerk exactly, so the check that stops at the lon jerk
+    /// still agrees with the six flags.
+    #[test]
+    fn a_magnitude_that_is_signed_ax_has_the_lon_jerk() {
+        let (mut comfortable, mut not) = (0, 0);
+        for seed in 0..400 {
+            let mut states = wobbly_states(seed);
+            let sign = if seed % 2 == 0 { 1.0 } else { -1.0 };
+            for (k, s) in states.iter_mut().enumerate() {
+                s[idx::AY] = 0.0;
+                s[idx::AX] = match k % 7 {
+                    3 => 0.0,
+                    5 => -0.0,
+                    _ => sign * s[idx::AX].abs(),
+                };
+            }
+            let signals = signals(&states);
+            for (magnitude, lon) in signals.jerk_magnitude.iter().zip(&signals.lon_jerk) {
+                assert_eq!(*magnitude, sign * lon, "seed {seed}");
+            }
+            let all = flags(&signals).iter().all(|f| *f);
             assert_eq!(is_comfortable(&states), all, "seed {seed}");
             if all { comfortable += 1 } else { not += 1 }
         }
