@@ -240,21 +240,12 @@ impl<'a> Candidates<'a> {
 }
 
 /// Per stretch, the bounding box of the ego boxes of its own steps (the empty box past the
-/// last). A coordinate that is NaN is left out: such a box's queries find nothing.
+/// last; `Aabb::union_of` leaves a NaN coordinate out, and such a box's queries find nothing).
 fn own_stretch_hulls(ego_aabbs: &[Aabb; NUM_STATES]) -> [Aabb; MAX_STRETCHES] {
     const { assert!(NUM_STATES <= MAX_STRETCHES * STRETCH_STEPS) };
     let mut hulls = [Aabb::default(); MAX_STRETCHES];
-    for (t, b) in ego_aabbs.iter().enumerate() {
-        let hull = &mut hulls[t / STRETCH_STEPS];
-        // Plain comparisons (one instruction each), not `f64::min`'s NaN handling.
-        for axis in 0..2 {
-            if b.min[axis] < hull.min[axis] {
-                hull.min[axis] = b.min[axis];
-            }
-            if b.max[axis] > hull.max[axis] {
-                hull.max[axis] = b.max[axis];
-            }
-        }
+    for (hull, steps) in hulls.iter_mut().zip(ego_aabbs.chunks(STRETCH_STEPS)) {
+        *hull = Aabb::union_of(steps);
     }
     hulls
 }
