@@ -66,7 +66,7 @@ impl<'a> TrackerInput<'a> {
         cos_sin: &RelativeCosSin,
         fit: Fit<'a>,
     ) {
-        proposal_poses_into(&scene.ego, scene.ego_time_us, proposal, cos_sin, &mut self.poses);
+        proposal_poses_into(&scene.ego, scene.ego_time_us, plan, proposal, cos_sin, &mut self.poses);
         self.set_reference(scene, plan, cos_sin, fit);
     }
 

@@ -324,22 +324,45 @@ pub fn proposal_poses_with(
     cos_sin: &RelativeCosSin,
 ) -> [Pose; NUM_STATES] {
     let mut out = [[0.0; 3]; NUM_STATES];
-    proposal_poses_into(initial, initial_time_us, relative_poses, cos_sin, &mut out);
+    proposal_poses_into(
+        initial,
+        initial_time_us,
+        &SamplingPlan::at(initial_time_us),
+        relative_poses,
+        cos_sin,
+        &mut out,
+    );
     out
 }
 
-/// [`proposal_poses_with`] into `out`.
+/// [`proposal_poses_with`] into `out`, given the start time's plan (`SamplingPlan::at
+/// (initial_time_us)`).
+///
+/// Where every sample falls on its knot (most start times, [`SamplingPlan::samples_on_knots`])
+/// and the proposal has all 40 poses, the samples are the knots' poses themselves: the
+/// interpolation returns a knot's value at the knot's own time, so the knots' times and the
+/// walk among them are skipped, with the same bits.
 ///
 /// # Panics
 /// As [`proposal_states`].
 pub fn proposal_poses_into(
     initial: &State,
     initial_time_us: i64,
+    plan: &SamplingPlan,
     relative_poses: &[[f64; 3]],
     cos_sin: &RelativeCosSin,
     out: &mut [Pose; NUM_STATES],
 ) {
+    debug_assert_eq!(*plan, SamplingPlan::at(initial_time_us));
     let first = [initial[idx::X], initial[idx::Y], initial[idx::HEADING]];
+    if plan.samples_on_knots() && relative_poses.len() == NUM_POSES {
+        let transform = RelativeToAbsolute::new(first);
+        out[0] = first;
+        for ((slot, relative), cos_sin) in out[1..].iter_mut().zip(relative_poses).zip(cos_sin) {
+            *slot = transform.apply_with(relative, *cos_sin);
+        }
+        return;
+    }
     let knots = proposal_knots(initial, initial_time_us, relative_poses, |k, _| cos_sin[k], first, |pose| pose);
     sample_into(&knots[..relative_poses.len() + 1], initial_time_us, out);
 }
@@ -379,13 +402,15 @@ mod tests {
 
     /// A proposal's poses are its states' poses, bit for bit, with and without the cached
     /// relative headings' cos and sin: on the whole Hydra vocabulary
-    /// from an ego at a µs time that makes knots and samples fall apart, and at a round one.
+    /// from an ego at a µs time that makes knots and samples fall apart, and at two where the
+    /// samples fall on the knots (where the cached path skips the interpolation).
     #[test]
     fn poses_are_the_states_poses() {
         let vocab = crate::vocab::hydra_8192();
         let mut ego = [0.0; STATE_SIZE];
         (ego[idx::X], ego[idx::Y], ego[idx::HEADING], ego[idx::VX]) = (312.7, -45.1, 3.1, 7.0);
-        for time_us in [0, 1_234_567_891] {
+        assert!(SamplingPlan::at(0).samples_on_knots() && !SamplingPlan::at(1_000_001).samples_on_knots());
+        for time_us in [0, 1_234_567_891, 1_000_001] {
             for proposal in vocab.iter().step_by(5) {
                 let (states, poses) =
                     (proposal_states(&ego, time_us, proposal), proposal_poses(&ego, time_us, proposal));
