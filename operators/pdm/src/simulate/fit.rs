@@ -34,27 +34,44 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     (s0 + s1) + (s2 + s3)
 }
 
+/// Entries of a row [`cholesky_factor`] holds in registers while the earlier rows are
+/// subtracted from them: M is a multiple of it, so every chunk is whole.
+const FACTOR_CHUNK: usize = 8;
+const _: () = assert!(M.is_multiple_of(FACTOR_CHUNK));
+
 /// Cholesky factor of a symmetric positive definite M × M matrix, in place: N = UᵀU with U
-/// upper-triangular in N's upper triangle (row-major; the strict lower triangle is neither read
-/// nor written). Right-looking, so each update is one contiguous row scaled and subtracted, a
-/// loop the compiler vectorises; the order of the subtractions differs from a dot-product
-/// (left-looking) factorisation in rounding only.
+/// upper-triangular in N's upper triangle (row-major; the strict lower triangle is read as
+/// part of whole chunks but never written, and plays no part in the result).
+///
+/// Row by row ("up-looking"): entry (i, k), k ≥ i, loses u_ji · u_jk for j = 0, 1, …, i − 1 in
+/// that order, then the row is scaled by its pivot's square root. That is each entry's exact
+/// sequence of operations in the right-looking order too (where row j's update reaches every
+/// later row before row j + 1's), so both give the same bits; here a chunk of the row stays in
+/// registers through all its updates, one load and store per entry instead of one per update.
 fn cholesky_factor(n: &mut [f64; M * M]) {
-    for j in 0..M {
-        let (done, trailing) = n.split_at_mut((j + 1) * M);
-        let row_j = &mut done[j * M..];
-        let d = row_j[j].max(f64::MIN_POSITIVE).sqrt();
-        row_j[j] = d;
-        for u in &mut row_j[j + 1..] {
-            *u /= d;
-        }
-        let row_j = &*row_j;
-        for (offset, row_i) in trailing.chunks_exact_mut(M).enumerate() {
-            let i = j + 1 + offset;
-            let u_ji = row_j[i];
-            for (a, u) in row_i[i..].iter_mut().zip(&row_j[i..]) {
-                *a -= u_ji * u;
+    for i in 0..M {
+        let (done, rest) = n.split_at_mut(i * M);
+        let row_i = &mut rest[..M];
+        // Whole chunks from the one holding the diagonal: the entries left of it are lower
+        // triangle, computed along (from finite values) but not stored.
+        for start in (i - i % FACTOR_CHUNK..M).step_by(FACTOR_CHUNK) {
+            let mut chunk: [f64; FACTOR_CHUNK] = std::array::from_fn(|l| row_i[start + l]);
+            for row_j in done.chunks_exact(M) {
+                let u_ji = row_j[i];
+                for (a, u) in chunk.iter_mut().zip(&row_j[start..start + FACTOR_CHUNK]) {
+                    *a -= u_ji * u;
+                }
             }
+            for (l, value) in chunk.into_iter().enumerate() {
+                if start + l >= i {
+                    row_i[start + l] = value;
+                }
+            }
+        }
+        let d = row_i[i].max(f64::MIN_POSITIVE).sqrt();
+        row_i[i] = d;
+        for u in &mut row_i[i + 1..] {
+            *u /= d;
         }
     }
 }
@@ -245,4 +262,84 @@ pub(super) fn reference_profiles_with(
     let mut curvature = [0.0; M];
     integrate_profile(b[0], &b[1..], &mut curvature);
     (velocity, curvature)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The right-looking factorisation the up-looking one replaced, as the reference.
+    fn right_looking(n: &mut [f64; M * M]) {
+        for j in 0..M {
+            let (done, trailing) = n.split_at_mut((j + 1) * M);
+            let row_j = &mut done[j * M..];
+            let d = row_j[j].max(f64::MIN_POSITIVE).sqrt();
+            row_j[j] = d;
+            for u in &mut row_j[j + 1..] {
+                *u /= d;
+            }
+            let row_j = &*row_j;
+            for (offset, row_i) in trailing.chunks_exact_mut(M).enumerate() {
+                let i = j + 1 + offset;
+                let u_ji = row_j[i];
+                for (a, u) in row_i[i..].iter_mut().zip(&row_j[i..]) {
+                    *a -= u_ji * u;
+                }
+            }
+        }
+    }
+
+    /// Both orders give every entry of the factor the same bits: on the curvature fit's normal
+    /// matrices of near-standstill and moving speed profiles (the ones Cholesky solves) and on
+    /// random symmetric positive definite matrices.
+    #[test]
+    fn up_looking_factor_is_the_right_looking_one() {
+        let config = SimulatorConfig::default();
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut unit = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut matrices = Vec::new();
+        for scale in [1e-6, 1e-3, 0.05, 0.3, 1.2] {
+            let velocity: [f64; M] = std::array::from_fn(|_| scale * unit());
+            let mut suffix = [0.0; M + 1];
+            for i in (0..M).rev() {
+                suffix[i] = suffix[i + 1] + velocity[i] * velocity[i];
+            }
+            let weight = |j: usize| if j == 0 { TRACKER_DT } else { TRACKER_DT * TRACKER_DT };
+            let mut n = [0.0; M * M];
+            for j in 0..M {
+                for k in j..M {
+                    n[j * M + k] = weight(j) * weight(k) * suffix[k];
+                }
+                n[j * M + j] += if j == 0 { config.initial_curvature_penalty } else { config.curvature_rate_penalty };
+            }
+            matrices.push(n);
+        }
+        for _ in 0..20 {
+            // BᵀB + I, upper triangle only.
+            let b: Vec<f64> = (0..M * M).map(|_| unit() - 0.5).collect();
+            let mut n = [0.0; M * M];
+            for j in 0..M {
+                for k in j..M {
+                    n[j * M + k] =
+                        (0..M).map(|r| b[r * M + j] * b[r * M + k]).sum::<f64>() + if j == k { 1.0 } else { 0.0 };
+                }
+            }
+            matrices.push(n);
+        }
+        for n in matrices {
+            let (mut ours, mut reference) = (n, n);
+            cholesky_factor(&mut ours);
+            right_looking(&mut reference);
+            for j in 0..M {
+                for k in j..M {
+                    assert_eq!(ours[j * M + k].to_bits(), reference[j * M + k].to_bits(), "entry ({j}, {k})");
+                }
+            }
+        }
+    }
 }
