@@ -46,7 +46,7 @@ pub(super) enum Order {
 const ROUNDING_PER_GAIN: f64 = 1e-9;
 
 /// Slack for what rounding to 1e-8 can move a filtered value: 5e-9 per rounding, with room.
-pub(super) const ROUND8_SLACK: f64 = 1e-8;
+const ROUND8_SLACK: f64 = 1e-8;
 
 /// Bounds on every output of one linear filter, from the range of the signal's differences of
 /// one [`Order`]. Per output i, Σ_l c_il δ_l = K_i hi − N_i (hi − lo) … K_i lo + … for δ in
@@ -68,17 +68,14 @@ pub(super) struct Certificate {
     spread: f64,
     /// Rounding slack per unit of the signal's largest magnitude.
     rounding_per_magnitude: f64,
-    /// Slack independent of the signal: the roundings to 1e-8.
-    fixed_slack: f64,
 }
 
 impl Certificate {
-    /// The certificate of the filter `filter` (a linear map of 41 samples, evaluated on unit
-    /// vectors to read its weights) whose computed outputs stay within `abs_gain` · max |x| of
-    /// zero, rounding included, and move by at most `fixed_slack` through roundings to 1e-8.
-    pub(super) fn new(order: Order, abs_gain: f64, fixed_slack: f64, filter: impl Fn(&[f64; N]) -> [f64; N]) -> Self {
+    /// The certificate of `plan` over 41 samples (its weights read by applying it to unit
+    /// vectors), for outputs then rounded to 1e-8.
+    pub(super) fn new(order: Order, plan: &SavgolPlan) -> Self {
         // columns[j][i]: sample j's weight in output i.
-        let columns: [[f64; N]; N] = std::array::from_fn(|j| filter(&unit(j)));
+        let columns: [[f64; N]; N] = std::array::from_fn(|j| applied(plan)(&unit(j)));
         let weights: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|j| columns[j][i]));
         let mut certificate = Self {
             order,
@@ -89,9 +86,8 @@ impl Certificate {
             sum_max: f64::NEG_INFINITY,
             spread: 0.0,
             rounding_per_magnitude: 0.0,
-            fixed_slack,
         };
-        let mut largest_term_gain = abs_gain;
+        let mut largest_term_gain = plan.abs_gain();
         for w in &weights {
             let (of_first, of_first_step, c): (f64, f64, Vec<f64>) = match order {
                 Order::Steps => (w.iter().sum(), 0.0, suffix_sums_after(w)),
@@ -132,7 +128,7 @@ impl Certificate {
             Order::StepChanges => finite_range(&step_changes(x)).unwrap_or((f64::NAN, f64::NAN)),
         };
         let magnitude = x_hi.max(-x_lo);
-        let slack = self.rounding_per_magnitude * magnitude + self.fixed_slack;
+        let slack = self.rounding_per_magnitude * magnitude + ROUND8_SLACK;
         // The a_i x_0 + b_i Δ_0 terms, then the differences' terms, each at its extreme.
         let (first_lo, first_hi) = (self.first_min * x[0], self.first_max * x[0]);
         let first_step = self.of_first_step * (x[1] - x[0]).abs();
@@ -209,7 +205,7 @@ fn unit(j: usize) -> [f64; N] {
 }
 
 /// A plan applied to 41 samples, as a function of fixed arrays.
-pub(super) fn applied(plan: &SavgolPlan) -> impl Fn(&[f64; N]) -> [f64; N] + '_ {
+fn applied(plan: &SavgolPlan) -> impl Fn(&[f64; N]) -> [f64; N] + '_ {
     move |x| {
         let mut y = [0.0; N];
         plan.apply(x, &mut y);
@@ -389,28 +385,25 @@ mod tests {
         let plans = plans();
         let c = &plans.certificates;
         let signals = signals();
-        let differences: [Check<[Certificate]>; 2] = [
+        let differences: [Check<Certificate>; 2] = [
             ("yaw rate", &c.yaw_rate, YAW_RATE_BOUNDS, &|x| filtered(&plans.yaw_rate, x)),
             ("yaw accel", &c.yaw_acceleration, YAW_ACCEL_BOUNDS, &|x| filtered(&plans.yaw_acceleration, x)),
         ];
-        for (name, certificates, bounds, filter) in differences {
-            let mut proven = vec![0usize; certificates.len()];
+        for (name, certificate, bounds, filter) in differences {
+            let mut proven = 0;
             for signal in &signals {
                 for x in variants(signal, filter, bounds) {
-                    let inside = within(&filter(&x), bounds);
-                    for (certificate, proven) in certificates.iter().zip(&mut proven) {
-                        if certificate.proves_within(&x, bounds) {
-                            assert!(
-                                inside,
-                                "{name}: a certificate by {:?} passes a failing check",
-                                certificate.order()
-                            );
-                            *proven += 1;
-                        }
+                    if certificate.proves_within(&x, bounds) {
+                        assert!(
+                            within(&filter(&x), bounds),
+                            "{name}: a certificate by {:?} passes a failing check",
+                            certificate.order()
+                        );
+                        proven += 1;
                     }
                 }
             }
-            assert!(proven.iter().all(|p| *p > 0), "{name}: every certificate proves some: {proven:?}");
+            assert!(proven > 0, "{name}: the certificate proves some checks");
         }
         let jerk_of = |x: &[f64; N]| jerk(plans, x);
         let polynomials: [Check<PolynomialBound>; 4] = [
@@ -451,8 +444,8 @@ mod tests {
             for at in [0, 17, N - 1] {
                 let mut x = [0.1; N];
                 x[at] = bad;
-                assert!(!c.yaw_rate[0].proves_within(&x, YAW_RATE_BOUNDS));
-                assert!(!c.yaw_acceleration[0].proves_within(&x, YAW_ACCEL_BOUNDS));
+                assert!(!c.yaw_rate.proves_within(&x, YAW_RATE_BOUNDS));
+                assert!(!c.yaw_acceleration.proves_within(&x, YAW_ACCEL_BOUNDS));
                 assert_eq!(c.acceleration.verdict(&x, LON_ACCEL_BOUNDS), Verdict::Unsure);
                 assert_eq!(c.jerk.verdict(&x, LON_JERK_BOUNDS), Verdict::Unsure);
             }

@@ -6,7 +6,7 @@ mod certificate;
 mod savgol;
 
 use crate::state::{NUM_STATES, State, idx};
-use certificate::{Certificate, Order, PolynomialBound, ROUND8_SLACK, Verdict, applied};
+use certificate::{Certificate, Order, PolynomialBound, Verdict};
 pub use savgol::{SavgolPlan, savgol_filter};
 
 /// Bounds of the six checks (nuPlan's comfort thresholds), strict on both sides.
@@ -32,9 +32,9 @@ struct ComfortPlans {
 /// the yaw checks' bounds from the headings' differences, of the order their filter
 /// differentiates, and the full-window filters' polynomials.
 struct Certificates {
-    yaw_rate: [Certificate; 1],
+    yaw_rate: Certificate,
     acceleration: PolynomialBound,
-    yaw_acceleration: [Certificate; 1],
+    yaw_acceleration: Certificate,
     /// The jerk's two filters as one linear map, the rounding between them in the margin.
     jerk: PolynomialBound,
 }
@@ -47,11 +47,10 @@ impl Certificates {
         yaw_rate: &SavgolPlan,
         yaw_acceleration: &SavgolPlan,
     ) -> Self {
-        let of = |order, plan: &SavgolPlan| Certificate::new(order, plan.abs_gain(), ROUND8_SLACK, applied(plan));
         Self {
-            yaw_rate: [of(Order::Steps, yaw_rate)],
+            yaw_rate: Certificate::new(Order::Steps, yaw_rate),
             acceleration: PolynomialBound::new(acceleration, None),
-            yaw_acceleration: [of(Order::StepChanges, yaw_acceleration)],
+            yaw_acceleration: Certificate::new(Order::StepChanges, yaw_acceleration),
             jerk: PolynomialBound::new(jerk, Some(for_jerk)),
         }
     }
@@ -183,16 +182,16 @@ pub fn flags(s: &ComfortSignals) -> ComfortFlags {
     ]
 }
 
-/// Whether every value of `filtered` lies inside `bounds`, asked of the certificates first:
-/// the filter runs only when none of them proves it.
+/// Whether every value of `filtered` lies inside `bounds`, asked of the certificate first:
+/// the filter runs only when it does not prove it.
 #[inline]
 fn holds(
-    certificates: &[Certificate],
+    certificate: &Certificate,
     signal: &[f64; NUM_STATES],
     bounds: (f64, f64),
     filtered: impl FnOnce(&[f64; NUM_STATES]) -> [f64; NUM_STATES],
 ) -> bool {
-    certificates.iter().any(|c| c.proves_within(signal, bounds)) || within(&filtered(signal), bounds)
+    certificate.proves_within(signal, bounds) || within(&filtered(signal), bounds)
 }
 
 /// [`holds`] for a full-window filter, decided by its polynomial unless a value lies within

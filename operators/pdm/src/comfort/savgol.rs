@@ -26,6 +26,11 @@ fn solve_small(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
     x
 }
 
+/// k (k − 1) ⋯ (k − deriv + 1): the factor differentiating u^k `deriv` times brings down.
+fn falling(k: usize, deriv: usize) -> f64 {
+    (0..deriv).map(|q| (k - q) as f64).product()
+}
+
 fn factorial(n: usize) -> f64 {
     (1..=n).map(|k| k as f64).product()
 }
@@ -81,8 +86,7 @@ fn fit_edge(values: &[f64], polyorder: usize, deriv: usize, delta: f64, at: std:
         // d^deriv/di^deriv of Σ c_k ((i − centre)/scale)^k.
         let mut value = 0.0;
         for (k, ck) in c.iter().enumerate().skip(deriv) {
-            let falling: f64 = (0..deriv).map(|q| (k - q) as f64).product();
-            value += ck * falling * x.powi((k - deriv) as i32) / scale.powi(deriv as i32);
+            value += ck * falling(k, deriv) * x.powi((k - deriv) as i32) / scale.powi(deriv as i32);
         }
         value / delta.powi(deriv as i32)
     })
@@ -172,14 +176,18 @@ impl SavgolPlan {
                         if k < deriv {
                             return 0.0;
                         }
-                        let falling: f64 = (0..deriv).map(|q| (k - q) as f64).product();
-                        falling * u[i].powi((k - deriv) as i32) / scale.powi(deriv as i32) / delta.powi(deriv as i32)
+                        falling(k, deriv) * u[i].powi((k - deriv) as i32)
+                            / scale.powi(deriv as i32)
+                            / delta.powi(deriv as i32)
                     })
                 })
                 .collect();
             let factor = std::array::from_fn(|k| {
-                let falling: f64 = (0..deriv).map(|q| (k.saturating_sub(q)) as f64).product();
-                if k < deriv || k >= rank { 0.0 } else { falling / scale.powi(deriv as i32) / delta.powi(deriv as i32) }
+                if k < deriv || k >= rank {
+                    0.0
+                } else {
+                    falling(k, deriv) / scale.powi(deriv as i32) / delta.powi(deriv as i32)
+                }
             });
             LowRank { rank, projection, basis, deriv, factor, u }
         });
