@@ -25,6 +25,10 @@ fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
     assert_eq!(digests, part_digests(&two), "1 and 2 workers must write the same parts, byte for byte");
     let scored = manifest_run(&one)["scenarios_scored"].as_u64().unwrap();
     assert!(scored > 20, "{scored} scenarios scored");
+    // Candidates sharing an ego share a bucket, and all but the first take its ego part
+    // (`pdm::carry`); 1 and 2 workers agreeing above includes those rows.
+    let carried = manifest_run(&one)["scenarios_carried"].as_u64().unwrap();
+    assert!(carried > 0 && carried < scored, "{carried} of {scored} scenarios carried");
 
     // Interrupt: lose half of the committed score buckets, then run again.
     let buckets: Vec<PathBuf> = std::fs::read_dir(one.join("pdm_scores")).unwrap().map(|e| e.unwrap().path()).collect();

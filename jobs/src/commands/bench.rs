@@ -59,9 +59,9 @@ fn parse_topology(text: &str) -> Result<(usize, usize)> {
     Ok((p, w))
 }
 
-/// (wall s, prepare s, dataflow s, candidates, scored, trajectories, step 2 busy core-seconds)
-/// of a run's manifest.
-fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 7]> {
+/// (wall s, prepare s, dataflow s, candidates, scored, carried, trajectories, step 2 busy
+/// core-seconds) of a run's manifest.
+fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 8]> {
     let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
     let run = &manifest["config"]["run"];
     let number = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0);
@@ -71,6 +71,7 @@ fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 7]> {
         number(&run["dataflow_s"]),
         number(&manifest["tables"]["candidates"]["rows"]),
         number(&run["scenarios_scored"]),
+        number(&run["scenarios_carried"]),
         number(&run["trajectories_simulated"]),
         number(&run["busy_s"]["step 2"]),
     ])
@@ -86,6 +87,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "dataflow s",
         "candidates",
         "scored",
+        "carried",
         "trajectories",
         "trajectories / s",
         "step 2 µs / trajectory (core)",
@@ -114,7 +116,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             }
         }
         let wall = started.elapsed().as_secs_f64();
-        let [wall, prepare, dataflow, candidates, scored, trajectories, step2_busy] =
+        let [wall, prepare, dataflow, candidates, scored, carried, trajectories, step2_busy] =
             manifest_figures(dir.path(), wall)?;
         let base = *first.get_or_insert(wall);
         table.row(vec![
@@ -124,6 +126,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             format!("{dataflow:.2}"),
             format!("{candidates:.0}"),
             format!("{scored:.0}"),
+            format!("{carried:.0}"),
             format!("{trajectories:.0}"),
             format!("{:.0}", trajectories / dataflow.max(1e-9)),
             format!("{:.1}", step2_busy * 1e6 / trajectories.max(1.0)),

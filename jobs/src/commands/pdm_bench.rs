@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use pdm::carry::{Next, VocabularyScorer};
 use pdm::scene::{Normalisation, Proposal, evaluate, evaluate_vocabulary};
 use pdm::scorer::{ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
@@ -22,7 +23,9 @@ use crate::summary::TextTable;
 /// scene it first reproduces NAVSIM's k = 1024 metrics (batch [PDM-Closed, 1024 proposals]),
 /// then times batches of 1 + k vocabulary proposals: conversion to states, simulation, scoring,
 /// each divided by 1 + k, on one thread; the whole batch as step 2 scores it ("streamed":
-/// chunks converted, simulated and scored in turn, no states kept); and the largest batch with
+/// chunks converted, simulated and scored in turn, no states kept), and as step 2 scores it
+/// after a scene with the same ego ("ego carried": only NC and TTC computed, `pdm::carry`);
+/// and the largest batch with
 /// every state kept (`evaluate`, as `pdm check` runs it) on one thread and on every core.
 /// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
@@ -205,13 +208,14 @@ fn reference_row(doc: &Value) -> Result<[State; NUM_STATES]> {
     Ok(std::array::from_fn(|t| std::array::from_fn(|k| rows[t][k])))
 }
 
-/// Seconds of to-states, simulation and scoring for one batch, on the calling thread.
+/// Seconds of to-states, simulation and scoring for one batch, streamed, and streamed on the
+/// ego part carried from a scene with the same ego, on the calling thread.
 fn time_batch(
     scene: &pdm::scene::Scene,
     observation: &pdm::observation::Observation,
     reference: &[State; NUM_STATES],
     proposals: &[Proposal],
-) -> [f64; 4] {
+) -> [f64; 5] {
     let simulator = SimulatorConfig::default();
     let t0 = Instant::now();
     let mut interpolated = Vec::with_capacity(proposals.len() + 1);
@@ -252,14 +256,22 @@ fn time_batch(
         Normalisation::Batch,
     ));
     let t5 = Instant::now();
-    [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t5 - t4).as_secs_f64()]
+    // As step 2 scores a scene after one with the same ego (`pdm::carry`): the scene itself
+    // scored first, untimed, keeping its ego part.
+    let mut carrier = VocabularyScorer::new(&vocabulary, ctx.config);
+    carrier.score(&map, scene, observation, reference, Normalisation::Batch, Next::SameEgo);
+    let t6 = Instant::now();
+    std::hint::black_box(carrier.score(&map, scene, observation, reference, Normalisation::Batch, Next::Other));
+    let t7 = Instant::now();
+    let seconds = |a: Instant, b: Instant| (b - a).as_secs_f64();
+    [seconds(t0, t1), seconds(t1, t2), seconds(t2, t3), seconds(t4, t5), seconds(t6, t7)]
 }
 
 /// One row of the per-proposal table: the medians of the runs' phases per proposal, beside
 /// NAVSIM's sim + score ms per proposal where it was timed.
-fn timing_row(name: &str, agents: usize, k: usize, runs: &[[f64; 4]], navsim_ms: Option<f64>) -> Vec<String> {
+fn timing_row(name: &str, agents: usize, k: usize, runs: &[[f64; 5]], navsim_ms: Option<f64>) -> Vec<String> {
     let per = |i: usize| median(runs.iter().map(|r| r[i]).collect()) * 1e6 / (k + 1) as f64;
-    let (conv, sim, score, streamed) = (per(0), per(1), per(2), per(3));
+    let (conv, sim, score, streamed, carried) = (per(0), per(1), per(2), per(3), per(4));
     vec![
         name.to_string(),
         agents.to_string(),
@@ -269,6 +281,7 @@ fn timing_row(name: &str, agents: usize, k: usize, runs: &[[f64; 4]], navsim_ms:
         format!("{score:.2}"),
         format!("{:.2}", sim + score),
         format!("{streamed:.2}"),
+        format!("{carried:.2}"),
         navsim_ms.map_or("–".into(), |n| format!("{n:.3}")),
         navsim_ms.map_or("–".into(), |n| format!("{:.0}×", n * 1000.0 / (sim + score))),
     ]
@@ -293,6 +306,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "score µs/prop",
         "sim+score µs/prop",
         "streamed, all µs/prop",
+        "streamed, ego carried µs/prop",
         "NAVSIM sim+score ms/prop",
         "speed-up",
     ]);
@@ -336,7 +350,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         for &k in &args.k {
             let k = k.min(vocab.len());
             let proposals = &vocab[..k];
-            let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
+            let runs: Vec<[f64; 5]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(&case.scene, &observation, &reference, proposals)))
                 .collect();
             let navsim = timings.pointer(&format!("/scenes/{name}/by_k/{k}")).map(|t| {
@@ -389,7 +403,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     for (name, scene, observation, reference) in &real {
         for &k in &args.k {
             let k = k.min(vocab.len());
-            let runs: Vec<[f64; 4]> = (0..args.repeat.max(1))
+            let runs: Vec<[f64; 5]> = (0..args.repeat.max(1))
                 .map(|_| pool1.install(|| time_batch(scene, observation, reference, &vocab[..k])))
                 .collect();
             table.row(timing_row(name, scene.agents.len(), k, &runs, None));

@@ -147,8 +147,8 @@ pub fn print_summary(name: &str, location: &str, report: &RunReport) {
         rows("errors"),
     );
     println!(
-        "step 2: {} scenarios simulated and scored ({} trajectories), {} reused from committed parts",
-        report.scored, report.trajectories, report.reused
+        "step 2: {} scenarios simulated and scored ({} trajectories; {} of them on the ego part of a scenario with the same ego), {} reused from committed parts",
+        report.scored, report.trajectories, report.ledger.carried, report.reused
     );
     println!(
         "{} workers; prepare {:.2} s, dataflow {:.2} s; parts: {} written, {} reused; output {location}",

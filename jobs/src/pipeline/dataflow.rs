@@ -31,12 +31,12 @@ use timely::dataflow::operators::vec::{Map, ToStream};
 use timely::dataflow::operators::{Concat, Exchange, Operator, Probe};
 
 use super::keys::{
-    bucket_of, bucket_partition, content_key, digest, is_score_part_of, pool_key, score_key, shard_partition,
-    step1_verdict_key, step2_verdict_key,
+    bucket_of, bucket_partition, candidate_bucket, content_key, digest, is_score_part_of, pool_key, score_key,
+    shard_partition, step1_verdict_key, step2_verdict_key,
 };
 use super::ledger::{Counts, Ledger, Progress, commit};
 use super::prepare::Prepared;
-use super::step2::{Job, JobKind, Scorer, decode_slot, rederive, verdict};
+use super::step2::{Job, JobKind, Scorer, ScoringScene, decode_slot, rederive, verdict};
 use crate::generation::{measure_rows, verdict_row};
 
 /// A scored scenario's membership, on its way to the split.
@@ -101,7 +101,7 @@ fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
             count.passed_step1 += 1;
             Progress::add(&cx.progress.passed_step1, 1);
             survivors.push(Job {
-                bucket: bucket_of(&id, spec.output.parts),
+                bucket: candidate_bucket(&generated.candidate, spec.output.parts),
                 kind: JobKind::Collision { slot: index as u32 },
             });
         }
@@ -174,25 +174,26 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
     let config = spec.scorer.config().expect("validated");
     let mut stored = stored_scores(&cx.output, &partition, context);
     let (mut scored, mut reused, mut trajectories) = (0u64, 0u64, 0u64);
-    let rows: Vec<PdmScoreRow> = scenes
+    let mut rows: Vec<Option<PdmScoreRow>> = scenes
         .iter()
-        .map(|scene| match stored.remove(&scene.scenario_id) {
-            Some(mut row) => {
-                Progress::add(&cx.progress.reused, 1);
-                reused += 1;
-                rederive(&mut row, &config, spec.scorer.formula);
-                row
-            }
-            None => {
-                let row = scorer.score(scene);
-                Progress::add(&cx.progress.scored, 1);
-                Progress::add(&cx.progress.trajectories, row.vocabulary_size() as u64 + 1);
-                scored += 1;
-                trajectories += row.vocabulary_size() as u64 + 1;
-                row
-            }
+        .map(|scene| {
+            let mut row = stored.remove(&scene.scenario_id)?;
+            Progress::add(&cx.progress.reused, 1);
+            reused += 1;
+            rederive(&mut row, &config, spec.scorer.formula);
+            Some(row)
         })
         .collect();
+    let unscored: Vec<usize> = (0..scenes.len()).filter(|&i| rows[i].is_none()).collect();
+    let to_score: Vec<&ScoringScene> = unscored.iter().map(|&i| &scenes[i]).collect();
+    let carried = scorer.score_each(&to_score, |k, row| {
+        Progress::add(&cx.progress.scored, 1);
+        Progress::add(&cx.progress.trajectories, row.vocabulary_size() as u64 + 1);
+        scored += 1;
+        trajectories += row.vocabulary_size() as u64 + 1;
+        rows[unscored[k]] = Some(row);
+    });
+    let rows: Vec<PdmScoreRow> = rows.into_iter().map(|row| row.expect("every scene is scored or reused")).collect();
     let verdicts: Vec<Step2VerdictRow> =
         rows.iter().map(|r| verdict(r, spec.feasibility.rule, spec.feasibility.min_score)).collect();
     let result = commit::<PdmScoreRow>(&cx.output, &cx.ledger, Some(&partition), &key, &rows).and_then(|_| {
@@ -225,6 +226,7 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
     }
     ledger.scored += scored;
     ledger.reused += reused;
+    ledger.carried += carried;
     ledger.failed += errors.len() as u64;
     ledger.trajectories += trajectories;
     ledger.errors.extend(errors);

@@ -5,6 +5,7 @@
 //! [`schemas::Output::commit_part`]); this module chooses the partition and the key.
 
 use anyhow::Result;
+use schemas::CandidateRow;
 use schemas::manifest::InputDigest;
 use schemas::store::part_key;
 
@@ -55,6 +56,17 @@ pub fn score_context(spec: &JobSpec, inputs: &[InputDigest], vocabulary_id: &str
 pub fn bucket_of(id: &str, buckets: u32) -> u32 {
     let hash = blake3::hash(id.as_bytes());
     (u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes")) % buckets as u64) as u32
+}
+
+/// The step-2 bucket of a collision candidate: that of its ego's start (its region and the
+/// bits of the ego's first x, y, heading and velocity), so that candidates sharing an ego are
+/// scored in one bucket, one after another, each after the first on the ego part of the one
+/// before (`pdm::carry`). A regular sample's bucket is its id's ([`bucket_of`]).
+pub fn candidate_bucket(candidate: &CandidateRow, buckets: u32) -> u32 {
+    let start = candidate.tracks.first().map_or([None; 5], |ego| {
+        [&ego.x, &ego.y, &ego.heading, &ego.vx, &ego.vy].map(|values| values.first().map(|v| v.to_bits()))
+    });
+    bucket_of(&format!("{} {start:?}", candidate.region_id), buckets)
 }
 
 pub fn shard_partition(shard: u32) -> String {

@@ -91,6 +91,9 @@ pub struct Ledger {
     /// Scenarios simulated, reused from stored rows, without a scoring scene; trajectories.
     pub scored: u64,
     pub reused: u64,
+    /// Of the scenarios scored, those that took the ego's part (simulation and every sub-score
+    /// but NC and TTC) from the scenario before with the same ego (`pdm::carry`).
+    pub carried: u64,
     pub failed: u64,
     pub trajectories: u64,
     /// The first failure that stops the run (an output that cannot be written).
@@ -134,6 +137,7 @@ impl Ledger {
         }
         self.scored += other.scored;
         self.reused += other.reused;
+        self.carried += other.carried;
         self.failed += other.failed;
         self.trajectories += other.trajectories;
         if self.fatal.is_none() {

@@ -165,6 +165,7 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
                 "parts_removed": removed, "prepare_s": prepare_s, "dataflow_s": dataflow_s,
                 "scenarios_scored": ledger.scored,
                 "scenarios_reused": ledger.reused,
+                "scenarios_carried": ledger.carried,
                 "trajectories_simulated": ledger.trajectories,
                 "busy_s": ledger.stages.iter().map(|(stage, t)| (stage.clone(), serde_json::json!(t.seconds))).collect::<serde_json::Map<_, _>>(),
             }),

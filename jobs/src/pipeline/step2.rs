@@ -11,7 +11,8 @@ use std::collections::HashMap;
 use operators::decode::Role;
 use operators::pdm_scene::{MapContext, candidate_scene, scene_at};
 use operators::score_totals::{aggregation_of, totals};
-use pdm::scene::{Normalisation, evaluate_vocabulary_on};
+use pdm::carry::{Next, VocabularyScorer};
+use pdm::scene::Normalisation;
 use pdm::scorer::{BatchScores, Formula, ScorerConfig};
 use schemas::{CandidateRow, ErrorRow, ExtendedMetrics, Metrics, PdmScoreRow, RegionRow, Step2VerdictRow};
 use serde::{Deserialize, Serialize};
@@ -150,8 +151,32 @@ impl<'a> Scorer<'a> {
         })
     }
 
-    /// Simulates and scores `[PDM-Closed, vocabulary…]` on the scene.
-    pub fn score(&self, scoring: &ScoringScene) -> PdmScoreRow {
+    /// Simulates and scores `[PDM-Closed, vocabulary…]` on every scene, handing each row to `done` with the scene's index as it is made.
+    /// Scenes whose egos look alike (the same initial state, start time and map size) are
+    /// scored one after another, so that each can take what the one before decided of the
+    /// ego alone (`pdm::carry`: the same bits as scoring it afresh, a fifth of the work).
+    /// Returns how many scenes were scored on a carried part.
+    pub fn score_each(&self, scenes: &[&ScoringScene], mut done: impl FnMut(usize, PdmScoreRow)) -> u64 {
+        let likeness = |i: usize| {
+            let scene = &scenes[i].scene;
+            (scene.ego.map(f64::to_bits), scene.ego_time_us, scene.map_polygons.len(), scene.centerline_xyh.len())
+        };
+        let mut order: Vec<usize> = (0..scenes.len()).collect();
+        order.sort_by_cached_key(|&i| likeness(i));
+        let mut vocabulary = VocabularyScorer::new(&self.prepared.vocabulary, self.config);
+        for (k, &i) in order.iter().enumerate() {
+            let next = match order.get(k + 1) {
+                Some(&j) if likeness(j) == likeness(i) => Next::SameEgo,
+                _ => Next::Other,
+            };
+            done(i, self.score_carrying(scenes[i], &mut vocabulary, next));
+        }
+        vocabulary.scenes_carried()
+    }
+
+    /// Scores one scene, with `vocabulary`'s part carried from the scene before, keeping this
+    /// scene's for the next when `next` says it looks alike.
+    fn score_carrying(&self, scoring: &ScoringScene, vocabulary: &mut VocabularyScorer, next: Next) -> PdmScoreRow {
         // v2 skips intersections in DDC and LK: the scene gets its intersection areas, and
         // PDM-Closed chooses by v2's default totals as NAVSIM v2's planner does (as v1 runs plan
         // with v1.1's: the run's weights are aggregation, re-derivable by `rescore`).
@@ -167,17 +192,9 @@ impl<'a> Scorer<'a> {
         let map = scene.drivable_map_for_proposals(&self.prepared.vocabulary);
         let closed = pdm::pdm_closed::plan_on(scene, &closed_config, &map);
         let observation = scene.logged_observation();
-        let scores = self.threads.install(|| {
-            evaluate_vocabulary_on(
-                &map,
-                scene,
-                &observation,
-                &closed.states_41,
-                &self.prepared.vocabulary,
-                self.config,
-                Normalisation::Batch,
-            )
-        });
+        let scores = self
+            .threads
+            .install(|| vocabulary.score(&map, scene, &observation, &closed.states_41, Normalisation::Batch, next));
         let (pdm_closed, trajectories) = split_reference(&scores);
         let (pdm_closed_extended, extended) = if self.config.extended { split_extended(&scores) } else { (None, None) };
         PdmScoreRow {

@@ -206,8 +206,8 @@ impl Session {
         let prepared = self.prepared.as_ref().expect("just built");
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let scorer = Scorer::with_threads(prepared, spec.scorer.config()?, cores);
-        let mut rows = Vec::new();
         self.shown.stage("simulating newly admitted scenarios", todo.len() as u64, "scenarios");
+        let mut scenes = Vec::new();
         for id in todo {
             let scene = match self.candidates.get(id.as_str()) {
                 Some(candidate) => scorer.candidate(candidate),
@@ -217,18 +217,21 @@ impl Session {
                 },
             };
             match scene {
-                Ok(scene) => {
-                    rows.push(scorer.score(&scene));
-                    self.simulated += 1;
-                }
+                Ok(scene) => scenes.push(scene),
                 Err(error) => {
                     self.failed.insert(id.clone(), error);
+                    self.shown.inc(1);
                 }
             }
-            self.shown.inc(1);
         }
+        let mut rows: Vec<Option<PdmScoreRow>> = vec![None; scenes.len()];
+        scorer.score_each(&scenes.iter().collect::<Vec<_>>(), |i, row| {
+            rows[i] = Some(row);
+            self.simulated += 1;
+            self.shown.inc(1);
+        });
         self.shown.finish();
-        Ok(rows)
+        Ok(rows.into_iter().map(|row| row.expect("every scene is scored")).collect())
     }
 
     fn origin(&self, id: &str) -> String {

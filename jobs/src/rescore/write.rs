@@ -13,8 +13,8 @@ use super::Session;
 use super::views::{Views, delta_since, state};
 use crate::pipeline::dataflow::{Member, split_datasets};
 use crate::pipeline::keys::{
-    bucket_of, bucket_partition, content_key, generation_key, score_context, score_key, shard_partition,
-    step1_verdict_key, step2_verdict_key,
+    bucket_of, bucket_partition, candidate_bucket, content_key, generation_key, score_context, score_key,
+    shard_partition, step1_verdict_key, step2_verdict_key,
 };
 use crate::pipeline::spec::JobSpec;
 use crate::pipeline::step2::{rederive, verdict};
@@ -118,7 +118,11 @@ pub fn version(
     let config = spec.scorer.config()?;
     let mut buckets: BTreeMap<u32, Vec<&str>> = BTreeMap::new();
     for id in &survivors {
-        buckets.entry(bucket_of(id, spec.output.parts)).or_default().push(id);
+        let bucket = match session.candidates.get(*id) {
+            Some(candidate) => candidate_bucket(candidate, spec.output.parts),
+            None => bucket_of(id, spec.output.parts),
+        };
+        buckets.entry(bucket).or_default().push(id);
     }
     for (bucket, ids) in buckets {
         let ids: Vec<&str> = ids.into_iter().filter(|id| store.contains_key(*id)).collect();

@@ -15,10 +15,13 @@
 //! * [`extended`]: NAVSIM v2's extended PDM score (EPDMS): traffic-light compliance, lane
 //!   keeping, history comfort, two-frame extended comfort, and the inputs they read.
 //! * [`idm`] and [`pdm_closed`]: the IDM policy and the PDM-Closed planner.
+//! * [`carry`]: a vocabulary scored scene after scene, what the ego alone decided carried to
+//!   the next scene with the same ego, map and route.
 //! * [`scene`]: a scoring scene independent of any file format; [`case`] reads the reference
 //!   case layout into one.
 //! * [`vocab`]: planning vocabularies from `.npy`.
 
+pub mod carry;
 pub mod case;
 pub mod cells;
 pub mod check;

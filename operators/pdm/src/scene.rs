@@ -2,12 +2,15 @@
 
 use rayon::prelude::*;
 
+use crate::carry::Recording;
 use crate::extended::{ExtendedContext, ExtendedInputs, comfort::two_frame_extended_comfort, previous_frame_start};
 use crate::geometry::{Aabb, Point, Polyline};
 use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::reach::ObjectReach;
-use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with};
+use crate::scorer::{
+    BatchScores, ProposalMetrics, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with,
+};
 use crate::simulate::{
     LANES, NO_SIMULATION, ReferenceFit, Simulated, SimulatorConfig, simulate, simulate_fitted, simulate_lanes,
 };
@@ -219,14 +222,14 @@ pub fn evaluate(
 
 /// What scoring one batch on a scene reads besides the observation and the map, built once per
 /// batch: the centerline, v2's red lights and ego past, and the objects' reach.
-struct BatchInputs {
+pub(crate) struct BatchInputs {
     centerline: Polyline,
     extended: ExtendedContext,
     reach: Option<ObjectReach>,
 }
 
 impl BatchInputs {
-    fn new(scene: &Scene, observation: &Observation, config: &ScorerConfig) -> Self {
+    pub(crate) fn new(scene: &Scene, observation: &Observation, config: &ScorerConfig) -> Self {
         Self {
             centerline: scene.centerline(),
             extended: scene.extended_context(config),
@@ -234,7 +237,7 @@ impl BatchInputs {
         }
     }
 
-    fn context<'a>(
+    pub(crate) fn context<'a>(
         &'a self,
         scene: &Scene,
         map: &'a DrivableMap,
@@ -285,7 +288,7 @@ pub fn evaluate_scores_on(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
-    evaluate_with_cos_sin(map, scene, observation, reference, proposals, None, config, mode)
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, None, config, mode, false).0
 }
 
 /// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin and its
@@ -299,9 +302,26 @@ pub fn evaluate_vocabulary_on(
     config: ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
+    evaluate_recording(map, scene, observation, reference, vocabulary, config, mode, false).0
+}
+
+/// [`evaluate_vocabulary_on`], keeping (when `record`) what [`crate::carry`] carries to the
+/// next scene.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn evaluate_recording(
+    map: &DrivableMap,
+    scene: &Scene,
+    observation: &Observation,
+    reference: &[State; NUM_STATES],
+    vocabulary: &Vocabulary,
+    config: ScorerConfig,
+    mode: Normalisation,
+    record: bool,
+) -> (BatchScores, Option<Recording>) {
     let fits = vocabulary.reference_fits(&SamplingPlan::at(scene.ego_time_us), &SimulatorConfig::default());
     let prepared = PreparedParts { cos_sin: vocabulary.relative_cos_sin(), fits: &fits };
-    evaluate_with_cos_sin(map, scene, observation, reference, vocabulary.proposals(), Some(prepared), config, mode)
+    let proposals = vocabulary.proposals();
+    evaluate_with_cos_sin(map, scene, observation, reference, proposals, Some(prepared), config, mode, record)
 }
 
 /// [`evaluate_scores`] for a prepared vocabulary.
@@ -339,14 +359,15 @@ fn evaluate_with_cos_sin(
     prepared: Option<PreparedParts>,
     config: ScorerConfig,
     mode: Normalisation,
-) -> BatchScores {
+    record: bool,
+) -> (BatchScores, Option<Recording>) {
     let simulator = SimulatorConfig::default();
     let inputs = BatchInputs::new(scene, observation, &config);
     let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
     let plan = SamplingPlan::at(scene.ego_time_us);
     let order = locality_order(proposals);
-    let chunks: Vec<Vec<_>> = order
+    let chunks: Vec<(Vec<_>, Vec<Simulated>)> = order
         .par_chunks(CHUNK)
         .map(|chunk| {
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
@@ -357,6 +378,7 @@ fn evaluate_with_cos_sin(
                 metrics
             };
             let mut metrics = Vec::with_capacity(chunk.len());
+            let mut kept: Vec<Simulated> = Vec::with_capacity(if record { chunk.len() } else { 0 });
             let mut groups = chunk.chunks_exact(LANES);
             let mut simulated = [NO_SIMULATION; LANES];
             let mut inputs: [TrackerInput; LANES] = Default::default();
@@ -368,24 +390,43 @@ fn evaluate_with_cos_sin(
                 let given = std::array::from_fn(|lane| inputs[lane].given());
                 simulate_lanes(&scene.ego, poses, given, &scene.vehicle, &simulator, &mut simulated);
                 metrics.extend(group.iter().zip(&simulated).map(|(&i, s)| score(i, s)));
+                if record {
+                    kept.extend_from_slice(&simulated);
+                }
             }
             for &i in groups.remainder() {
                 let input = &mut inputs[0];
                 make_input(input, scene, &plan, proposals, prepared, &simulator, i);
                 let simulated = simulate_fitted(&scene.ego, &input.poses, input.given(), &scene.vehicle, &simulator);
                 metrics.push(score(i, &simulated));
+                if record {
+                    kept.push(simulated);
+                }
             }
-            metrics
+            (metrics, kept)
         })
         .collect();
-    let mut in_order: Vec<Option<crate::scorer::ProposalMetrics>> = vec![None; proposals.len()];
-    for (&i, m) in order.iter().zip(chunks.into_iter().flatten()) {
+    let (visited, simulated): (Vec<Vec<ProposalMetrics>>, Vec<_>) = chunks.into_iter().unzip();
+    let recording = record.then(|| Recording { order: order.clone(), simulated, metrics: visited.clone() });
+    (assemble(reference_metrics, &order, visited.into_iter().flatten(), &config, mode), recording)
+}
+
+/// The batch's scores from the reference's metrics and the proposals' in visiting `order`.
+pub(crate) fn assemble(
+    reference_metrics: ProposalMetrics,
+    order: &[u32],
+    visited: impl IntoIterator<Item = ProposalMetrics>,
+    config: &ScorerConfig,
+    mode: Normalisation,
+) -> BatchScores {
+    let mut in_order: Vec<Option<ProposalMetrics>> = vec![None; order.len()];
+    for (&i, m) in order.iter().zip(visited) {
         in_order[i as usize] = Some(m);
     }
-    let mut metrics = Vec::with_capacity(proposals.len() + 1);
+    let mut metrics = Vec::with_capacity(order.len() + 1);
     metrics.push(reference_metrics);
     metrics.extend(in_order.into_iter().map(|m| m.expect("every proposal is scored once")));
-    normalise(metrics, &config, mode)
+    normalise(metrics, config, mode)
 }
 
 /// Makes proposal `i`'s tracker input in `input`: its relative headings' cos and sin and its
@@ -475,7 +516,7 @@ fn reach(scene: &Scene, reference: &[State], proposals: &[Proposal]) -> Option<A
 }
 
 /// EP normalised over the batch, or each proposal paired with the reference.
-fn normalise(metrics: Vec<crate::scorer::ProposalMetrics>, config: &ScorerConfig, mode: Normalisation) -> BatchScores {
+fn normalise(metrics: Vec<ProposalMetrics>, config: &ScorerConfig, mode: Normalisation) -> BatchScores {
     match mode {
         Normalisation::Batch => aggregate(metrics, config),
         Normalisation::Pairwise => {

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 mod proposal;
 mod totals;
 
-pub use proposal::{score_proposal, score_proposal_with};
+pub use proposal::{rescore_objects, score_proposal, score_proposal_with};
 pub use totals::{ExtendedSubScores, SubScores, Totals, epdms_weighted, totals};
 
 use crate::extended::ExtendedContext;

@@ -11,7 +11,7 @@ use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coord
 
 /// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
 /// and the centre.
-type EgoBoxes = [[Point; 5]; NUM_STATES];
+type StepBoxes = [[Point; 5]; NUM_STATES];
 
 /// nuPlan's `get_agent_relative_angle`: the angle between the ego heading and the vector to
 /// the agent (NaN when they coincide, so neither ahead nor behind).
@@ -94,35 +94,56 @@ pub fn score_proposal_with(
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
 ) -> ProposalMetrics {
-    let config = &ctx.config;
-    let coords: EgoBoxes = std::array::from_fn(|t| {
-        ego_coords_with(states[t][idx::X], states[t][idx::Y], states[t][idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
-    });
-    let ego_aabbs: [Aabb; NUM_STATES] = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
-    let areas = ego_areas(ctx.map, &coords);
-    let candidates = Candidates::for_proposal(ctx.observation, ctx.reach, config, states, &ego_aabbs);
-    // Where no object lies within the proposal's reach, every query would find nothing.
-    let nothing_reached = candidates.reach_nothing();
-    let collisions = if nothing_reached {
-        Collisions::none()
-    } else {
-        no_at_fault_collisions(&candidates, states, &coords, &ego_aabbs, &areas)
-    };
+    let boxes = EgoBoxes::new(ctx, states, heading_sin_cos);
+    let mut metrics = score_ego(ctx, states, &boxes);
+    score_objects(ctx, states, heading_sin_cos, &boxes, &mut metrics);
+    metrics
+}
+
+/// [`score_proposal_with`] where every sub-score but NC and TTC is known: `metrics` holds what
+/// the same simulated proposal gave on a scene with the same ego, map, route and v2 inputs
+/// (they read nothing else), and gets this scene's NC and TTC, with their steps.
+pub fn rescore_objects(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+    metrics: &mut ProposalMetrics,
+) {
+    score_objects(ctx, states, heading_sin_cos, &EgoBoxes::new(ctx, states, heading_sin_cos), metrics);
+}
+
+/// The ego box of every step, as corners and centre and as bounding boxes.
+struct EgoBoxes {
+    coords: StepBoxes,
+    aabbs: [Aabb; NUM_STATES],
+}
+
+impl EgoBoxes {
+    fn new(ctx: &ScoringContext, states: &[State; NUM_STATES], heading_sin_cos: &[(f64, f64); NUM_STATES]) -> Self {
+        let coords: StepBoxes = std::array::from_fn(|t| {
+            let s = &states[t];
+            ego_coords_with(s[idx::X], s[idx::Y], s[idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
+        });
+        let aabbs = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
+        Self { coords, aabbs }
+    }
+}
+
+/// Every sub-score the ego, the map, the route and v2's inputs decide alone (NC and TTC,
+/// which the objects decide, are left at 1 without a step, for [`score_objects`]).
+fn score_ego(ctx: &ScoringContext, states: &[State; NUM_STATES], boxes: &EgoBoxes) -> ProposalMetrics {
+    let (config, coords) = (&ctx.config, &boxes.coords);
+    let areas = ego_areas(ctx.map, coords);
     let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
-    let (ddc, oncoming_progress) = driving_direction(ctx.map, config, &coords, &areas.oncoming);
-    let progress_raw_m = progress(ctx, &coords);
-    let (ttc, ttc_time_idx) = if nothing_reached {
-        (1.0, None)
-    } else {
-        time_to_collision(ctx, &candidates, states, heading_sin_cos, &coords, &ego_aabbs, &areas, &collisions)
-    };
+    let (ddc, oncoming_progress) = driving_direction(ctx.map, config, coords, &areas.oncoming);
+    let progress_raw_m = progress(ctx, coords);
     let comfort = if comfort::is_comfortable(states) { 1.0 } else { 0.0 };
 
     let (traffic_light_compliance, lane_keeping, history_comfort) = if config.extended {
         let steps = extended::lane_keeping_steps(config.lane_keeping_horizon_window);
         (
-            extended::traffic_light_compliance(&coords, &ctx.extended.red_lights),
-            extended::lane_keeping(&coords, ctx.map, ctx.centerline, config.lane_keeping_deviation_limit, steps),
+            extended::traffic_light_compliance(coords, &ctx.extended.red_lights),
+            extended::lane_keeping(coords, ctx.map, ctx.centerline, config.lane_keeping_deviation_limit, steps),
             ctx.extended.history.as_ref().map_or(1.0, |h| h.comfort(states, &ctx.vehicle)),
         )
     } else {
@@ -130,14 +151,14 @@ pub fn score_proposal_with(
     };
 
     ProposalMetrics {
-        no_at_fault_collisions: collisions.nc,
+        no_at_fault_collisions: 1.0,
         drivable_area_compliance: dac,
         driving_direction_compliance: ddc,
-        time_to_collision_within_bound: ttc,
+        time_to_collision_within_bound: 1.0,
         comfort,
         progress_raw_m,
-        collision_time_idx: collisions.collision_time_idx,
-        ttc_time_idx,
+        collision_time_idx: None,
+        ttc_time_idx: None,
         ego_area_multiple_lanes: areas.multiple_lanes,
         ego_area_non_drivable: areas.non_drivable,
         ego_area_oncoming: areas.oncoming,
@@ -149,6 +170,37 @@ pub fn score_proposal_with(
     }
 }
 
+/// NC and TTC, with their steps, into `metrics` (whose ego areas NAVSIM's collision classes
+/// and TTC read).
+fn score_objects(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+    boxes: &EgoBoxes,
+    metrics: &mut ProposalMetrics,
+) {
+    let candidates = Candidates::for_proposal(ctx.observation, ctx.reach, &ctx.config, states, &boxes.aabbs);
+    // Where no object lies within the proposal's reach, every query would find nothing.
+    if candidates.reach_nothing() {
+        (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (1.0, None);
+        (metrics.time_to_collision_within_bound, metrics.ttc_time_idx) = (1.0, None);
+        return;
+    }
+    let areas =
+        SpecialAreas { multiple_lanes: &metrics.ego_area_multiple_lanes, non_drivable: &metrics.ego_area_non_drivable };
+    let collisions = no_at_fault_collisions(&candidates, states, &boxes.coords, &boxes.aabbs, &areas);
+    let (ttc, ttc_time_idx) = time_to_collision(ctx, &candidates, states, heading_sin_cos, boxes, &areas, &collisions);
+    (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (collisions.nc, collisions.collision_time_idx);
+    (metrics.time_to_collision_within_bound, metrics.ttc_time_idx) = (ttc, ttc_time_idx);
+}
+
+/// The ego areas in which NAVSIM holds a lateral collision, or an object not behind within
+/// TTC's reach, against the ego.
+struct SpecialAreas<'a> {
+    multiple_lanes: &'a [bool; NUM_STATES],
+    non_drivable: &'a [bool; NUM_STATES],
+}
+
 /// NAVSIM's ego areas of every step.
 struct EgoAreas {
     multiple_lanes: [bool; NUM_STATES],
@@ -156,7 +208,7 @@ struct EgoAreas {
     oncoming: [bool; NUM_STATES],
 }
 
-fn ego_areas(map: &DrivableMap, coords: &EgoBoxes) -> EgoAreas {
+fn ego_areas(map: &DrivableMap, coords: &StepBoxes) -> EgoAreas {
     let mut areas = EgoAreas {
         multiple_lanes: [false; NUM_STATES],
         non_drivable: [false; NUM_STATES],
@@ -183,21 +235,14 @@ struct Collisions {
     contact: [bool; NUM_STATES],
 }
 
-impl Collisions {
-    /// No box anywhere near the proposal: no collision, nothing for TTC.
-    fn none() -> Self {
-        Collisions { nc: 1.0, collision_time_idx: None, examined: [true; NUM_STATES], contact: [false; NUM_STATES] }
-    }
-}
-
 /// NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
 /// collision step, so the search stops there.
 fn no_at_fault_collisions(
     candidates: &Candidates,
     states: &[State; NUM_STATES],
-    coords: &EgoBoxes,
+    coords: &StepBoxes,
     ego_aabbs: &[Aabb; NUM_STATES],
-    areas: &EgoAreas,
+    areas: &SpecialAreas,
 ) -> Collisions {
     let observation = candidates.observation();
     let mut ignored: Vec<u32> = observation.collided.clone();
@@ -269,7 +314,7 @@ fn no_at_fault_collisions(
 fn driving_direction(
     map: &DrivableMap,
     config: &ScorerConfig,
-    coords: &EgoBoxes,
+    coords: &StepBoxes,
     oncoming: &[bool; NUM_STATES],
 ) -> (f64, [f64; NUM_STATES]) {
     let mut oncoming_progress = [0.0; NUM_STATES];
@@ -287,7 +332,7 @@ fn driving_direction(
 }
 
 /// EP's raw progress along the centerline, metres, clipped at 0.
-fn progress(ctx: &ScoringContext, coords: &EgoBoxes) -> f64 {
+fn progress(ctx: &ScoringContext, coords: &StepBoxes) -> f64 {
     let start = match ctx.start_progress {
         Some((point, progress)) if point == coords[0][CENTER] => progress,
         _ => ctx.centerline.project(coords[0][CENTER]),
@@ -297,18 +342,17 @@ fn progress(ctx: &ScoringContext, coords: &EgoBoxes) -> f64 {
 }
 
 /// TTC and its step. The first infraction decides both: the search stops there.
-#[allow(clippy::too_many_arguments)]
 fn time_to_collision(
     ctx: &ScoringContext,
     candidates: &Candidates,
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
-    coords: &EgoBoxes,
-    ego_aabbs: &[Aabb; NUM_STATES],
-    areas: &EgoAreas,
+    boxes: &EgoBoxes,
+    areas: &SpecialAreas,
     collisions: &Collisions,
 ) -> (f64, Option<usize>) {
     let (config, observation, map) = (&ctx.config, ctx.observation, ctx.map);
+    let (coords, ego_aabbs) = (&boxes.coords, &boxes.aabbs);
     let mut ttc = 1.0f64;
     let mut ttc_time_idx = None;
     let mut ttc_ignored: Vec<u32> = observation.collided.clone();
