@@ -21,7 +21,7 @@ use crate::observation::Observation;
 use crate::scene::{BatchInputs, Normalisation, Scene, assemble, evaluate_recording};
 use crate::scorer::{BatchScores, ProposalMetrics, ScorerConfig, rescore_objects, score_proposal};
 use crate::simulate::{Simulated, SimulatorConfig, simulate};
-use crate::state::{NUM_STATES, State};
+use crate::state::{NUM_STATES, State, idx, left_sin_cos};
 use crate::vocab::Vocabulary;
 
 /// What the caller knows of the scene it scores after this one.
@@ -77,7 +77,7 @@ impl<'v> VocabularyScorer<'v> {
                     mode,
                     next == Next::SameEgo,
                 );
-                carried = recorded.map(|r| Carried { key, order: r.order, simulated: r.simulated, metrics: r.metrics });
+                carried = recorded.map(|r| Carried::new(key, r));
                 scores
             }
         };
@@ -106,6 +106,23 @@ pub struct Carried {
     simulated: Vec<Vec<Simulated>>,
     /// Every sub-score but NC and TTC (those of the scene it was made on are overwritten).
     metrics: Vec<Vec<ProposalMetrics>>,
+    /// Every state's [`left_sin_cos`], which the ego boxes are made with: kept, the next
+    /// scene's boxes cost no libm call.
+    left_sin_cos: Vec<Vec<[(f64, f64); NUM_STATES]>>,
+}
+
+impl Carried {
+    fn new(key: EgoKey, recording: Recording) -> Self {
+        let left_sin_cos = recording
+            .simulated
+            .par_iter()
+            .map(|chunk| {
+                chunk.iter().map(|(states, _)| std::array::from_fn(|t| left_sin_cos(states[t][idx::HEADING]))).collect()
+            })
+            .collect();
+        let Recording { order, simulated, metrics } = recording;
+        Self { key, order, simulated, metrics, left_sin_cos }
+    }
 }
 
 /// What [`evaluate_recording`] kept of a scene, in visiting order, chunk by chunk.
@@ -116,6 +133,8 @@ pub(crate) struct Recording {
 }
 
 /// The carried part's metrics with this scene's NC and TTC, the reference scored afresh.
+// Never inlined: its name is what `--toggle-collect` counts the carried path by.
+#[inline(never)]
 fn evaluate_carried(
     map: &DrivableMap,
     scene: &Scene,
@@ -129,14 +148,11 @@ fn evaluate_carried(
     let inputs = BatchInputs::new(scene, observation, &config);
     let ctx = inputs.context(scene, map, observation, config);
     let reference_metrics = score_proposal(&ctx, &simulate(&scene.ego, reference, &scene.vehicle, &simulator));
-    let visited: Vec<ProposalMetrics> = part
-        .simulated
-        .par_iter()
-        .zip(&part.metrics)
-        .flat_map_iter(|(simulated, metrics)| {
-            simulated.iter().zip(metrics).map(|((states, heading_sin_cos), carried)| {
+    let visited: Vec<ProposalMetrics> = (part.simulated.par_iter().zip(&part.metrics).zip(&part.left_sin_cos))
+        .flat_map_iter(|((simulated, metrics), left)| {
+            simulated.iter().zip(metrics).zip(left).map(|(((states, heading_sin_cos), carried), left_sin_cos)| {
                 let mut metrics = carried.clone();
-                rescore_objects(&ctx, states, heading_sin_cos, &mut metrics);
+                rescore_objects(&ctx, states, heading_sin_cos, left_sin_cos, &mut metrics);
                 metrics
             })
         })

@@ -293,6 +293,9 @@ pub fn evaluate_scores_on(
 
 /// [`evaluate_scores_on`] for a prepared vocabulary (its relative headings' cos and sin and its
 /// reference fits taken once for every scene it is scored on): the same scores.
+// Never inlined: its name is what `--toggle-collect` counts the streamed path by (pdm/README;
+// `crate::carry` reaches the same path without it).
+#[inline(never)]
 pub fn evaluate_vocabulary_on(
     map: &DrivableMap,
     scene: &Scene,
@@ -347,8 +350,6 @@ struct PreparedParts<'a> {
 /// The streamed scoring of both: the proposals' relative-heading cos and sin and their fits
 /// from a prepared vocabulary when given, computed with each proposal's poses otherwise (the
 /// same bits).
-// Never inlined: its name is what `--toggle-collect` counts the streamed path by (pdm/README).
-#[inline(never)]
 #[allow(clippy::too_many_arguments)]
 fn evaluate_with_cos_sin(
     map: &DrivableMap,

@@ -96,9 +96,25 @@ pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords 
 
 /// [`ego_coords`] given `heading.sin_cos()` already (the scorer needs it again for TTC).
 #[inline]
-pub fn ego_coords_with(x: f64, y: f64, heading: f64, (sin, cos): (f64, f64), vehicle: &Vehicle) -> EgoCoords {
-    let left = heading + std::f64::consts::FRAC_PI_2;
-    let (sin_left, cos_left) = left.sin_cos();
+pub fn ego_coords_with(x: f64, y: f64, heading: f64, sin_cos: (f64, f64), vehicle: &Vehicle) -> EgoCoords {
+    ego_coords_with_left(x, y, sin_cos, left_sin_cos(heading), vehicle)
+}
+
+/// The sin and cos of the heading's left normal, `heading + π/2` (NAVSIM's lateral direction).
+#[inline]
+pub fn left_sin_cos(heading: f64) -> (f64, f64) {
+    (heading + std::f64::consts::FRAC_PI_2).sin_cos()
+}
+
+/// [`ego_coords_with`] given [`left_sin_cos`] too.
+#[inline]
+pub fn ego_coords_with_left(
+    x: f64,
+    y: f64,
+    (sin, cos): (f64, f64),
+    (sin_left, cos_left): (f64, f64),
+    vehicle: &Vehicle,
+) -> EgoCoords {
     let r = vehicle.rear_axle_to_center();
     let center = [x + r * cos, y + r * sin];
     let (hl, hw) = (vehicle.half_length(), vehicle.half_width());

@@ -7,7 +7,7 @@ use crate::extended;
 use crate::geometry::{Aabb, Point, convex_quads_intersect, segment_intersects_convex};
 use crate::map::DrivableMap;
 use crate::reach::{Candidates, ttc_last_projection_step, ttc_projection_steps};
-use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, idx};
+use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, ego_coords_with_left, idx};
 
 /// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
 /// and the centre.
@@ -102,14 +102,20 @@ pub fn score_proposal_with(
 
 /// [`score_proposal_with`] where every sub-score but NC and TTC is known: `metrics` holds what
 /// the same simulated proposal gave on a scene with the same ego, map, route and v2 inputs
-/// (they read nothing else), and gets this scene's NC and TTC, with their steps.
+/// (they read nothing else), and gets this scene's NC and TTC, with their steps. `left_sin_cos`
+/// holds every state's [`crate::state::left_sin_cos`], kept with the states.
 pub fn rescore_objects(
     ctx: &ScoringContext,
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
+    left_sin_cos: &[(f64, f64); NUM_STATES],
     metrics: &mut ProposalMetrics,
 ) {
-    score_objects(ctx, states, heading_sin_cos, &EgoBoxes::new(ctx, states, heading_sin_cos), metrics);
+    let coords: StepBoxes = std::array::from_fn(|t| {
+        let s = &states[t];
+        ego_coords_with_left(s[idx::X], s[idx::Y], heading_sin_cos[t], left_sin_cos[t], &ctx.vehicle)
+    });
+    score_objects(ctx, states, heading_sin_cos, &EgoBoxes::of(coords), metrics);
 }
 
 /// The ego box of every step, as corners and centre and as bounding boxes.
@@ -124,6 +130,10 @@ impl EgoBoxes {
             let s = &states[t];
             ego_coords_with(s[idx::X], s[idx::Y], s[idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
         });
+        Self::of(coords)
+    }
+
+    fn of(coords: StepBoxes) -> Self {
         let aabbs = std::array::from_fn(|t| Aabb::of(&coords[t][..4]));
         Self { coords, aabbs }
     }
