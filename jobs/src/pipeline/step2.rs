@@ -151,11 +151,12 @@ impl<'a> Scorer<'a> {
         })
     }
 
-    /// Simulates and scores `[PDM-Closed, vocabulary…]` on every scene, handing each row to `done` with the scene's index as it is made.
-    /// Scenes whose egos look alike (the same initial state, start time and map size) are
-    /// scored one after another, so that each can take what the one before decided of the
-    /// ego alone (`pdm::carry`: the same bits as scoring it afresh, a fifth of the work).
-    /// Returns how many scenes were scored on a carried part.
+    /// Simulates and scores `[PDM-Closed, vocabulary…]` on every scene, handing each row to
+    /// `done` with the scene's index as it is made. Scenes whose egos look alike (the same
+    /// initial state, start time and map size) are scored one after another, so that each can
+    /// take what the one before decided of the ego alone (`pdm::carry`: the same bits as
+    /// scoring it afresh, for a fifth to a third of the time in `pdm bench`). Returns how many
+    /// scenes were scored on a carried part.
     pub fn score_each(&self, scenes: &[&ScoringScene], mut done: impl FnMut(usize, PdmScoreRow)) -> u64 {
         let likeness = |i: usize| {
             let scene = &scenes[i].scene;

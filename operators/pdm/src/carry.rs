@@ -5,8 +5,8 @@
 //! metrics read the ego's initial state, the map, the route, the centerline and v2's inputs,
 //! never the objects. Generated pools have many scenes that share all of them and differ only
 //! in their agents (the paper-scale pool: 47,759 scored candidates, 28,381 distinct egos): for
-//! such a scene only NC and TTC are left to compute: on `pdm bench`'s candidate scenes 1.8–2.3
-//! µs per proposal instead of 6.7–7.3.
+//! such a scene only NC and TTC are left to compute: on `pdm bench`'s candidate scenes 1.4–2.2
+//! µs per proposal instead of 7.1–7.7.
 //!
 //! [`VocabularyScorer`] keeps one scene's [`Carried`] part when its caller says the next scene
 //! shares the ego ([`Next::SameEgo`]), and uses it when the next scene's [`EgoKey`] (every
@@ -59,8 +59,9 @@ impl<'v> VocabularyScorer<'v> {
         mode: Normalisation,
         next: Next,
     ) -> BatchScores {
-        let key = EgoKey::new(scene, map);
-        let mut carried = self.carried.take().filter(|c| c.key == key);
+        // Without a part held or one to keep, the key would answer nothing.
+        let key = (self.carried.is_some() || next == Next::SameEgo).then(|| EgoKey::new(scene, map));
+        let mut carried = self.carried.take().filter(|c| Some(&c.key) == key.as_ref());
         let scores = match &carried {
             Some(part) => {
                 self.scenes_carried += 1;
@@ -77,7 +78,7 @@ impl<'v> VocabularyScorer<'v> {
                     mode,
                     next == Next::SameEgo,
                 );
-                carried = recorded.map(|r| Carried::new(key, r));
+                carried = recorded.zip(key).map(|(r, key)| Carried::new(key, r));
                 scores
             }
         };
