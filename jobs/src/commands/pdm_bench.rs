@@ -29,7 +29,8 @@ use crate::summary::TextTable;
 /// every state kept (`evaluate`, as `pdm check` runs it) on one thread and on every core.
 /// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
-/// scene (intersections, where scoring costs most). Prints tables; writes nothing.
+/// scene (intersections, where scoring costs most) and, per log source, its regular sample
+/// with the most agents (dense logged traffic). Prints tables; writes nothing.
 ///
 /// With --export DIR the real scenes are also written as case documents, which
 /// tests/pdm_speed/navsim_timing.py feeds to NAVSIM's own code on the same machine.
@@ -69,6 +70,10 @@ pub struct BenchArgs {
     /// How many of the run's candidates (those with the most lane polygons).
     #[arg(long, default_value_t = 3)]
     pub run_scenes: usize,
+    /// How many of the run's regular samples per log source (logged scenes, D_R: those with
+    /// the most agents in their scoring scene, where NC and TTC cost most).
+    #[arg(long, default_value_t = 1)]
+    pub run_regular: usize,
     /// Also write every real scene timed as a case document (`<name>.inputs.json`, the layout
     /// of tests/pdm_cases) into this folder, for tests/pdm_speed/navsim_timing.py to time
     /// NAVSIM's own code on the same scenes.
@@ -125,6 +130,65 @@ fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
                 observation,
                 closed.states_41,
             )
+        })
+        .collect())
+}
+
+/// The regular samples of a run whose scoring scenes hold the most agents, as bench scenes.
+fn run_regular_samples(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
+    use schemas::{DrivableAreaRow, LaneRow, RegularSampleRow, SceneRow};
+    if count == 0 {
+        return Ok(Vec::new());
+    }
+    let output = schemas::Output::open_text(&out.display().to_string())?;
+    let samples: Vec<RegularSampleRow> = output
+        .read_table()
+        .with_context(|| format!("reading regular_samples of {} (a `collisiongen run` output)", out.display()))?;
+    let logged: std::collections::BTreeMap<String, SceneRow> =
+        output.read_table::<SceneRow>()?.into_iter().map(|s| (s.scene_id.clone(), s)).collect();
+    let lanes: Vec<LaneRow> = output.read_table()?;
+    let areas: Vec<DrivableAreaRow> = output.read_table()?;
+    let mut by_map: std::collections::BTreeMap<&str, (Vec<LaneRow>, Vec<DrivableAreaRow>)> = Default::default();
+    for sample in &samples {
+        by_map.entry(sample.map_id.as_str()).or_insert_with(|| {
+            (
+                lanes.iter().filter(|l| l.map_id == sample.map_id).cloned().collect(),
+                areas.iter().filter(|a| a.map_id == sample.map_id).cloned().collect(),
+            )
+        });
+    }
+    let contexts: std::collections::BTreeMap<&str, operators::pdm_scene::MapContext> = by_map
+        .iter()
+        .map(|(map, (map_lanes, map_areas))| (*map, operators::pdm_scene::MapContext::new(map_lanes, map_areas)))
+        .collect();
+    let mut scenes = Vec::new();
+    for sample in &samples {
+        let (Some(scene_row), Some(context)) = (logged.get(&sample.scene_id), contexts.get(sample.map_id.as_str()))
+        else {
+            continue;
+        };
+        let Ok(scene) =
+            operators::pdm_scene::scene_at(scene_row, sample.ego_track_index as usize, sample.step as usize, context)
+        else {
+            continue;
+        };
+        scenes.push((scene.agents.len(), sample.sample_id.clone(), sample.source.clone(), scene));
+    }
+    // Per log source, most agents first; the id breaks ties so that the choice is reproducible.
+    scenes.sort_by(|a, b| a.2.cmp(&b.2).then_with(|| b.0.cmp(&a.0)).then_with(|| a.1.cmp(&b.1)));
+    let mut taken: std::collections::BTreeMap<String, usize> = Default::default();
+    scenes.retain(|(_, _, source, _)| {
+        let n = taken.entry(source.clone()).or_default();
+        *n += 1;
+        *n <= count
+    });
+    Ok(scenes
+        .into_iter()
+        .map(|(agents, id, source, scene)| {
+            let closed = pdm::pdm_closed::plan(&scene, &Default::default());
+            let observation = scene.logged_observation();
+            let id = id.chars().take(8).collect::<String>();
+            (format!("reg {source} {id} ({agents} agents)"), scene, observation, closed.states_41)
         })
         .collect())
 }
@@ -393,6 +457,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut real = vec![real_scene(&args)?];
     if let Some(out) = &args.from_run {
         real.extend(run_scenes(out, args.run_scenes)?);
+        real.extend(run_regular_samples(out, args.run_regular)?);
     }
     if let Some(folder) = &args.export {
         export_scenes(folder, &real, false)?;

@@ -47,6 +47,22 @@ impl CellAnswer {
         self.0 & flags::CORNER_KNOWN != 0
     }
 
+    /// The bits an ego corner reads (lanes, drivable), when they are known: cells with equal
+    /// parts answer every corner alike, whatever their route and intersection answers.
+    #[inline]
+    pub fn corner_part(self) -> Option<u32> {
+        const OTHER_QUESTIONS: u32 =
+            flags::ROUTE_KNOWN | flags::ROUTE | flags::INTERSECTION_KNOWN | flags::INTERSECTION;
+        self.corner_known().then_some(self.0 & !OTHER_QUESTIONS)
+    }
+
+    /// How many lanes hold the cell: 0, 1, or 2 for several (meaningful when the corner is
+    /// known).
+    #[inline]
+    pub fn lane_count(self) -> u8 {
+        ((self.0 >> flags::LANE_COUNT_SHIFT) & 3) as u8
+    }
+
     /// Whether the drivable area holds the cell (meaningful when the corner is known).
     #[inline]
     pub fn drivable(self) -> bool {

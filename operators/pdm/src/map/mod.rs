@@ -320,6 +320,25 @@ impl DrivableMap {
         })
     }
 
+    /// The ego box's corner questions in one step, where one settled cell answer holds for
+    /// all four corners (their cells may differ, as inside one lane): how many lanes hold
+    /// them (0, 1, or 2 for several, each then holding all four) and whether the drivable area
+    /// does. `None` where a corner lies outside the window or in a cell a boundary crosses, or
+    /// the corners' answers differ: the caller then asks corner by corner.
+    #[inline]
+    pub fn shared_corner_answer(&self, corners: &[Point]) -> Option<(u8, bool)> {
+        let window = self.window.as_deref()?;
+        let answer_of = |p: Point| window.raster.cell_of(p).map(|cell| window.answers.get(cell));
+        let first = answer_of(corners[0])?;
+        let part = first.corner_part()?;
+        for corner in &corners[1..] {
+            if answer_of(*corner)?.corner_part() != Some(part) {
+                return None;
+            }
+        }
+        Some((first.lane_count(), first.drivable()))
+    }
+
     /// An ego corner's two questions from one cell: calls `on_lane` as
     /// [`DrivableMap::for_each_lane_containing`] does and returns
     /// [`DrivableMap::in_drivable_area`]'s answer.

@@ -42,6 +42,11 @@ const CLASSIFIER_STOPPED_SPEED: f64 = 5e-2;
 /// whether a corner is off the drivable area; each corner asked of the map once.
 #[inline]
 fn areas_under_corners(map: &DrivableMap, corners: &[Point]) -> CornerAreas {
+    // Mostly the four corners lie inside the same lanes, away from every boundary: each lane
+    // then holds all four, which the corner-by-corner loop below would find too.
+    if let Some((lanes, drivable)) = map.shared_corner_answer(corners) {
+        return CornerAreas { several_lanes: lanes > 1, one_lane_holds_all: lanes > 0, off_drivable: !drivable };
+    }
     // Each lane holding a corner, with one bit per corner it holds.
     let mut held: [(u32, u8); 32] = [(0, 0); 32];
     let mut count = 0;
