@@ -1,7 +1,8 @@
 //! The scorer's spatial indexes and shortcuts give the answers of the exact tests they stand in
 //! for: the map's rasters those of the polygons' point-in-polygon tests (on vertices, edges,
-//! cell borders and a hair beside them too), the occupancy grid every overlapping box once, the
-//! separating-axis pre-test the edge test's answer for boxes apart, overlapping and touching.
+//! cell borders and a hair beside them too), an ego box's shared corner answer each corner's,
+//! the occupancy grid every overlapping box once, the separating-axis pre-test the edge test's
+//! answer for boxes apart, overlapping and touching.
 
 use pdm::geometry::{Aabb, Point, convex_intersects, convex_quads_intersect};
 use pdm::map::{DrivableMap, FINE_RASTER_CELL_M, Layer, MapPolygon, RASTER_CELL_M};
@@ -86,6 +87,28 @@ fn brute_lanes(map: &DrivableMap, p: Point) -> Vec<u32> {
     map.lanes.iter().filter(|&&i| map.polygons[i].contains(p)).map(|&i| i as u32).collect()
 }
 
+/// The shared answer is there to be used: a box well inside two overlapping lanes gets it
+/// (the lanes holding it, drivable or not), one across an edge or outside the window does not.
+#[test]
+fn a_box_inside_the_lanes_shares_one_answer() {
+    let square = |x0: f64, y0: f64, x1: f64, y1: f64| vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]];
+    let polygons = vec![
+        MapPolygon::new("a", Layer::Lane, square(0.0, 0.0, 40.0, 10.0)),
+        MapPolygon::new("b", Layer::Lane, square(0.0, 0.0, 40.0, 10.0)),
+        MapPolygon::new("c", Layer::Lane, square(0.0, 10.0, 40.0, 20.0)),
+        MapPolygon::new("d", Layer::Roadblock, square(-1.0, -1.0, 30.0, 21.0)),
+    ];
+    let mut map = DrivableMap::new(polygons, &[]);
+    map.index_window(&Aabb { min: [0.0, 0.0], max: [40.0, 20.0] }, FINE_RASTER_CELL_M);
+    let boxed = |x: f64, y: f64| vec![[x + 2.0, y + 1.0], [x - 2.0, y + 1.0], [x - 2.0, y - 1.0], [x + 2.0, y - 1.0]];
+    assert_eq!(map.shared_corner_answer(&boxed(20.0, 5.0)), Some((2, true)));
+    assert_eq!(map.shared_corner_answer(&boxed(20.0, 15.0)), Some((1, true)));
+    assert_eq!(map.shared_corner_answer(&boxed(35.0, 15.0)), Some((1, false)), "beyond the roadblock");
+    assert_eq!(map.shared_corner_answer(&boxed(20.0, 10.0)), None, "across the edge between the lanes");
+    assert_eq!(map.shared_corner_answer(&boxed(30.0, 5.0)), None, "across the roadblock's edge");
+    assert_eq!(map.shared_corner_answer(&boxed(60.0, 5.0)), None, "outside the window");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
@@ -118,6 +141,39 @@ proptest! {
                 prop_assert_eq!(drivable, any(&plain.drivable, p), "combined drivable at {:?}", p);
             }
             prop_assert_eq!(lanes_of(&plain, p), brute_lanes(&plain, p), "lanes (grid) at {:?}", p);
+        }
+    }
+
+    /// Where one settled answer holds for four corners (small boxes dropped all over the
+    /// window, so that some straddle boundaries and cell borders), every lane holds all four
+    /// and the drivable area holds them or none, as the polygons say.
+    #[test]
+    fn a_shared_corner_answer_is_each_corners_answer(
+        specs in polygons(),
+        wx in -40.0..0.0f64,
+        wy in -40.0..0.0f64,
+        size in 5.0..80.0f64,
+        half in 0.05..3.0f64,
+        cell_m in prop::sample::select(vec![RASTER_CELL_M, FINE_RASTER_CELL_M]),
+    ) {
+        let plain = map_of(&specs);
+        let mut indexed = map_of(&specs);
+        let window = Aabb { min: [wx, wy], max: [wx + size, wy + size * 0.7] };
+        indexed.index_window(&window, cell_m);
+        let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
+        for centre in probes(&plain, &window.expanded(5.0), cell_m) {
+            let corners: Vec<Point> = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]
+                .iter()
+                .map(|[sx, sy]| [centre[0] + sx * half * 2.0, centre[1] + sy * half])
+                .collect();
+            prop_assert_eq!(plain.shared_corner_answer(&corners), None, "no raster, no shared answer");
+            let Some((lanes, drivable)) = indexed.shared_corner_answer(&corners) else { continue };
+            let first = brute_lanes(&plain, corners[0]);
+            for c in &corners {
+                prop_assert_eq!(&brute_lanes(&plain, *c), &first, "lanes at {:?}", c);
+                prop_assert_eq!(any(&plain.drivable, *c), drivable, "drivable at {:?}", c);
+            }
+            prop_assert_eq!(lanes, first.len().min(2) as u8, "lane count at {:?}", centre);
         }
     }
 
