@@ -206,33 +206,94 @@ const SAT_MARGIN_M: f64 = 1e-6;
 /// edge test decides the rest (touching, near-touching, degenerate boxes).
 #[inline]
 pub fn convex_quads_intersect(a: &[Point; 4], b: &[Point; 4]) -> bool {
+    convex_quad_meets(a, b, &QuadAxes::of(b))
+}
+
+/// [`convex_quads_intersect`] with `b`'s half of the separating-axis test made ahead
+/// ([`QuadAxes::of`] of `b`), for a box tested against many: the same axes in the same order,
+/// the same values, so the same answer.
+#[inline]
+pub fn convex_quad_meets(a: &[Point; 4], b: &[Point; 4], b_axes: &QuadAxes) -> bool {
     let mut clearly_overlapping = true;
-    for (poly, other) in [(a, b), (b, a)] {
-        for i in 0..4 {
-            let (p, q) = (poly[i], poly[(i + 1) % 4]);
-            let normal = [p[1] - q[1], q[0] - p[0]];
-            let length2 = normal[0] * normal[0] + normal[1] * normal[1];
-            if length2 == 0.0 {
-                clearly_overlapping = false;
-                continue;
-            }
-            let project = |points: &[Point; 4]| {
-                let d = |k: usize| points[k][0] * normal[0] + points[k][1] * normal[1];
-                let (d0, d1, d2, d3) = (d(0), d(1), d(2), d(3));
-                (d0.min(d1).min(d2.min(d3)), d0.max(d1).max(d2.max(d3)))
-            };
-            let ((poly_min, poly_max), (other_min, other_max)) = (project(poly), project(other));
-            let gap = (other_min - poly_max).max(poly_min - other_max);
-            let margin2 = SAT_MARGIN_M * SAT_MARGIN_M * length2;
-            if gap > 0.0 && gap * gap > margin2 {
-                return false;
-            }
-            if !(gap < 0.0 && gap * gap > margin2) {
-                clearly_overlapping = false;
-            }
+    for i in 0..4 {
+        let normal = edge_normal(a, i);
+        let length2 = normal[0] * normal[0] + normal[1] * normal[1];
+        match axis_verdict(project(a, normal), project(b, normal), length2) {
+            Axis::Apart => return false,
+            Axis::ClearlyOverlapping => {}
+            Axis::Unclear => clearly_overlapping = false,
+        }
+    }
+    for i in 0..4 {
+        let (normal, length2) = (b_axes.normals[i], b_axes.length2[i]);
+        match axis_verdict(b_axes.extents[i], project(a, normal), length2) {
+            Axis::Apart => return false,
+            Axis::ClearlyOverlapping => {}
+            Axis::Unclear => clearly_overlapping = false,
         }
     }
     clearly_overlapping || convex_intersects(a, b)
+}
+
+/// A quadrilateral's edge normals, their squared lengths and its own extent along each: its
+/// half of [`convex_quad_meets`], made once for a box tested against many.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuadAxes {
+    normals: [[f64; 2]; 4],
+    length2: [f64; 4],
+    extents: [(f64, f64); 4],
+}
+
+impl QuadAxes {
+    #[inline]
+    pub fn of(quad: &[Point; 4]) -> Self {
+        let normals: [[f64; 2]; 4] = std::array::from_fn(|i| edge_normal(quad, i));
+        Self {
+            normals,
+            length2: std::array::from_fn(|i| normals[i][0] * normals[i][0] + normals[i][1] * normals[i][1]),
+            extents: std::array::from_fn(|i| project(quad, normals[i])),
+        }
+    }
+}
+
+/// The (unnormalised) normal of edge `i` of `poly`.
+#[inline(always)]
+fn edge_normal(poly: &[Point; 4], i: usize) -> [f64; 2] {
+    let (p, q) = (poly[i], poly[(i + 1) % 4]);
+    [p[1] - q[1], q[0] - p[0]]
+}
+
+/// The extent of `points` along `normal` (scaled by its length).
+#[inline(always)]
+fn project(points: &[Point; 4], normal: [f64; 2]) -> (f64, f64) {
+    let d = |k: usize| points[k][0] * normal[0] + points[k][1] * normal[1];
+    let (d0, d1, d2, d3) = (d(0), d(1), d(2), d(3));
+    (d0.min(d1).min(d2.min(d3)), d0.max(d1).max(d2.max(d3)))
+}
+
+/// What one axis of the separating-axis pre-test says.
+enum Axis {
+    Apart,
+    ClearlyOverlapping,
+    Unclear,
+}
+
+/// The verdict of the axis along which the edge's own polygon spans `own` and the other
+/// `other` (a zero-length edge decides nothing).
+#[inline(always)]
+fn axis_verdict((own_min, own_max): (f64, f64), (other_min, other_max): (f64, f64), length2: f64) -> Axis {
+    if length2 == 0.0 {
+        return Axis::Unclear;
+    }
+    let gap = (other_min - own_max).max(own_min - other_max);
+    let margin2 = SAT_MARGIN_M * SAT_MARGIN_M * length2;
+    if gap > 0.0 && gap * gap > margin2 {
+        Axis::Apart
+    } else if gap < 0.0 && gap * gap > margin2 {
+        Axis::ClearlyOverlapping
+    } else {
+        Axis::Unclear
+    }
 }
 
 /// Whether a segment shares a point with a convex polygon.

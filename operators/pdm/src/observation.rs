@@ -2,7 +2,7 @@
 //! each object as it was first seen (`docs/spec/pdm.md` §1, "Observation").
 
 use crate::cells::CellLists;
-use crate::geometry::{Aabb, Point, centroid};
+use crate::geometry::{Aabb, Point, QuadAxes, centroid, convex_quad_meets};
 use crate::state::{normalize_angle, unwrap};
 
 /// nuPlan's tracked-object types. Agents (`AGENT_TYPES`) give NC = 0 on an at-fault collision,
@@ -87,11 +87,20 @@ pub struct OccupiedBox {
     pub corners: [Point; 4],
     pub centroid: Point,
     pub aabb: Aabb,
+    /// The box's half of the separating-axis test, made once for the thousands of ego boxes
+    /// tested against it ([`crate::geometry::convex_quad_meets`]).
+    pub axes: QuadAxes,
 }
 
 impl OccupiedBox {
     pub fn new(object: u32, corners: [Point; 4]) -> Self {
-        Self { object, corners, centroid: centroid(&corners), aabb: Aabb::of(&corners) }
+        Self { object, corners, centroid: centroid(&corners), aabb: Aabb::of(&corners), axes: QuadAxes::of(&corners) }
+    }
+
+    /// Whether the ego box `ego` shares a point with this box ([`crate::geometry::convex_quads_intersect`]).
+    #[inline]
+    pub fn meets(&self, ego: &[Point; 4]) -> bool {
+        convex_quad_meets(ego, &self.corners, &self.axes)
     }
 }
 

@@ -51,7 +51,14 @@ pub struct ObjectReach {
     /// `box_aabbs[map * objects + object]`: that box's bounding box (the empty box, which
     /// overlaps nothing, where there is none), so a query reads no box record it rejects.
     box_aabbs: Vec<Aabb>,
+    /// `window_bounds[step * objects + object]`: the union of the object's bounding boxes
+    /// over the [`TTC_WINDOW_STEPS`] steps from `step` (those of the observation), so that TTC
+    /// can pass over a step none of whose projections can meet the object.
+    window_bounds: Vec<Aabb>,
 }
+
+/// The steps [`ObjectReach`]'s window bounds span: TTC's projections 0 … 9 steps ahead.
+pub const TTC_WINDOW_STEPS: usize = 10;
 
 impl ObjectReach {
     /// `None` where a map holds two boxes of one object (each query then walks the grid, which
@@ -88,7 +95,7 @@ impl ObjectReach {
         }
         let bounds =
             (0..objects).map(|o| Aabb::union_of((0..stretches).map(|s| &stretch_bounds[s * objects + o]))).collect();
-        let box_aabbs =
+        let box_aabbs: Vec<Aabb> =
             box_index
                 .iter()
                 .enumerate()
@@ -96,7 +103,20 @@ impl ObjectReach {
                     if i == NO_BOX { Aabb::default() } else { observation.maps[slot / objects].boxes[i as usize].aabb }
                 })
                 .collect();
-        Some(Self { objects, stretches, bounds, stretch_bounds, box_index, box_aabbs })
+        let steps = observation.steps();
+        let mut window_bounds = vec![Aabb::default(); steps * objects];
+        for step in (0..steps).rev() {
+            let m = observation.global_to_local[step];
+            for object in 0..objects {
+                let mut bounds = box_aabbs[m * objects + object];
+                for later in step + 1..(step + TTC_WINDOW_STEPS).min(steps) {
+                    let m = observation.global_to_local[later];
+                    bounds = Aabb::union_of([&bounds, &box_aabbs[m * objects + object]]);
+                }
+                window_bounds[step * objects + object] = bounds;
+            }
+        }
+        Some(Self { objects, stretches, bounds, stretch_bounds, box_index, box_aabbs, window_bounds })
     }
 }
 
@@ -207,6 +227,28 @@ impl<'a> Candidates<'a> {
         self.near.as_ref().is_some_and(|near| near.counts[..near.reach.stretches].iter().all(|c| *c == Some(0)))
     }
 
+    /// The proposal's objects one by one, where every stretch lists its objects and they are
+    /// at most [`FEW_OBJECTS`] in all (`None` otherwise: ask [`Self::for_each`]).
+    pub fn few_objects(&self) -> Option<FewObjects<'a>> {
+        let near = self.near.as_ref()?;
+        let mut few =
+            FewObjects { observation: self.observation, reach: near.reach, objects: [(0, 0); FEW_OBJECTS], count: 0 };
+        for (stretch, count) in near.counts[..near.reach.stretches].iter().enumerate() {
+            for &object in &near.objects[stretch][..(*count)? as usize] {
+                let bit = 1u8 << stretch;
+                if let Some((_, stretches)) = few.objects[..few.count].iter_mut().find(|(o, _)| *o == object) {
+                    *stretches |= bit;
+                } else if few.count < FEW_OBJECTS {
+                    few.objects[few.count] = (object, bit);
+                    few.count += 1;
+                } else {
+                    return None;
+                }
+            }
+        }
+        Some(few)
+    }
+
     /// How many stretches of steps test their objects directly (the rest walk the grid).
     pub fn direct_stretches(&self) -> usize {
         self.near.as_ref().map_or(0, |near| near.counts.iter().filter(|c| c.is_some()).count())
@@ -239,6 +281,53 @@ impl<'a> Candidates<'a> {
     }
 }
 
+/// At most this many objects within a proposal's reach are taken object by object
+/// ([`Candidates::few_objects`]).
+pub const FEW_OBJECTS: usize = 4;
+
+/// The objects a proposal's queries can meet, where they are few, each with the stretches
+/// whose queries can meet it (bit `k` for stretch `k`): NC and TTC can then follow each object
+/// through the steps instead of asking every step's query for its boxes.
+pub struct FewObjects<'a> {
+    observation: &'a Observation,
+    reach: &'a ObjectReach,
+    objects: [(u32, u8); FEW_OBJECTS],
+    count: usize,
+}
+
+impl<'a> FewObjects<'a> {
+    /// Each object and the stretches whose queries can meet it.
+    pub fn objects(&self) -> &[(u32, u8)] {
+        &self.objects[..self.count]
+    }
+
+    /// The stretch bit of a step.
+    #[inline]
+    pub fn stretch_bit(step: usize) -> u8 {
+        1 << (step / STRETCH_STEPS)
+    }
+
+    /// Whether any of the object's boxes over the [`TTC_WINDOW_STEPS`] steps from `step` may
+    /// meet `aabb`: where not, no query of those steps with a box inside `aabb` finds it.
+    #[inline]
+    pub fn window_may_meet(&self, object: u32, step: usize, aabb: &Aabb) -> bool {
+        self.reach.window_bounds[step * self.reach.objects + object as usize].overlaps(aabb)
+    }
+
+    /// The object's box at `step` where its bounding box overlaps `aabb` (the query
+    /// [`Candidates::for_each`] would report it to), else `None`.
+    #[inline]
+    pub fn box_meeting(&self, object: u32, step: usize, aabb: &Aabb) -> Option<&'a OccupiedBox> {
+        let m = self.observation.global_to_local[step];
+        let slot = m * self.reach.objects + object as usize;
+        // A query box that is not finite finds nothing, as in `Candidates::for_each`.
+        if !self.reach.box_aabbs[slot].overlaps(aabb) || !all_finite(aabb) {
+            return None;
+        }
+        Some(&self.observation.maps[m].boxes[self.reach.box_index[slot] as usize])
+    }
+}
+
 /// Per stretch, the bounding box of the ego boxes of its own steps (the empty box past the
 /// last; `Aabb::union_of` leaves a NaN coordinate out, and such a box's queries find nothing).
 fn own_stretch_hulls(ego_aabbs: &[Aabb; NUM_STATES]) -> [Aabb; MAX_STRETCHES] {
@@ -261,6 +350,12 @@ pub fn ttc_projection_steps(config: &ScorerConfig) -> std::iter::StepBy<std::ops
 pub fn ttc_last_projection_step(config: &ScorerConfig) -> usize {
     let projection_steps = ((config.future_collision_horizon_window * 10.0) as usize).max(1);
     (if config.extended { projection_steps } else { 10 } - 1) / 3 * 3
+}
+
+/// The steps TTC looks at: NAVSIM projects the box 0, 0.3, 0.6 and 0.9 s ahead; v2 stops
+/// where the last projection would leave the horizon, v1 reads the observation's 5 s.
+pub fn ttc_steps(config: &ScorerConfig) -> usize {
+    if config.extended { NUM_STATES - ttc_last_projection_step(config) } else { NUM_STATES }
 }
 
 /// How far ahead TTC's last projection lies, seconds.

@@ -207,6 +207,8 @@ proptest! {
         let quad = |(x, y, h, l, w): (f64, f64, f64, f64, f64)| box_corners(x, y, h, l, w);
         let (qa, qb) = (quad(a), quad(b));
         prop_assert_eq!(convex_quads_intersect(&qa, &qb), convex_intersects(&qa, &qb));
+        // With B's half of the test made ahead, as an occupied box holds it.
+        prop_assert_eq!(OccupiedBox::new(0, qb).meets(&qa), convex_intersects(&qa, &qb));
         // B moved next to A: side by side at A's width (touching up to rounding), a hair
         // apart, a hair overlapping, and sliding along A's side.
         let (x, y, h, l, w) = a;
@@ -214,6 +216,8 @@ proptest! {
             let offset = w + gap;
             let beside = box_corners(x - h.sin() * offset + h.cos() * along * l, y + h.cos() * offset + h.sin() * along * l, h, l, w);
             prop_assert_eq!(convex_quads_intersect(&qa, &beside), convex_intersects(&qa, &beside), "gap {}", gap);
+            prop_assert_eq!(OccupiedBox::new(0, beside).meets(&qa), convex_intersects(&qa, &beside), "gap {}", gap);
+            prop_assert_eq!(OccupiedBox::new(0, qa).meets(&beside), convex_intersects(&beside, &qa), "gap {}", gap);
         }
     }
 }

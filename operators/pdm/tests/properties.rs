@@ -4,7 +4,7 @@
 use pdm::geometry::Aabb;
 use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType, from_logged_tracks};
-use pdm::reach::{Candidates, MAX_NEAR_OBJECTS, ObjectReach};
+use pdm::reach::{Candidates, FEW_OBJECTS, MAX_NEAR_OBJECTS, ObjectReach};
 use pdm::scene::{Normalisation, Proposal, Scene, evaluate, evaluate_scores, validate_proposal};
 use pdm::scorer::{ScorerConfig, ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
@@ -155,9 +155,10 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
 
-    /// NC and TTC testing the few objects within a proposal's reach directly give the scores of
-    /// every query walking the grid, bit for bit, wherever the agents are; with at most
-    /// `MAX_NEAR_OBJECTS` agents every stretch of steps takes the direct path.
+    /// NC and TTC testing the few objects within a proposal's reach directly, or following
+    /// them object by object, give the scores of every query walking the grid, bit for bit,
+    /// wherever the agents are; with at most `MAX_NEAR_OBJECTS` agents every stretch of steps
+    /// takes the direct path, with at most `FEW_OBJECTS` the objects go one by one.
     #[test]
     fn the_objects_reach_changes_no_score(
         speed in 0.0..15.0f64,
@@ -183,6 +184,8 @@ proptest! {
                 });
                 let candidates = Candidates::for_proposal(&observation, Some(&reach), &config, &states, &ego_aabbs);
                 prop_assert!(candidates.direct_stretches() > 0);
+                // With at most FEW_OBJECTS agents NC and TTC go object by object.
+                prop_assert!(candidates.few_objects().is_some() || scene.agents.len() > FEW_OBJECTS);
             }
         }
     }

@@ -9,6 +9,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+mod by_object;
 mod proposal;
 mod totals;
 

@@ -1,17 +1,19 @@
 //! One proposal's sub-scores, stage by stage as the data moves: the ego boxes, what the map
 //! says under them, NC, DAC, DDC, EP's raw progress, TTC, comfort and v2's metrics.
 
+use super::by_object::{self, score_few_objects};
 use super::{ProposalMetrics, ScorerConfig, ScoringContext, ddc_from_progress, window_len};
 use crate::comfort;
 use crate::extended;
-use crate::geometry::{Aabb, Point, convex_quads_intersect, segment_intersects_convex};
+use crate::geometry::{Aabb, Point, segment_intersects_convex};
 use crate::map::DrivableMap;
-use crate::reach::{Candidates, ttc_last_projection_step, ttc_projection_steps};
+use crate::observation::{Observation, OccupiedBox};
+use crate::reach::{Candidates, ttc_projection_steps, ttc_steps};
 use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, ego_coords_with_left, idx};
 
 /// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
 /// and the centre.
-type StepBoxes = [[Point; 5]; NUM_STATES];
+pub(super) type StepBoxes = [[Point; 5]; NUM_STATES];
 
 /// nuPlan's `get_agent_relative_angle`: the angle between the ego heading and the vector to
 /// the agent (NaN when they coincide, so neither ahead nor behind).
@@ -203,6 +205,12 @@ fn score_objects(
     }
     let areas =
         SpecialAreas { multiple_lanes: &metrics.ego_area_multiple_lanes, non_drivable: &metrics.ego_area_non_drivable };
+    if let Some(few) = candidates.few_objects().filter(|_| by_object::takes(&ctx.config)) {
+        let scores = score_few_objects(ctx, &few, states, heading_sin_cos, &boxes.coords, &boxes.aabbs, &areas);
+        (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (scores.nc, scores.collision_time_idx);
+        (metrics.time_to_collision_within_bound, metrics.ttc_time_idx) = (scores.ttc, scores.ttc_time_idx);
+        return;
+    }
     let collisions = no_at_fault_collisions(&candidates, states, &boxes.coords, &boxes.aabbs, &areas);
     let (ttc, ttc_time_idx) = time_to_collision(ctx, &candidates, states, heading_sin_cos, boxes, &areas, &collisions);
     (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (collisions.nc, collisions.collision_time_idx);
@@ -211,7 +219,7 @@ fn score_objects(
 
 /// The ego areas in which NAVSIM holds a lateral collision, or an object not behind within
 /// TTC's reach, against the ego.
-struct SpecialAreas<'a> {
+pub(super) struct SpecialAreas<'a> {
     multiple_lanes: &'a [bool; NUM_STATES],
     non_drivable: &'a [bool; NUM_STATES],
 }
@@ -250,6 +258,46 @@ struct Collisions {
     contact: [bool; NUM_STATES],
 }
 
+/// NAVSIM's collision classes for the ego at step `t` touching box `b`: NC's value for an
+/// at-fault collision (0 with an agent, 0.5 with a static object), `None` where the ego is not
+/// at fault (NC then ignores the object from there on).
+#[inline]
+pub(super) fn at_fault_value(
+    observation: &Observation,
+    states: &[State; NUM_STATES],
+    coords: &StepBoxes,
+    areas: &SpecialAreas,
+    t: usize,
+    b: &OccupiedBox,
+) -> Option<f64> {
+    let object = &observation.objects[b.object as usize];
+    let s = &states[t];
+    let ego_speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
+    #[derive(PartialEq)]
+    enum Collision {
+        StoppedEgo,
+        StoppedTrack,
+        ActiveRear,
+        ActiveFront,
+        ActiveLateral,
+    }
+    let kind = if ego_speed <= CLASSIFIER_STOPPED_SPEED {
+        Collision::StoppedEgo
+    } else if object.is_stopped() {
+        Collision::StoppedTrack
+    } else if is_agent_behind(s, b.centroid) {
+        Collision::ActiveRear
+    } else if segment_intersects_convex(coords[t][FRONT_LEFT], coords[t][FRONT_RIGHT], &b.corners) {
+        Collision::ActiveFront
+    } else {
+        Collision::ActiveLateral
+    };
+    let at_fault = kind == Collision::ActiveFront
+        || kind == Collision::StoppedTrack
+        || (kind == Collision::ActiveLateral && (areas.multiple_lanes[t] || areas.non_drivable[t]));
+    at_fault.then(|| if object.object_type.is_agent() { 0.0 } else { 0.5 })
+}
+
 /// NC. Once an agent is hit at fault (NC = 0) nothing later can change NC or the first
 /// collision step, so the search stops there.
 fn no_at_fault_collisions(
@@ -279,38 +327,12 @@ fn no_at_fault_collisions(
                 contact[t] |= !observation.collided.contains(&b.object);
                 return;
             }
-            let touching = convex_quads_intersect(&ego, &b.corners);
+            let touching = b.meets(&ego);
             contact[t] |= touching;
             if !touching {
                 return;
             }
-            let object = &observation.objects[b.object as usize];
-            let s = &states[t];
-            let ego_speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
-            #[derive(PartialEq)]
-            enum Collision {
-                StoppedEgo,
-                StoppedTrack,
-                ActiveRear,
-                ActiveFront,
-                ActiveLateral,
-            }
-            let kind = if ego_speed <= CLASSIFIER_STOPPED_SPEED {
-                Collision::StoppedEgo
-            } else if object.is_stopped() {
-                Collision::StoppedTrack
-            } else if is_agent_behind(s, b.centroid) {
-                Collision::ActiveRear
-            } else if segment_intersects_convex(coords[t][FRONT_LEFT], coords[t][FRONT_RIGHT], &b.corners) {
-                Collision::ActiveFront
-            } else {
-                Collision::ActiveLateral
-            };
-            let at_fault = kind == Collision::ActiveFront
-                || kind == Collision::StoppedTrack
-                || (kind == Collision::ActiveLateral && (areas.multiple_lanes[t] || areas.non_drivable[t]));
-            if at_fault {
-                let value = if object.object_type.is_agent() { 0.0 } else { 0.5 };
+            if let Some(value) = at_fault_value(observation, states, coords, areas, t, b) {
                 nc = nc.min(value);
                 collision_time_idx = Some(collision_time_idx.map_or(t, |c: usize| c.min(t)));
             } else {
@@ -356,6 +378,25 @@ fn progress(ctx: &ScoringContext, coords: &StepBoxes) -> f64 {
     (end - start).max(0.0)
 }
 
+/// Whether the ego at step `t` (state `s`), its box projected onto box `b`, is in a TTC
+/// infraction: the object lies ahead, or not behind where the ego is in a special area
+/// (several lanes, off the drivable area, an intersection: asked of the map once per step,
+/// `in_intersection`). Otherwise TTC ignores the object from there on.
+#[inline]
+pub(super) fn is_ttc_infraction(
+    map: &DrivableMap,
+    s: &State,
+    t: usize,
+    b: &OccupiedBox,
+    areas: &SpecialAreas,
+    in_intersection: &mut Option<bool>,
+) -> bool {
+    let special_area = areas.multiple_lanes[t]
+        || areas.non_drivable[t]
+        || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
+    is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid))
+}
+
 /// TTC and its step. The first infraction decides both: the search stops there.
 fn time_to_collision(
     ctx: &ScoringContext,
@@ -371,11 +412,7 @@ fn time_to_collision(
     let mut ttc = 1.0f64;
     let mut ttc_time_idx = None;
     let mut ttc_ignored: Vec<u32> = observation.collided.clone();
-    // NAVSIM projects the box 0, 0.3, 0.6 and 0.9 s ahead; v2 stops where the last projection
-    // would leave the horizon, v1 reads the observation's 5 s.
-    let last_projection = ttc_last_projection_step(config);
-    let ttc_steps = if config.extended { NUM_STATES - last_projection } else { NUM_STATES };
-    for t in 0..ttc_steps {
+    for t in 0..ttc_steps(config) {
         let s = &states[t];
         let speed = crate::state::planar_norm(s[idx::VX], s[idx::VY]);
         if speed < config.stopped_speed_threshold {
@@ -406,13 +443,10 @@ fn time_to_collision(
                 }
                 let projected = projected
                     .get_or_insert_with(|| std::array::from_fn(|c| [coords[t][c][0] + dx, coords[t][c][1] + dy]));
-                if !convex_quads_intersect(projected, &b.corners) {
+                if !b.meets(projected) {
                     return;
                 }
-                let special_area = areas.multiple_lanes[t]
-                    || areas.non_drivable[t]
-                    || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
-                if is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid)) {
+                if is_ttc_infraction(map, s, t, b, areas, &mut in_intersection) {
                     ttc = 0.0;
                     ttc_time_idx = Some(t);
                 } else {

@@ -1,0 +1,168 @@
+//! NC and TTC object by object, for a proposal whose reach holds few objects
+//! ([`crate::reach::Candidates::few_objects`]).
+//!
+//! Both metrics are a first event per object, folded over the objects:
+//! - NC: an object counts from the first step the ego box touches it. An at-fault touch gives
+//!   its value (0 with an agent, 0.5 with a static object) at that step; otherwise NC ignores
+//!   the object from then on. Later touches of an object touched at fault add no lower value
+//!   and no earlier step. NC is the least value and its step the earliest at-fault step.
+//! - TTC: an object counts from the first (step, projection), in that order, whose projected
+//!   box touches it. Either that is an infraction at the step, or TTC ignores the object from
+//!   then on. TTC's step is the earliest infraction's.
+//!
+//! The step-by-step search ([`super::proposal`]) visits the same events in another order and
+//! stops where nothing later can change its answer, so both give the same values and steps.
+//! Here each object is followed through its own steps alone, and only in the stretches whose
+//! queries can meet it; no step's query walks a list of boxes.
+
+use super::proposal::{SpecialAreas, StepBoxes, at_fault_value, is_ttc_infraction};
+use super::{ScorerConfig, ScoringContext};
+use crate::geometry::{Aabb, Point};
+use crate::reach::{FEW_OBJECTS, FewObjects, TTC_WINDOW_STEPS, ttc_projection_steps, ttc_steps};
+use crate::state::{DT, NUM_STATES, State, idx, planar_norm};
+
+/// TTC's projections ([`ttc_projection_steps`]), each with its time ahead, seconds.
+struct Projections {
+    steps: [(usize, f64); MAX_PROJECTIONS],
+    count: usize,
+    /// The last projection's time ahead, where every projection lands within
+    /// [`TTC_WINDOW_STEPS`] of its step.
+    within_window: Option<f64>,
+}
+
+/// More projections than this (a horizon past 4.5 s) are taken one at a time.
+const MAX_PROJECTIONS: usize = 16;
+
+impl Projections {
+    fn of(config: &ScorerConfig) -> Self {
+        let mut projections = Self { steps: [(0, 0.0); MAX_PROJECTIONS], count: 0, within_window: None };
+        for (slot, f) in projections.steps.iter_mut().zip(ttc_projection_steps(config)) {
+            *slot = (f, f as f64 * DT);
+            projections.count += 1;
+        }
+        let last = projections.steps().last().copied();
+        projections.within_window = last.filter(|(f, _)| *f < TTC_WINDOW_STEPS).map(|(_, delta_t)| delta_t);
+        projections
+    }
+
+    fn fits(config: &ScorerConfig) -> bool {
+        ttc_projection_steps(config).len() <= MAX_PROJECTIONS
+    }
+
+    fn steps(&self) -> &[(usize, f64)] {
+        &self.steps[..self.count]
+    }
+}
+
+/// NC and its first at-fault step, and TTC and its step, of one proposal.
+pub(super) struct ObjectScores {
+    pub nc: f64,
+    pub collision_time_idx: Option<usize>,
+    pub ttc: f64,
+    pub ttc_time_idx: Option<usize>,
+}
+
+/// Whether [`score_few_objects`] takes this configuration's projections.
+pub(super) fn takes(config: &ScorerConfig) -> bool {
+    Projections::fits(config)
+}
+
+/// NC and TTC of a proposal with ego boxes `coords` (bounding boxes `ego_aabbs`), object by
+/// object (for a configuration it [`takes`]).
+pub(super) fn score_few_objects(
+    ctx: &ScoringContext,
+    few: &FewObjects,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+    coords: &StepBoxes,
+    ego_aabbs: &[Aabb; NUM_STATES],
+    areas: &SpecialAreas,
+) -> ObjectScores {
+    let observation = ctx.observation;
+    let mut nc = 1.0f64;
+    let mut collision_time_idx: Option<usize> = None;
+    // Per object, the step before which NC found the unprojected ego box touching it nowhere:
+    // TTC's first projection is that box, so it need not test those steps again.
+    let mut untouched_before = [0usize; FEW_OBJECTS];
+    for (k, &(object, stretches)) in few.objects().iter().enumerate() {
+        if observation.collided.contains(&object) {
+            continue;
+        }
+        // Once an agent is hit at fault, only an earlier step can change NC's answer.
+        let steps = if nc == 0.0 { collision_time_idx.unwrap_or(NUM_STATES) } else { NUM_STATES };
+        untouched_before[k] = steps;
+        for t in 0..steps {
+            if stretches & FewObjects::stretch_bit(t) == 0 {
+                continue;
+            }
+            let Some(b) = few.box_meeting(object, t, &ego_aabbs[t]) else { continue };
+            let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
+            if !b.meets(&ego) {
+                continue;
+            }
+            untouched_before[k] = t;
+            if let Some(value) = at_fault_value(observation, states, coords, areas, t, b) {
+                nc = nc.min(value);
+                collision_time_idx = Some(collision_time_idx.map_or(t, |c| c.min(t)));
+            }
+            break;
+        }
+    }
+
+    let config = &ctx.config;
+    let projections = Projections::of(config);
+    let mut ttc_time_idx: Option<usize> = None;
+    for (k, &(object, stretches)) in few.objects().iter().enumerate() {
+        if observation.collided.contains(&object) {
+            continue;
+        }
+        // Only an earlier infraction can change TTC's step.
+        let steps = ttc_time_idx.unwrap_or(ttc_steps(config));
+        'steps: for t in 0..steps {
+            let s = &states[t];
+            let speed = planar_norm(s[idx::VX], s[idx::VY]);
+            if speed < config.stopped_speed_threshold {
+                continue; // a stopped ego is never in a TTC infraction
+            }
+            let (sin, cos) = heading_sin_cos[t];
+            let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
+            if let Some(last_delta_t) = projections.within_window {
+                // Every projected box lies between the box and its last projection (the moves
+                // grow with Δt, and rounding is monotone): where none of the object's boxes
+                // of the window meets that sweep, no projection of this step finds it.
+                let (dx, dy) = (dx_per_s * last_delta_t, dy_per_s * last_delta_t);
+                let ego_aabb = &ego_aabbs[t];
+                let sweep = Aabb {
+                    min: [ego_aabb.min[0].min(ego_aabb.min[0] + dx), ego_aabb.min[1].min(ego_aabb.min[1] + dy)],
+                    max: [ego_aabb.max[0].max(ego_aabb.max[0] + dx), ego_aabb.max[1].max(ego_aabb.max[1] + dy)],
+                };
+                if !few.window_may_meet(object, t, &sweep) {
+                    continue;
+                }
+            }
+            for &(f, delta_t) in projections.steps() {
+                if stretches & FewObjects::stretch_bit(t + f) == 0 || (f == 0 && t < untouched_before[k]) {
+                    continue;
+                }
+                let (dx, dy) = (dx_per_s * delta_t, dy_per_s * delta_t);
+                // The projected corners' bounding box is the ego box's moved by the same
+                // step, bit for bit (a translation; rounding is monotone).
+                let ego_aabb = &ego_aabbs[t];
+                let aabb = Aabb {
+                    min: [ego_aabb.min[0] + dx, ego_aabb.min[1] + dy],
+                    max: [ego_aabb.max[0] + dx, ego_aabb.max[1] + dy],
+                };
+                let Some(b) = few.box_meeting(object, t + f, &aabb) else { continue };
+                let projected: [Point; 4] = std::array::from_fn(|c| [coords[t][c][0] + dx, coords[t][c][1] + dy]);
+                if !b.meets(&projected) {
+                    continue;
+                }
+                if is_ttc_infraction(ctx.map, s, t, b, areas, &mut None) {
+                    ttc_time_idx = Some(t);
+                }
+                break 'steps;
+            }
+        }
+    }
+    ObjectScores { nc, collision_time_idx, ttc: if ttc_time_idx.is_some() { 0.0 } else { 1.0 }, ttc_time_idx }
+}
