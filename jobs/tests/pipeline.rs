@@ -327,11 +327,16 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     assert!(lanes(rows[0]) >= lanes(rows[1]) && lanes(rows[1]).is_some(), "{printed}");
     assert!(printed.lines().any(|l| l.starts_with("av2 ")), "{printed}");
     assert!(!printed.contains("bench_a0"), "--real-only skips the synthetic scenes:\n{printed}");
+    // One regular sample per log source, the one with the most agents.
+    let regular: Vec<&str> = printed.lines().filter(|l| l.starts_with("reg ")).collect();
+    assert!(!regular.is_empty(), "the run's regular samples timed:\n{printed}");
+    let sources: std::collections::BTreeSet<&str> = regular.iter().filter_map(|r| r.split(' ').nth(1)).collect();
+    assert_eq!(sources.len(), regular.len(), "one per source:\n{printed}");
     // The exported scenes are case documents `pdm check`'s reader takes, with their PDM-Closed row.
     let mut exported: Vec<PathBuf> =
         std::fs::read_dir(dir.path().join("scenes")).unwrap().map(|e| e.unwrap().path()).collect();
     exported.sort();
-    assert_eq!(exported.len(), 3, "the AV2 scene and two candidates: {exported:?}");
+    assert_eq!(exported.len(), 3 + regular.len(), "the AV2 scene, two candidates, the regular samples: {exported:?}");
     for path in &exported {
         assert!(path.to_string_lossy().ends_with(".inputs.json"), "{}", path.display());
         let case = pdm::case::read(path).unwrap();
@@ -339,4 +344,28 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
         let document: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
         assert_eq!(document["pdm_closed"]["interpolated_states_41"].as_array().map(Vec::len), Some(41));
     }
+
+    // The first candidates by id instead: a sample of the pool, in id order.
+    let printed = ok(&[
+        "pdm",
+        "bench",
+        "--real-only",
+        "--from-run",
+        out.to_str().unwrap(),
+        "--run-scenes",
+        "3",
+        "--run-choice",
+        "first-by-id",
+        "--run-regular",
+        "0",
+        "--k",
+        "16",
+        "--repeat",
+        "1",
+    ]);
+    let ids: Vec<&str> =
+        printed.lines().filter(|l| l.starts_with("cand ")).filter_map(|l| l.split(' ').nth(1)).collect();
+    assert_eq!(ids.len(), 3, "{printed}");
+    assert!(ids.windows(2).all(|w| w[0] <= w[1]), "in id order:\n{printed}");
+    assert!(!printed.lines().any(|l| l.starts_with("reg ")), "--run-regular 0 times none:\n{printed}");
 }

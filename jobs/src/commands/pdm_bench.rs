@@ -67,9 +67,14 @@ pub struct BenchArgs {
     /// A `collisiongen run` output whose collision candidates to time as well.
     #[arg(long)]
     pub from_run: Option<PathBuf>,
-    /// How many of the run's candidates (those with the most lane polygons).
+    /// How many of the run's candidates.
     #[arg(long, default_value_t = 3)]
     pub run_scenes: usize,
+    /// Which of the run's candidates: those with the most lane polygons in their scoring scene
+    /// (intersections, where the map costs most), or the first by id (ids are hashes: a
+    /// sample of the pool as a run scores it).
+    #[arg(long, value_enum, default_value_t = RunChoice::MostLanes)]
+    pub run_choice: RunChoice,
     /// How many of the run's regular samples per log source (logged scenes, D_R: those with
     /// the most agents in their scoring scene, where NC and TTC cost most).
     #[arg(long, default_value_t = 1)]
@@ -86,11 +91,18 @@ pub struct BenchArgs {
     pub export_v2: Option<PathBuf>,
 }
 
+/// Which of a run's candidates `pdm bench` times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RunChoice {
+    MostLanes,
+    FirstById,
+}
+
 /// A real scene to time: (name, scene, observation, PDM-Closed row).
 type RealScene = (String, pdm::scene::Scene, pdm::observation::Observation, [State; NUM_STATES]);
 
-/// The candidates of a run whose scoring scenes hold the most lane polygons, as bench scenes.
-fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
+/// The candidates of a run that `choice` picks, as bench scenes.
+fn run_scenes(out: &std::path::Path, count: usize, choice: RunChoice) -> Result<Vec<RealScene>> {
     use schemas::{CandidateRow, DrivableAreaRow, LaneRow};
     let output = schemas::Output::open_text(&out.display().to_string())?;
     let candidates: Vec<CandidateRow> = output
@@ -116,8 +128,11 @@ fn run_scenes(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
         let lane_polygons = scene.map_polygons.iter().filter(|p| p.layer.is_lane()).count();
         scenes.push((lane_polygons, candidate.scenario_id.clone(), scene));
     }
-    // Most lane polygons first; the id breaks ties so that the choice is reproducible.
-    scenes.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
+    match choice {
+        // Most lane polygons first; the id breaks ties so that the choice is reproducible.
+        RunChoice::MostLanes => scenes.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1))),
+        RunChoice::FirstById => scenes.sort_by(|a, b| a.1.cmp(&b.1)),
+    }
     Ok(scenes
         .into_iter()
         .take(count)
@@ -456,7 +471,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
     // (no NAVSIM timing exists for them).
     let mut real = vec![real_scene(&args)?];
     if let Some(out) = &args.from_run {
-        real.extend(run_scenes(out, args.run_scenes)?);
+        real.extend(run_scenes(out, args.run_scenes, args.run_choice)?);
         real.extend(run_regular_samples(out, args.run_regular)?);
     }
     if let Some(folder) = &args.export {
