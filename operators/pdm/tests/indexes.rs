@@ -1,10 +1,10 @@
 //! The scorer's spatial indexes and shortcuts give the answers of the exact tests they stand in
 //! for: the map's rasters those of the polygons' point-in-polygon tests (on vertices, edges,
-//! cell borders and a hair beside them too), an ego box's shared corner answer each corner's,
-//! the occupancy grid every overlapping box once, the separating-axis pre-test the edge test's
-//! answer for boxes apart, overlapping and touching.
+//! cell borders and a hair beside them too), a banded ring's test the whole ring's, an ego box's
+//! shared corner answer each corner's, the occupancy grid every overlapping box once, the
+//! separating-axis pre-test the edge test's answer for boxes apart, overlapping and touching.
 
-use pdm::geometry::{Aabb, Point, convex_intersects, convex_quads_intersect};
+use pdm::geometry::{Aabb, Point, convex_intersects, convex_quads_intersect, point_strictly_inside};
 use pdm::map::{DrivableMap, FINE_RASTER_CELL_M, Layer, MapPolygon, RASTER_CELL_M};
 use pdm::observation::{OccupancyMap, OccupiedBox, box_corners};
 use proptest::prelude::*;
@@ -174,6 +174,19 @@ proptest! {
                 prop_assert_eq!(any(&plain.drivable, *c), drivable, "drivable at {:?}", c);
             }
             prop_assert_eq!(lanes, first.len().min(2) as u8, "lane count at {:?}", centre);
+        }
+    }
+
+    /// A polygon's containment test, banded by y for rings of more than a few vertices, is
+    /// the plain crossing test over the whole ring, on its vertices, edges and beside them.
+    #[test]
+    fn a_banded_ring_answers_as_the_whole_ring(specs in polygons()) {
+        let map = map_of(&specs);
+        let window = Aabb::union_of(map.polygons.iter().map(|p| &p.aabb));
+        for p in probes(&map, &window, RASTER_CELL_M) {
+            for polygon in &map.polygons {
+                prop_assert_eq!(polygon.contains(p), point_strictly_inside(p, &polygon.ring), "{:?} at {:?}", polygon.token, p);
+            }
         }
     }
 

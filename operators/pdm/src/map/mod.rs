@@ -81,7 +81,7 @@ struct EdgeBands {
 }
 
 /// Rings with more vertices than this get [`EdgeBands`].
-const BANDED_RING: usize = 24;
+const BANDED_RING: usize = 8;
 
 impl MapPolygon {
     pub fn new(token: impl Into<String>, layer: Layer, ring: Vec<Point>) -> Self {
