@@ -304,21 +304,13 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     let busy = manifest_run(&out)["busy_s"]["step 2"].as_f64();
     assert!(busy.is_some_and(|s| s > 0.0), "busy_s of step 2 in {}", manifest_run(&out));
 
-    let printed = ok(&[
-        "pdm",
-        "bench",
-        "--real-only",
-        "--from-run",
-        out.to_str().unwrap(),
-        "--run-scenes",
-        "2",
-        "--k",
-        "16",
-        "--repeat",
-        "1",
-        "--export",
-        dir.path().join("scenes").to_str().unwrap(),
-    ]);
+    let bench = |more: &[&str]| {
+        let mut args =
+            vec!["pdm", "bench", "--real-only", "--from-run", out.to_str().unwrap(), "--k", "16", "--repeat", "1"];
+        args.extend_from_slice(more);
+        ok(&args)
+    };
+    let printed = bench(&["--run-scenes", "2", "--export", dir.path().join("scenes").to_str().unwrap()]);
     let rows: Vec<&str> = printed.lines().filter(|l| l.starts_with("cand ")).collect();
     assert_eq!(rows.len(), 2, "two of the run's candidates timed:\n{printed}");
     // Most lane polygons first.
@@ -346,23 +338,7 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     }
 
     // The first candidates by id instead: a sample of the pool, in id order.
-    let printed = ok(&[
-        "pdm",
-        "bench",
-        "--real-only",
-        "--from-run",
-        out.to_str().unwrap(),
-        "--run-scenes",
-        "3",
-        "--run-choice",
-        "first-by-id",
-        "--run-regular",
-        "0",
-        "--k",
-        "16",
-        "--repeat",
-        "1",
-    ]);
+    let printed = bench(&["--run-scenes", "3", "--run-choice", "first-by-id", "--run-regular", "0"]);
     let ids: Vec<&str> =
         printed.lines().filter(|l| l.starts_with("cand ")).filter_map(|l| l.split(' ').nth(1)).collect();
     assert_eq!(ids.len(), 3, "{printed}");

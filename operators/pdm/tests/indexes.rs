@@ -76,6 +76,20 @@ fn probes(map: &DrivableMap, window: &Aabb, cell_m: f64) -> Vec<Point> {
     points
 }
 
+/// The map without and with a raster over a window of part of it (points beyond the window
+/// take the polygons' path), and the window.
+fn plain_and_indexed(
+    specs: &[(usize, Point, Vec<f64>, f64)],
+    corner: Point,
+    size: f64,
+    cell_m: f64,
+) -> (DrivableMap, DrivableMap, Aabb) {
+    let mut indexed = map_of(specs);
+    let window = Aabb { min: corner, max: [corner[0] + size, corner[1] + size * 0.7] };
+    indexed.index_window(&window, cell_m);
+    (map_of(specs), indexed, window)
+}
+
 fn lanes_of(map: &DrivableMap, p: Point) -> Vec<u32> {
     let mut lanes = Vec::new();
     map.for_each_lane_containing(p, |l| lanes.push(l));
@@ -120,11 +134,7 @@ proptest! {
         size in 5.0..80.0f64,
         cell_m in prop::sample::select(vec![RASTER_CELL_M, FINE_RASTER_CELL_M]),
     ) {
-        let plain = map_of(&specs);
-        let mut indexed = map_of(&specs);
-        // A window over part of the map: points beyond it take the polygons' path.
-        let window = Aabb { min: [wx, wy], max: [wx + size, wy + size * 0.7] };
-        indexed.index_window(&window, cell_m);
+        let (plain, indexed, window) = plain_and_indexed(&specs, [wx, wy], size, cell_m);
         let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
         for p in probes(&plain, &window.expanded(5.0), cell_m) {
             prop_assert_eq!(indexed.in_drivable_area(p), any(&plain.drivable, p), "drivable at {:?}", p);
@@ -156,10 +166,7 @@ proptest! {
         half in 0.05..3.0f64,
         cell_m in prop::sample::select(vec![RASTER_CELL_M, FINE_RASTER_CELL_M]),
     ) {
-        let plain = map_of(&specs);
-        let mut indexed = map_of(&specs);
-        let window = Aabb { min: [wx, wy], max: [wx + size, wy + size * 0.7] };
-        indexed.index_window(&window, cell_m);
+        let (plain, indexed, window) = plain_and_indexed(&specs, [wx, wy], size, cell_m);
         let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
         for centre in probes(&plain, &window.expanded(5.0), cell_m) {
             let corners: Vec<Point> = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]

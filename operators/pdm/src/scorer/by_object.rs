@@ -78,60 +78,96 @@ pub(super) fn score_few_objects(
     ego_aabbs: &[Aabb; NUM_STATES],
     areas: &SpecialAreas,
 ) -> ObjectScores {
+    let ego = EgoSteps { states, heading_sin_cos, coords, ego_aabbs, areas };
+    let nc = no_at_fault_collisions(ctx, few, &ego);
+    let ttc_time_idx = time_to_collision(ctx, few, &ego, &nc.untouched_before);
+    ObjectScores {
+        nc: nc.value,
+        collision_time_idx: nc.collision_time_idx,
+        ttc: if ttc_time_idx.is_some() { 0.0 } else { 1.0 },
+        ttc_time_idx,
+    }
+}
+
+/// What NC and TTC read of the ego, step by step.
+struct EgoSteps<'a> {
+    states: &'a [State; NUM_STATES],
+    heading_sin_cos: &'a [(f64, f64); NUM_STATES],
+    coords: &'a StepBoxes,
+    ego_aabbs: &'a [Aabb; NUM_STATES],
+    areas: &'a SpecialAreas<'a>,
+}
+
+/// NC, its first at-fault step, and per object the step before which the unprojected ego box
+/// touches it nowhere (TTC's first projection is that box, so it need not test those steps
+/// again).
+struct Collisions {
+    value: f64,
+    collision_time_idx: Option<usize>,
+    untouched_before: [usize; FEW_OBJECTS],
+}
+
+fn no_at_fault_collisions(ctx: &ScoringContext, few: &FewObjects, ego: &EgoSteps) -> Collisions {
     let observation = ctx.observation;
-    let mut nc = 1.0f64;
-    let mut collision_time_idx: Option<usize> = None;
-    // Per object, the step before which NC found the unprojected ego box touching it nowhere:
-    // TTC's first projection is that box, so it need not test those steps again.
-    let mut untouched_before = [0usize; FEW_OBJECTS];
+    let mut collisions = Collisions { value: 1.0, collision_time_idx: None, untouched_before: [0; FEW_OBJECTS] };
     for (k, &(object, stretches)) in few.objects().iter().enumerate() {
         if observation.collided.contains(&object) {
             continue;
         }
         // Once an agent is hit at fault, only an earlier step can change NC's answer.
-        let steps = if nc == 0.0 { collision_time_idx.unwrap_or(NUM_STATES) } else { NUM_STATES };
-        untouched_before[k] = steps;
+        let steps =
+            if collisions.value == 0.0 { collisions.collision_time_idx.unwrap_or(NUM_STATES) } else { NUM_STATES };
+        collisions.untouched_before[k] = steps;
         for t in 0..steps {
             if stretches & FewObjects::stretch_bit(t) == 0 {
                 continue;
             }
-            let Some(b) = few.box_meeting(object, t, &ego_aabbs[t]) else { continue };
-            let ego: [Point; 4] = [coords[t][0], coords[t][1], coords[t][2], coords[t][3]];
-            if !b.meets(&ego) {
+            let Some(b) = few.box_meeting(object, t, &ego.ego_aabbs[t]) else { continue };
+            let corners: [Point; 4] = [ego.coords[t][0], ego.coords[t][1], ego.coords[t][2], ego.coords[t][3]];
+            if !b.meets(&corners) {
                 continue;
             }
-            untouched_before[k] = t;
-            if let Some(value) = at_fault_value(observation, states, coords, areas, t, b) {
-                nc = nc.min(value);
-                collision_time_idx = Some(collision_time_idx.map_or(t, |c| c.min(t)));
+            collisions.untouched_before[k] = t;
+            if let Some(value) = at_fault_value(observation, ego.states, ego.coords, ego.areas, t, b) {
+                collisions.value = collisions.value.min(value);
+                collisions.collision_time_idx = Some(collisions.collision_time_idx.map_or(t, |c| c.min(t)));
             }
             break;
         }
     }
+    collisions
+}
 
+/// TTC's step: the earliest infraction over the objects.
+fn time_to_collision(
+    ctx: &ScoringContext,
+    few: &FewObjects,
+    ego: &EgoSteps,
+    untouched_before: &[usize; FEW_OBJECTS],
+) -> Option<usize> {
     let config = &ctx.config;
     let projections = Projections::of(config);
     let mut ttc_time_idx: Option<usize> = None;
     for (k, &(object, stretches)) in few.objects().iter().enumerate() {
-        if observation.collided.contains(&object) {
+        if ctx.observation.collided.contains(&object) {
             continue;
         }
         // Only an earlier infraction can change TTC's step.
         let steps = ttc_time_idx.unwrap_or(ttc_steps(config));
         'steps: for t in 0..steps {
-            let s = &states[t];
+            let s = &ego.states[t];
             let speed = planar_norm(s[idx::VX], s[idx::VY]);
             if speed < config.stopped_speed_threshold {
                 continue; // a stopped ego is never in a TTC infraction
             }
-            let (sin, cos) = heading_sin_cos[t];
+            let (sin, cos) = ego.heading_sin_cos[t];
             let (dx_per_s, dy_per_s) = (cos * speed, sin * speed);
+            let ego_aabb = &ego.ego_aabbs[t];
             if let Some(last_delta_t) = projections.within_window {
                 // Every projected box lies between the box and its last projection (the moves
                 // grow with Δt, and rounding is monotone): where none of the object's boxes
                 // of the window meets that sweep, no projection of this step finds it.
                 let (dx, dy) = (dx_per_s * last_delta_t, dy_per_s * last_delta_t);
-                let ego_aabb = &ego_aabbs[t];
                 let sweep = Aabb {
                     min: [ego_aabb.min[0].min(ego_aabb.min[0] + dx), ego_aabb.min[1].min(ego_aabb.min[1] + dy)],
                     max: [ego_aabb.max[0].max(ego_aabb.max[0] + dx), ego_aabb.max[1].max(ego_aabb.max[1] + dy)],
@@ -147,22 +183,22 @@ pub(super) fn score_few_objects(
                 let (dx, dy) = (dx_per_s * delta_t, dy_per_s * delta_t);
                 // The projected corners' bounding box is the ego box's moved by the same
                 // step, bit for bit (a translation; rounding is monotone).
-                let ego_aabb = &ego_aabbs[t];
                 let aabb = Aabb {
                     min: [ego_aabb.min[0] + dx, ego_aabb.min[1] + dy],
                     max: [ego_aabb.max[0] + dx, ego_aabb.max[1] + dy],
                 };
                 let Some(b) = few.box_meeting(object, t + f, &aabb) else { continue };
-                let projected: [Point; 4] = std::array::from_fn(|c| [coords[t][c][0] + dx, coords[t][c][1] + dy]);
+                let projected: [Point; 4] =
+                    std::array::from_fn(|c| [ego.coords[t][c][0] + dx, ego.coords[t][c][1] + dy]);
                 if !b.meets(&projected) {
                     continue;
                 }
-                if is_ttc_infraction(ctx.map, s, t, b, areas, &mut None) {
+                if is_ttc_infraction(ctx.map, s, t, b, ego.areas, &mut None) {
                     ttc_time_idx = Some(t);
                 }
                 break 'steps;
             }
         }
     }
-    ObjectScores { nc, collision_time_idx, ttc: if ttc_time_idx.is_some() { 0.0 } else { 1.0 }, ttc_time_idx }
+    ttc_time_idx
 }
