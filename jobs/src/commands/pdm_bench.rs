@@ -29,14 +29,16 @@ use crate::summary::TextTable;
 /// every state kept (`evaluate`, as `pdm check` runs it) on one thread and on every core.
 /// Then the same on real scenes: a logged Argoverse 2 scene (--real-scene) and, with
 /// --from-run, the run's collision candidates with the most lane polygons in their scoring
-/// scene (intersections, where scoring costs most) and, per log source, its regular sample
-/// with the most agents (dense logged traffic). Prints tables; writes nothing.
+/// scene (intersections, where scoring costs most; --run-choice first-by-id: a sample of the
+/// pool instead) and, per log source, its regular sample with the most agents (dense logged
+/// traffic). Prints tables; writes nothing.
 ///
 /// With --export DIR the real scenes are also written as case documents, which
 /// tests/pdm_speed/navsim_timing.py feeds to NAVSIM's own code on the same machine.
 ///
 /// Example: collisiongen pdm bench --k 64,1024,8192
 ///          collisiongen pdm bench --real-only --from-run out/demo-run --k 8192
+///          collisiongen pdm bench --real-only --from-run out/demo-run --run-choice first-by-id --run-scenes 8
 ///          collisiongen pdm bench --real-only --from-run out/demo-run --k 1024 --export /tmp/scenes
 #[derive(Args)]
 #[command(verbatim_doc_comment)]
