@@ -103,27 +103,38 @@ pub enum RunChoice {
 /// A real scene to time: (name, scene, observation, PDM-Closed row).
 type RealScene = (String, pdm::scene::Scene, pdm::observation::Observation, [State; NUM_STATES]);
 
+/// A run's lanes and drivable areas, grouped by map.
+type RunMaps = std::collections::BTreeMap<String, (Vec<schemas::LaneRow>, Vec<schemas::DrivableAreaRow>)>;
+
+/// The lanes and drivable areas of a `collisiongen run` output, by map.
+fn run_maps(output: &schemas::Output) -> Result<RunMaps> {
+    let mut maps = RunMaps::new();
+    for lane in output.read_table::<schemas::LaneRow>()? {
+        maps.entry(lane.map_id.clone()).or_default().0.push(lane);
+    }
+    for area in output.read_table::<schemas::DrivableAreaRow>()? {
+        maps.entry(area.map_id.clone()).or_default().1.push(area);
+    }
+    Ok(maps)
+}
+
+/// A scoring scene as a bench scene: its logged observation and its PDM-Closed row.
+fn bench_scene(name: String, scene: pdm::scene::Scene) -> RealScene {
+    let closed = pdm::pdm_closed::plan(&scene, &Default::default());
+    let observation = scene.logged_observation();
+    (name, scene, observation, closed.states_41)
+}
+
 /// The candidates of a run that `choice` picks, as bench scenes.
 fn run_scenes(out: &std::path::Path, count: usize, choice: RunChoice) -> Result<Vec<RealScene>> {
-    use schemas::{CandidateRow, DrivableAreaRow, LaneRow};
     let output = schemas::Output::open_text(&out.display().to_string())?;
-    let candidates: Vec<CandidateRow> = output
+    let candidates: Vec<schemas::CandidateRow> = output
         .read_table()
         .with_context(|| format!("reading candidates of {} (a `collisiongen run` output)", out.display()))?;
-    let lanes: Vec<LaneRow> = output.read_table()?;
-    let areas: Vec<DrivableAreaRow> = output.read_table()?;
+    let maps = run_maps(&output)?;
     let mut scenes = Vec::new();
-    let mut by_map: std::collections::BTreeMap<&str, (Vec<LaneRow>, Vec<DrivableAreaRow>)> = Default::default();
     for candidate in &candidates {
-        by_map.entry(candidate.map_id.as_str()).or_insert_with(|| {
-            (
-                lanes.iter().filter(|l| l.map_id == candidate.map_id).cloned().collect(),
-                areas.iter().filter(|a| a.map_id == candidate.map_id).cloned().collect(),
-            )
-        });
-    }
-    for candidate in &candidates {
-        let (map_lanes, map_areas) = &by_map[candidate.map_id.as_str()];
+        let Some((map_lanes, map_areas)) = maps.get(&candidate.map_id) else { continue };
         let context = operators::pdm_scene::MapContext::new(map_lanes, map_areas);
         let row = operators::pdm_scene::candidate_scene(candidate);
         let Ok(scene) = operators::pdm_scene::scene_at(&row, 0, 0, &context) else { continue };
@@ -139,21 +150,14 @@ fn run_scenes(out: &std::path::Path, count: usize, choice: RunChoice) -> Result<
         .into_iter()
         .take(count)
         .map(|(lanes, id, scene)| {
-            let closed = pdm::pdm_closed::plan(&scene, &Default::default());
-            let observation = scene.logged_observation();
-            (
-                format!("cand {} ({lanes} lanes)", id.chars().take(8).collect::<String>()),
-                scene,
-                observation,
-                closed.states_41,
-            )
+            bench_scene(format!("cand {} ({lanes} lanes)", id.chars().take(8).collect::<String>()), scene)
         })
         .collect())
 }
 
 /// The regular samples of a run whose scoring scenes hold the most agents, as bench scenes.
 fn run_regular_samples(out: &std::path::Path, count: usize) -> Result<Vec<RealScene>> {
-    use schemas::{DrivableAreaRow, LaneRow, RegularSampleRow, SceneRow};
+    use schemas::{RegularSampleRow, SceneRow};
     if count == 0 {
         return Ok(Vec::new());
     }
@@ -163,20 +167,12 @@ fn run_regular_samples(out: &std::path::Path, count: usize) -> Result<Vec<RealSc
         .with_context(|| format!("reading regular_samples of {} (a `collisiongen run` output)", out.display()))?;
     let logged: std::collections::BTreeMap<String, SceneRow> =
         output.read_table::<SceneRow>()?.into_iter().map(|s| (s.scene_id.clone(), s)).collect();
-    let lanes: Vec<LaneRow> = output.read_table()?;
-    let areas: Vec<DrivableAreaRow> = output.read_table()?;
-    let mut by_map: std::collections::BTreeMap<&str, (Vec<LaneRow>, Vec<DrivableAreaRow>)> = Default::default();
-    for sample in &samples {
-        by_map.entry(sample.map_id.as_str()).or_insert_with(|| {
-            (
-                lanes.iter().filter(|l| l.map_id == sample.map_id).cloned().collect(),
-                areas.iter().filter(|a| a.map_id == sample.map_id).cloned().collect(),
-            )
-        });
-    }
-    let contexts: std::collections::BTreeMap<&str, operators::pdm_scene::MapContext> = by_map
+    let maps = run_maps(&output)?;
+    let contexts: std::collections::BTreeMap<&str, operators::pdm_scene::MapContext> = maps
         .iter()
-        .map(|(map, (map_lanes, map_areas))| (*map, operators::pdm_scene::MapContext::new(map_lanes, map_areas)))
+        .map(|(map, (map_lanes, map_areas))| {
+            (map.as_str(), operators::pdm_scene::MapContext::new(map_lanes, map_areas))
+        })
         .collect();
     let mut scenes = Vec::new();
     for sample in &samples {
@@ -202,10 +198,8 @@ fn run_regular_samples(out: &std::path::Path, count: usize) -> Result<Vec<RealSc
     Ok(scenes
         .into_iter()
         .map(|(agents, id, source, scene)| {
-            let closed = pdm::pdm_closed::plan(&scene, &Default::default());
-            let observation = scene.logged_observation();
             let id = id.chars().take(8).collect::<String>();
-            (format!("reg {source} {id} ({agents} agents)"), scene, observation, closed.states_41)
+            bench_scene(format!("reg {source} {id} ({agents} agents)"), scene)
         })
         .collect())
 }
@@ -224,10 +218,8 @@ fn real_scene(args: &BenchArgs) -> Result<RealScene> {
     let context = operators::pdm_scene::MapContext::new(&lanes, &areas);
     let scoring = operators::pdm_scene::scene_at(scene, scene.ego_index as usize, args.real_step, &context)
         .map_err(anyhow::Error::msg)?;
-    let closed = pdm::pdm_closed::plan(&scoring, &Default::default());
-    let observation = scoring.logged_observation();
     let short = args.real_scene.split(':').next_back().unwrap_or(&args.real_scene).chars().take(8).collect::<String>();
-    Ok((format!("av2 {short}@{}", args.real_step), scoring, observation, closed.states_41))
+    Ok(bench_scene(format!("av2 {short}@{}", args.real_step), scoring))
 }
 
 /// The folder to ingest for `--real-scene`: an AV2 sensor log's own folder when the data folder
