@@ -34,7 +34,11 @@ struct Projections {
 const MAX_PROJECTIONS: usize = 16;
 
 impl Projections {
-    fn of(config: &ScorerConfig) -> Self {
+    /// `None` where the configuration has more than [`MAX_PROJECTIONS`].
+    fn of(config: &ScorerConfig) -> Option<Self> {
+        if ttc_projection_steps(config).len() > MAX_PROJECTIONS {
+            return None;
+        }
         let mut projections = Self { steps: [(0, 0.0); MAX_PROJECTIONS], count: 0, within_window: None };
         for (slot, f) in projections.steps.iter_mut().zip(ttc_projection_steps(config)) {
             *slot = (f, f as f64 * DT);
@@ -42,11 +46,7 @@ impl Projections {
         }
         let last = projections.steps().last().copied();
         projections.within_window = last.filter(|(f, _)| *f < TTC_WINDOW_STEPS).map(|(_, delta_t)| delta_t);
-        projections
-    }
-
-    fn fits(config: &ScorerConfig) -> bool {
-        ttc_projection_steps(config).len() <= MAX_PROJECTIONS
+        Some(projections)
     }
 
     fn steps(&self) -> &[(usize, f64)] {
@@ -62,13 +62,8 @@ pub(super) struct ObjectScores {
     pub ttc_time_idx: Option<usize>,
 }
 
-/// Whether [`score_few_objects`] takes this configuration's projections.
-pub(super) fn takes(config: &ScorerConfig) -> bool {
-    Projections::fits(config)
-}
-
 /// NC and TTC of a proposal with ego boxes `coords` (bounding boxes `ego_aabbs`), object by
-/// object (for a configuration it [`takes`]).
+/// object; `None` for a configuration with more TTC projections than this takes.
 pub(super) fn score_few_objects(
     ctx: &ScoringContext,
     few: &FewObjects,
@@ -77,16 +72,17 @@ pub(super) fn score_few_objects(
     coords: &StepBoxes,
     ego_aabbs: &[Aabb; NUM_STATES],
     areas: &SpecialAreas,
-) -> ObjectScores {
+) -> Option<ObjectScores> {
+    let projections = Projections::of(&ctx.config)?;
     let ego = EgoSteps { states, heading_sin_cos, coords, ego_aabbs, areas };
     let nc = no_at_fault_collisions(ctx, few, &ego);
-    let ttc_time_idx = time_to_collision(ctx, few, &ego, &nc.untouched_before);
-    ObjectScores {
+    let ttc_time_idx = time_to_collision(ctx, few, &ego, &projections, &nc.untouched_before);
+    Some(ObjectScores {
         nc: nc.value,
         collision_time_idx: nc.collision_time_idx,
         ttc: if ttc_time_idx.is_some() { 0.0 } else { 1.0 },
         ttc_time_idx,
-    }
+    })
 }
 
 /// What NC and TTC read of the ego, step by step.
@@ -143,10 +139,10 @@ fn time_to_collision(
     ctx: &ScoringContext,
     few: &FewObjects,
     ego: &EgoSteps,
+    projections: &Projections,
     untouched_before: &[usize; FEW_OBJECTS],
 ) -> Option<usize> {
     let config = &ctx.config;
-    let projections = Projections::of(config);
     let mut ttc_time_idx: Option<usize> = None;
     for (k, &(object, stretches)) in few.objects().iter().enumerate() {
         if ctx.observation.collided.contains(&object) {

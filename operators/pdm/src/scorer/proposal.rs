@@ -1,7 +1,7 @@
 //! One proposal's sub-scores, stage by stage as the data moves: the ego boxes, what the map
 //! says under them, NC, DAC, DDC, EP's raw progress, TTC, comfort and v2's metrics.
 
-use super::by_object::{self, score_few_objects};
+use super::by_object::score_few_objects;
 use super::{ProposalMetrics, ScorerConfig, ScoringContext, ddc_from_progress, window_len};
 use crate::comfort;
 use crate::extended;
@@ -205,8 +205,10 @@ fn score_objects(
     }
     let areas =
         SpecialAreas { multiple_lanes: &metrics.ego_area_multiple_lanes, non_drivable: &metrics.ego_area_non_drivable };
-    if let Some(few) = candidates.few_objects().filter(|_| by_object::takes(&ctx.config)) {
-        let scores = score_few_objects(ctx, &few, states, heading_sin_cos, &boxes.coords, &boxes.aabbs, &areas);
+    let few = candidates.few_objects();
+    let by_object =
+        few.and_then(|few| score_few_objects(ctx, &few, states, heading_sin_cos, &boxes.coords, &boxes.aabbs, &areas));
+    if let Some(scores) = by_object {
         (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (scores.nc, scores.collision_time_idx);
         (metrics.time_to_collision_within_bound, metrics.ttc_time_idx) = (scores.ttc, scores.ttc_time_idx);
         return;
