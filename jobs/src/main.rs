@@ -5,6 +5,7 @@
 //! the topologies of `cluster`.
 
 mod commands;
+mod cpu;
 mod generation;
 mod interrupt;
 mod llm;
@@ -64,6 +65,7 @@ enum Command {
 }
 
 fn main() {
+    cpu::require_build_features();
     // Piped into `head`, a command should end quietly as Unix tools do, not panic on the
     // broken pipe: restore the default SIGPIPE action that Rust's runtime ignores.
     #[cfg(unix)]
