@@ -6,6 +6,7 @@
 //! region's map. The batch is `[PDM-Closed, vocabulary…]` as in Hydra's score targets, so EP is
 //! normalised over the vocabulary and the PDM-Closed reference together.
 
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 use operators::decode::Role;
@@ -165,37 +166,50 @@ impl<'a> Scorer<'a> {
         let mut order: Vec<usize> = (0..scenes.len()).collect();
         order.sort_by_cached_key(|&i| likeness(i));
         let mut vocabulary = VocabularyScorer::new(&self.prepared.vocabulary, self.config);
+        let mut kept_map = None;
         for (k, &i) in order.iter().enumerate() {
             let next = match order.get(k + 1) {
                 Some(&j) if likeness(j) == likeness(i) => Next::SameEgo,
                 _ => Next::Other,
             };
-            done(i, self.score_carrying(scenes[i], &mut vocabulary, next));
+            done(i, self.score_carrying(scenes[i], &mut vocabulary, &mut kept_map, next));
         }
         vocabulary.scenes_carried()
     }
 
-    /// Scores one scene, with `vocabulary`'s part carried from the scene before, keeping this
-    /// scene's for the next when `next` says it looks alike.
-    fn score_carrying(&self, scoring: &ScoringScene, vocabulary: &mut VocabularyScorer, next: Next) -> PdmScoreRow {
+    /// Scores one scene, with `vocabulary`'s part and `kept_map` carried from the scene before
+    /// (the map where this scene builds the same), keeping this scene's for the next when
+    /// `next` says it looks alike.
+    fn score_carrying<'s>(
+        &self,
+        scoring: &'s ScoringScene,
+        vocabulary: &mut VocabularyScorer,
+        kept_map: &mut Option<KeptMap<'s>>,
+        next: Next,
+    ) -> PdmScoreRow {
         // v2 skips intersections in DDC and LK: the scene gets its intersection areas, and
         // PDM-Closed chooses by v2's default totals as NAVSIM v2's planner does (as v1 runs plan
         // with v1.1's: the run's weights are aggregation, re-derivable by `rescore`).
-        let extended_scene;
         let (scene, closed_config) = if self.config.extended {
-            extended_scene = operators::pdm_scene::with_intersection_areas(scoring.scene.clone());
+            let scene = operators::pdm_scene::with_intersection_areas(scoring.scene.clone());
             let scorer = ScorerConfig::navsim_v2_epdms();
-            (&extended_scene, pdm::pdm_closed::PdmClosedConfig { scorer, ..Default::default() })
+            (Cow::Owned(scene), pdm::pdm_closed::PdmClosedConfig { scorer, ..Default::default() })
         } else {
-            (&scoring.scene, Default::default())
+            (Cow::Borrowed(&scoring.scene), Default::default())
         };
         // One map, rasters included, for PDM-Closed's proposals and the vocabulary's.
-        let map = scene.drivable_map_for_proposals(&self.prepared.vocabulary);
-        let closed = pdm::pdm_closed::plan_on(scene, &closed_config, &map);
+        let map = match kept_map.take() {
+            Some(kept) if kept.scene.builds_the_map_of(&scene) => kept.map,
+            _ => scene.drivable_map_for_proposals(&self.prepared.vocabulary),
+        };
+        let closed = pdm::pdm_closed::plan_on(&scene, &closed_config, &map);
         let observation = scene.logged_observation();
         let scores = self
             .threads
-            .install(|| vocabulary.score(&map, scene, &observation, &closed.states_41, Normalisation::Batch, next));
+            .install(|| vocabulary.score(&map, &scene, &observation, &closed.states_41, Normalisation::Batch, next));
+        if next == Next::SameEgo {
+            *kept_map = Some(KeptMap { scene, map });
+        }
         let (pdm_closed, trajectories) = split_reference(&scores);
         let (pdm_closed_extended, extended) = if self.config.extended { split_extended(&scores) } else { (None, None) };
         PdmScoreRow {
@@ -211,6 +225,16 @@ impl<'a> Scorer<'a> {
             extended,
         }
     }
+}
+
+/// A scene's map, kept for the next scene when that builds the same
+/// ([`pdm::scene::Scene::builds_the_map_of`]): building it (polygons, grids, the rasters over
+/// the window the vocabulary reaches) takes about 25 M instructions on a pool's candidate
+/// scene, a quarter of what scoring its 8,192 proposals on a carried ego takes (callgrind,
+/// `pdm bench --run-choice first-by-id`).
+struct KeptMap<'s> {
+    scene: Cow<'s, pdm::scene::Scene>,
+    map: pdm::map::DrivableMap,
 }
 
 /// v2's sub-scores of row 0 and rows 1… of a batch (EC absent where the scene has no

@@ -100,6 +100,27 @@ impl Scene {
         map
     }
 
+    /// Whether this scene's [`Self::drivable_map_for_proposals`] is `other`'s for the same
+    /// proposals: the map reads the polygons, the route lanes and the ego's pose alone (its
+    /// rasters' window is where the proposals reach from that pose), compared bit for bit.
+    /// A run's scenes with one ego and map one after another (`carry`) build it once.
+    pub fn builds_the_map_of(&self, other: &Scene) -> bool {
+        let pose = |s: &Scene| [s.ego[idx::X], s.ego[idx::Y], s.ego[idx::HEADING]].map(f64::to_bits);
+        let same_points = |a: &[Point], b: &[Point]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(p, q)| p.map(f64::to_bits) == q.map(f64::to_bits))
+        };
+        let same_polygon = |a: &MapPolygon, b: &MapPolygon| {
+            a.token == b.token
+                && a.layer == b.layer
+                && same_points(&a.ring, &b.ring)
+                && same_points(&[a.aabb.min, a.aabb.max], &[b.aabb.min, b.aabb.max])
+        };
+        pose(self) == pose(other)
+            && self.route_lane_ids == other.route_lane_ids
+            && self.map_polygons.len() == other.map_polygons.len()
+            && self.map_polygons.iter().zip(&other.map_polygons).all(|(a, b)| same_polygon(a, b))
+    }
+
     /// The map indexed for PDM-Closed and then `[PDM-Closed, proposals…]`, built before
     /// PDM-Closed has planned: its rasters cover the ego and the proposals (PDM-Closed's states
     /// beyond them are asked of the polygons, with the same answers).

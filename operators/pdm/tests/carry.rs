@@ -3,6 +3,7 @@
 //! moved, removed or kept, under NAVSIM v1.1 and v2's EPDMS.
 
 use pdm::carry::{Next, VocabularyScorer};
+use pdm::map::DrivableMap;
 use pdm::observation::AgentTrack;
 use pdm::scene::{Normalisation, Scene, evaluate_vocabulary_on};
 use pdm::scorer::{BatchScores, ScorerConfig};
@@ -50,13 +51,23 @@ fn score(
     config: ScorerConfig,
     carrier: Option<(&mut VocabularyScorer, Next)>,
 ) -> BatchScores {
-    let map = scene.drivable_map_for_proposals(vocabulary);
-    let closed = pdm::pdm_closed::plan_on(scene, &Default::default(), &map);
+    score_on(&scene.drivable_map_for_proposals(vocabulary), scene, vocabulary, config, carrier)
+}
+
+/// [`score`] on a given map.
+fn score_on(
+    map: &DrivableMap,
+    scene: &Scene,
+    vocabulary: &Vocabulary,
+    config: ScorerConfig,
+    carrier: Option<(&mut VocabularyScorer, Next)>,
+) -> BatchScores {
+    let closed = pdm::pdm_closed::plan_on(scene, &Default::default(), map);
     let observation = scene.logged_observation();
     let reference = &closed.states_41;
     match carrier {
-        Some((carrier, next)) => carrier.score(&map, scene, &observation, reference, Normalisation::Batch, next),
-        None => evaluate_vocabulary_on(&map, scene, &observation, reference, vocabulary, config, Normalisation::Batch),
+        Some((carrier, next)) => carrier.score(map, scene, &observation, reference, Normalisation::Batch, next),
+        None => evaluate_vocabulary_on(map, scene, &observation, reference, vocabulary, config, Normalisation::Batch),
     }
 }
 
@@ -124,4 +135,43 @@ fn a_wrong_promise_costs_time_not_bits() {
     }
     assert_eq!(carrier.scenes_carried(), 0);
     assert!(carrier.carries());
+}
+
+/// A scene that builds the map of the one before (`Scene::builds_the_map_of`: the polygons,
+/// the route lanes and the ego's pose) scores on that scene's map as on its own, whatever its
+/// objects, its ego's speed or its centerline; one ulp of the pose, of a polygon's point or a
+/// route lane fewer is another map.
+#[test]
+fn a_kept_map_scores_as_the_scenes_own() {
+    let vocabulary = vocabulary();
+    for config in [ScorerConfig::default(), ScorerConfig::navsim_v2_epdms()] {
+        for (s, scene) in real_scenes().iter().enumerate() {
+            let kept = scene.drivable_map_for_proposals(&vocabulary);
+            let faster = {
+                let mut scene = moved(scene, 1.5, -0.8);
+                scene.ego[idx::VX] += 1.0;
+                scene.centerline_xyh.pop();
+                scene
+            };
+            for (k, variant) in [moved(scene, -2.0, 1.0), without_objects(scene), faster].iter().enumerate() {
+                assert!(variant.builds_the_map_of(scene), "scene {s}, variant {k}");
+                let on_kept = score_on(&kept, variant, &vocabulary, config, None);
+                let on_own = score(variant, &vocabulary, config, None);
+                assert!(
+                    bits(&on_kept) == bits(&on_own),
+                    "scene {s}, variant {k}, {config:?}: the kept map scores otherwise"
+                );
+            }
+        }
+    }
+    let scene = &real_scenes()[0];
+    let mut nudged_ego = scene.clone();
+    nudged_ego.ego[idx::HEADING] = nudged_ego.ego[idx::HEADING].next_up();
+    let mut nudged_polygon = scene.clone();
+    nudged_polygon.map_polygons[0].ring[0][1] = nudged_polygon.map_polygons[0].ring[0][1].next_down();
+    let mut fewer_route_lanes = scene.clone();
+    fewer_route_lanes.route_lane_ids.pop();
+    for (k, other) in [nudged_ego, nudged_polygon, fewer_route_lanes].iter().enumerate() {
+        assert!(!other.builds_the_map_of(scene), "variant {k} builds another map");
+    }
 }
