@@ -367,6 +367,11 @@ fn mask(m: &[bool; NUM_STATES]) -> Value {
     Value::Array(m.iter().map(|b| json!(*b as u8)).collect())
 }
 
+/// A several-lanes mask as [`mask`] writes it, an open step (left by streamed scoring) as null.
+fn multiple_lanes_mask(m: &crate::scorer::MultipleLanes) -> Value {
+    Value::Array((0..NUM_STATES).map(|t| m.at(t).map_or(Value::Null, |b| json!(b as u8))).collect())
+}
+
 /// The metrics of a batch under the keys of the case layout.
 pub fn metrics_json(scores: &BatchScores) -> Value {
     let p = &scores.proposals;
@@ -386,7 +391,7 @@ pub fn metrics_json(scores: &BatchScores) -> Value {
     m.insert("score".into(), list(&|i| json!(scores.score[i])));
     m.insert("collision_time_idx".into(), list(&|i| optional_index(p[i].collision_time_idx)));
     m.insert("ttc_time_idx".into(), list(&|i| optional_index(p[i].ttc_time_idx)));
-    m.insert("ego_area_multiple_lanes".into(), list(&|i| mask(&p[i].ego_area_multiple_lanes)));
+    m.insert("ego_area_multiple_lanes".into(), list(&|i| multiple_lanes_mask(&p[i].ego_area_multiple_lanes)));
     m.insert("ego_area_non_drivable".into(), list(&|i| mask(&p[i].ego_area_non_drivable)));
     m.insert("ego_area_oncoming".into(), list(&|i| mask(&p[i].ego_area_oncoming)));
     Value::Object(m)

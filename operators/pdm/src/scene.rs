@@ -9,7 +9,7 @@ use crate::map::{DrivableMap, MapPolygon};
 use crate::observation::{AgentTrack, Observation, from_logged_tracks};
 use crate::reach::ObjectReach;
 use crate::scorer::{
-    BatchScores, ProposalMetrics, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_with,
+    BatchScores, ProposalMetrics, ScorerConfig, ScoringContext, aggregate, score_proposal, score_proposal_streamed,
 };
 use crate::simulate::{
     LANES, NO_SIMULATION, ReferenceFit, Simulated, SimulatorConfig, simulate, simulate_fitted, simulate_lanes,
@@ -393,7 +393,7 @@ fn evaluate_with_cos_sin(
         .par_chunks(CHUNK)
         .map(|chunk| {
             let score = |i: u32, (simulated, heading_sin_cos): &Simulated| {
-                let mut metrics = score_proposal_with(&ctx, simulated, heading_sin_cos);
+                let mut metrics = score_proposal_streamed(&ctx, simulated, heading_sin_cos);
                 metrics.two_frame_extended_comfort = scene
                     .previous_frame_simulation(&proposals[i as usize], &config, &simulator)
                     .map(|before| two_frame_extended_comfort(simulated, &before));

@@ -6,11 +6,26 @@ use pdm::map::{Layer, MapPolygon};
 use pdm::observation::{AgentTrack, ObjectType, from_logged_tracks};
 use pdm::reach::{Candidates, FEW_OBJECTS, MAX_NEAR_OBJECTS, ObjectReach};
 use pdm::scene::{Normalisation, Proposal, Scene, evaluate, evaluate_scores, validate_proposal};
-use pdm::scorer::{ScorerConfig, ScoringContext, aggregate, score_proposal};
+use pdm::scorer::{BatchScores, ScorerConfig, ScoringContext, aggregate, score_proposal};
 use pdm::simulate::{SimulatorConfig, simulate};
 use pdm::state::{STATE_SIZE, State, Vehicle, ego_coords_with, idx};
 use pdm::trajectory::proposal_states;
 use proptest::prelude::*;
+
+/// `streamed` with each proposal's open several-lanes steps settled from `settled`'s, which
+/// settles every step and agrees on each step both settle.
+fn settled_from(streamed: &BatchScores, settled: &BatchScores) -> Result<BatchScores, TestCaseError> {
+    let mut out = streamed.clone();
+    prop_assert_eq!(out.proposals.len(), settled.proposals.len());
+    for (p, s) in out.proposals.iter_mut().zip(&settled.proposals) {
+        prop_assert!(s.ego_area_multiple_lanes.is_settled());
+        p.ego_area_multiple_lanes = p
+            .ego_area_multiple_lanes
+            .settled_from(&s.ego_area_multiple_lanes)
+            .ok_or_else(|| TestCaseError::fail("a step both settle differs"))?;
+    }
+    Ok(out)
+}
 
 fn vocabulary() -> &'static [Proposal] {
     static VOCAB: std::sync::OnceLock<Vec<Proposal>> = std::sync::OnceLock::new();
@@ -245,7 +260,10 @@ proptest! {
         let config = ScorerConfig::default();
         let kept = evaluate(&scene, &observation, &reference, &proposals, config, mode);
         let streamed = evaluate_scores(&scene, &observation, &reference, &proposals, config, mode);
-        prop_assert_eq!(&kept.scores, &streamed);
+        // Streamed scoring leaves several-lanes steps open that only a lane polygon test
+        // settles; every sub-score and every step it settled are the kept scoring's.
+        let settled = settled_from(&streamed, &kept.scores)?;
+        prop_assert_eq!(&kept.scores, &settled);
         let vocabulary = pdm::vocab::Vocabulary::new(proposals.clone());
         let prepared = pdm::scene::evaluate_vocabulary(&scene, &observation, &reference, &vocabulary, config, mode);
         prop_assert_eq!(&prepared, &streamed);
@@ -254,7 +272,7 @@ proptest! {
         let ctx = ScoringContext { observation: &observation, map: &map, centerline: &centerline, vehicle: scene.vehicle, config, extended: &pdm::extended::ExtendedContext::NONE, start_progress: None, reach: None };
         let plain = aggregate(kept.simulated.iter().map(|s| score_proposal(&ctx, s)).collect(), &config);
         if !pairwise {
-            prop_assert_eq!(&plain, &streamed);
+            prop_assert_eq!(&plain, &settled);
         }
     }
 }

@@ -117,10 +117,10 @@ fn a_lateral_hit_is_at_fault_only_while_straddling_lanes() {
     // Ego inside its lane (y ∈ [−1.15, 1.15]); the car reaches y = 1.0: lateral, single lane.
     let s = score(&alongside(0.0, 2.0), &[proposal(10.0, |_| 0.0)], ScorerConfig::default());
     assert_eq!(s.proposals[0].no_at_fault_collisions, 1.0, "single lane: not at fault");
-    assert!(!s.proposals[0].ego_area_multiple_lanes[0]);
+    assert_eq!(s.proposals[0].ego_area_multiple_lanes.at(0), Some(false));
     // Ego straddling the lane line (y ∈ [−0.15, 2.15]): the same contact is at fault.
     let s = score(&alongside(1.0, 3.0), &[proposal(10.0, |_| 0.0)], ScorerConfig::default());
-    assert!(s.proposals[0].ego_area_multiple_lanes[0]);
+    assert_eq!(s.proposals[0].ego_area_multiple_lanes.at(0), Some(true));
     assert_eq!(s.proposals[0].no_at_fault_collisions, 0.0, "multiple lanes: at fault");
 }
 

@@ -426,8 +426,9 @@ impl DrivableMap {
 
     #[inline]
     pub fn in_drivable_area(&self, p: Point) -> bool {
-        match self.cell(p) {
-            Some(entries) => self.raster_contains(entries, layer_bits::DRIVABLE, p),
+        match self.answer(p) {
+            Some((_, _, answer)) if answer.corner_known() => answer.drivable(),
+            Some((window, cell, _)) => self.raster_contains(window.raster.entries(cell), layer_bits::DRIVABLE, p),
             None => self.any_contains(&self.drivable_grid, &self.drivable, p),
         }
     }

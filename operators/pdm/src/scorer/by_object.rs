@@ -15,7 +15,8 @@
 //! Here each object is followed through its own steps alone, and only in the stretches whose
 //! queries can meet it; no step's query walks a list of boxes.
 
-use super::proposal::{SpecialAreas, StepBoxes, at_fault_value, is_ttc_infraction};
+use super::areas::SpecialAreas;
+use super::proposal::{StepBoxes, at_fault_value, is_ttc_infraction};
 use super::{ScorerConfig, ScoringContext};
 use crate::geometry::{Aabb, Point};
 use crate::reach::{FEW_OBJECTS, FewObjects, TTC_WINDOW_STEPS, ttc_projection_steps, ttc_steps};

@@ -9,10 +9,13 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+mod areas;
 mod by_object;
 mod proposal;
 mod totals;
 
+pub use areas::MultipleLanes;
+pub(crate) use proposal::score_proposal_streamed;
 pub use proposal::{rescore_objects, score_proposal, score_proposal_with};
 pub use totals::{ExtendedSubScores, SubScores, Totals, epdms_weighted, totals};
 
@@ -200,7 +203,10 @@ pub struct ProposalMetrics {
     pub progress_raw_m: f64,
     pub collision_time_idx: Option<usize>,
     pub ttc_time_idx: Option<usize>,
-    pub ego_area_multiple_lanes: [bool; NUM_STATES],
+    /// Several lanes under the ego box, per step: every step settled by [`score_proposal`]
+    /// and [`crate::scene::evaluate`], only those the map answers in passing by a batch's
+    /// streamed scoring (NC and TTC settle the others they read).
+    pub ego_area_multiple_lanes: MultipleLanes,
     pub ego_area_non_drivable: [bool; NUM_STATES],
     pub ego_area_oncoming: [bool; NUM_STATES],
     /// Distance driven in oncoming lanes per step (for v1.0's batch-dependent DDC).

@@ -1,6 +1,7 @@
 //! One proposal's sub-scores, stage by stage as the data moves: the ego boxes, what the map
 //! says under them, NC, DAC, DDC, EP's raw progress, TTC, comfort and v2's metrics.
 
+use super::areas::{Settle, SpecialAreas, ego_areas};
 use super::by_object::score_few_objects;
 use super::{ProposalMetrics, ScorerConfig, ScoringContext, ddc_from_progress, window_len};
 use crate::comfort;
@@ -39,56 +40,6 @@ fn is_agent_behind(ego: &State, target: Point) -> bool {
 /// Speeds at or below this count as stopped in the collision classifier.
 const CLASSIFIER_STOPPED_SPEED: f64 = 5e-2;
 
-/// What the map says of the ego box's corners: whether more than one lane holds a corner,
-/// whether one lane holds all four (the two facts NAVSIM's multiple-lanes area is made of), and
-/// whether a corner is off the drivable area; each corner asked of the map once.
-#[inline]
-fn areas_under_corners(map: &DrivableMap, corners: &[Point]) -> CornerAreas {
-    // Mostly the four corners lie inside the same lanes, away from every boundary: each lane
-    // then holds all four, which the corner-by-corner loop below would find too.
-    if let Some((lanes, drivable)) = map.shared_corner_answer(corners) {
-        return CornerAreas { several_lanes: lanes > 1, one_lane_holds_all: lanes > 0, off_drivable: !drivable };
-    }
-    // Each lane holding a corner, with one bit per corner it holds.
-    let mut held: [(u32, u8); 32] = [(0, 0); 32];
-    let mut count = 0;
-    let mut overflow = false;
-    let mut off_drivable = false;
-    for (k, corner) in corners.iter().enumerate() {
-        off_drivable |= !map.lanes_and_drivable_at(*corner, |lane| {
-            if let Some((_, corners_held)) = held[..count].iter_mut().find(|(l, _)| *l == lane) {
-                *corners_held |= 1 << k;
-            } else if count < held.len() {
-                held[count] = (lane, 1 << k);
-                count += 1;
-            } else {
-                overflow = true;
-            }
-        });
-    }
-    if overflow {
-        // More lanes than the list holds: a lane holding all four holds the first corner.
-        let mut holds_all = false;
-        map.for_each_lane_containing(corners[0], |lane| {
-            let polygon = &map.polygons[lane as usize];
-            holds_all |= corners[1..].iter().all(|c| polygon.contains(*c));
-        });
-        return CornerAreas { several_lanes: true, one_lane_holds_all: holds_all, off_drivable };
-    }
-    let all = (1u8 << corners.len()) - 1;
-    CornerAreas {
-        several_lanes: count > 1,
-        one_lane_holds_all: held[..count].iter().any(|(_, corners_held)| *corners_held == all),
-        off_drivable,
-    }
-}
-
-struct CornerAreas {
-    several_lanes: bool,
-    one_lane_holds_all: bool,
-    off_drivable: bool,
-}
-
 /// Scores one simulated proposal.
 pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
     score_proposal_with(ctx, states, &std::array::from_fn(|t| states[t][idx::HEADING].sin_cos()))
@@ -101,8 +52,28 @@ pub fn score_proposal_with(
     states: &[State; NUM_STATES],
     heading_sin_cos: &[(f64, f64); NUM_STATES],
 ) -> ProposalMetrics {
+    score_proposal_settling(ctx, states, heading_sin_cos, Settle::EveryStep)
+}
+
+/// [`score_proposal_with`] as a batch's streamed scoring makes it: the same sub-scores, the
+/// several-lanes area settled only where the map answers it in passing ([`super::MultipleLanes`]).
+pub(crate) fn score_proposal_streamed(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+) -> ProposalMetrics {
+    score_proposal_settling(ctx, states, heading_sin_cos, Settle::InPassing)
+}
+
+#[inline(always)]
+fn score_proposal_settling(
+    ctx: &ScoringContext,
+    states: &[State; NUM_STATES],
+    heading_sin_cos: &[(f64, f64); NUM_STATES],
+    settle: Settle,
+) -> ProposalMetrics {
     let boxes = EgoBoxes::new(ctx, states, heading_sin_cos);
-    let mut metrics = score_ego(ctx, states, &boxes);
+    let mut metrics = score_ego(ctx, states, &boxes, settle);
     score_objects(ctx, states, heading_sin_cos, &boxes, &mut metrics);
     metrics
 }
@@ -148,9 +119,9 @@ impl EgoBoxes {
 
 /// Every sub-score the ego, the map, the route and v2's inputs decide alone (NC and TTC,
 /// which the objects decide, are left at 1 without a step, for [`score_objects`]).
-fn score_ego(ctx: &ScoringContext, states: &[State; NUM_STATES], boxes: &EgoBoxes) -> ProposalMetrics {
+fn score_ego(ctx: &ScoringContext, states: &[State; NUM_STATES], boxes: &EgoBoxes, settle: Settle) -> ProposalMetrics {
     let (config, coords) = (&ctx.config, &boxes.coords);
-    let areas = ego_areas(ctx.map, coords);
+    let areas = ego_areas(ctx.map, coords, settle);
     let dac = if areas.non_drivable.iter().any(|x| *x) { 0.0 } else { 1.0 };
     let (ddc, oncoming_progress) = driving_direction(ctx.map, config, coords, &areas.oncoming);
     let progress_raw_m = progress(ctx, coords);
@@ -204,7 +175,7 @@ fn score_objects(
         return;
     }
     let areas =
-        SpecialAreas { multiple_lanes: &metrics.ego_area_multiple_lanes, non_drivable: &metrics.ego_area_non_drivable };
+        SpecialAreas::new(ctx.map, &boxes.coords, metrics.ego_area_multiple_lanes, &metrics.ego_area_non_drivable);
     let few = candidates.few_objects();
     let by_object =
         few.and_then(|few| score_few_objects(ctx, &few, states, heading_sin_cos, &boxes.coords, &boxes.aabbs, &areas));
@@ -217,35 +188,6 @@ fn score_objects(
     let (ttc, ttc_time_idx) = time_to_collision(ctx, &candidates, states, heading_sin_cos, boxes, &areas, &collisions);
     (metrics.no_at_fault_collisions, metrics.collision_time_idx) = (collisions.nc, collisions.collision_time_idx);
     (metrics.time_to_collision_within_bound, metrics.ttc_time_idx) = (ttc, ttc_time_idx);
-}
-
-/// The ego areas in which NAVSIM holds a lateral collision, or an object not behind within
-/// TTC's reach, against the ego.
-pub(super) struct SpecialAreas<'a> {
-    multiple_lanes: &'a [bool; NUM_STATES],
-    non_drivable: &'a [bool; NUM_STATES],
-}
-
-/// NAVSIM's ego areas of every step.
-struct EgoAreas {
-    multiple_lanes: [bool; NUM_STATES],
-    non_drivable: [bool; NUM_STATES],
-    oncoming: [bool; NUM_STATES],
-}
-
-fn ego_areas(map: &DrivableMap, coords: &StepBoxes) -> EgoAreas {
-    let mut areas = EgoAreas {
-        multiple_lanes: [false; NUM_STATES],
-        non_drivable: [false; NUM_STATES],
-        oncoming: [false; NUM_STATES],
-    };
-    for (t, ego_box) in coords.iter().enumerate() {
-        let under = areas_under_corners(map, &ego_box[..4]);
-        areas.multiple_lanes[t] = under.several_lanes && !under.one_lane_holds_all;
-        areas.non_drivable[t] = under.off_drivable;
-        areas.oncoming[t] = !map.in_route_lane(ego_box[CENTER]);
-    }
-    areas
 }
 
 /// NC, its first at-fault step, and what TTC reuses of the search.
@@ -296,7 +238,7 @@ pub(super) fn at_fault_value(
     };
     let at_fault = kind == Collision::ActiveFront
         || kind == Collision::StoppedTrack
-        || (kind == Collision::ActiveLateral && (areas.multiple_lanes[t] || areas.non_drivable[t]));
+        || (kind == Collision::ActiveLateral && (areas.multiple_lanes(t) || areas.non_drivable(t)));
     at_fault.then(|| if object.object_type.is_agent() { 0.0 } else { 0.5 })
 }
 
@@ -393,8 +335,8 @@ pub(super) fn is_ttc_infraction(
     areas: &SpecialAreas,
     in_intersection: &mut Option<bool>,
 ) -> bool {
-    let special_area = areas.multiple_lanes[t]
-        || areas.non_drivable[t]
+    let special_area = areas.multiple_lanes(t)
+        || areas.non_drivable(t)
         || *in_intersection.get_or_insert_with(|| map.in_intersection([s[idx::X], s[idx::Y]]));
     is_agent_ahead(s, b.centroid) || (special_area && !is_agent_behind(s, b.centroid))
 }
