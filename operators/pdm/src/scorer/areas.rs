@@ -5,10 +5,11 @@
 //! Several lanes is read only where NC or TTC classify a contact at that step, and it is the
 //! costly one: where a lane's boundary crosses a corner's raster cell, only that lane's polygon
 //! test tells whether it holds the corner. Streamed scoring therefore settles it only where the
-//! map answers it in passing (every corner in a settled cell, about four steps in five) and
-//! leaves the other steps open ([`MultipleLanes`]), settling a step when a classification asks
-//! for it ([`SpecialAreas::multiple_lanes`]); the answers are the same, so the sub-scores are
-//! the same bits, and on a pool's scenes the polygon tests were about a tenth of scoring.
+//! map answers it in passing (all four corners share one settled cell answer: most steps, as
+//! 82 % of the AV2 bench scene's corners lie in settled cells) and leaves the other steps open
+//! ([`MultipleLanes`]), settling a step when a classification asks for it
+//! ([`SpecialAreas::multiple_lanes`]); the answers are the same, so the sub-scores are the same
+//! bits, and on a pool's scenes the polygon tests were about a tenth of scoring.
 
 use std::cell::Cell;
 
