@@ -158,7 +158,7 @@ fn evaluate_carried(
             })
         })
         .collect();
-    assemble(reference_metrics, &part.order, visited, &config, mode)
+    assemble(reference_metrics, &part.order, &visited, &config, mode)
 }
 
 /// Every word the ego part of scoring reads besides the vocabulary and the configuration:

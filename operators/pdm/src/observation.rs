@@ -108,6 +108,10 @@ impl OccupiedBox {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct OccupancyMap {
     pub boxes: Vec<OccupiedBox>,
+    /// Each box's bounding box, by index, packed: a query's overlap tests read 32 bytes a box
+    /// instead of striding through the boxes' 280 (those loads were a fifth of NC's and TTC's
+    /// grid queries).
+    aabbs: Vec<Aabb>,
     grid: BoxGrid,
 }
 
@@ -239,7 +243,8 @@ impl BoxGrid {
 impl OccupancyMap {
     pub fn new(boxes: Vec<OccupiedBox>) -> Self {
         let grid = BoxGrid::new(&boxes);
-        Self { boxes, grid }
+        let aabbs = boxes.iter().map(|b| b.aabb).collect();
+        Self { boxes, aabbs, grid }
     }
 
     /// Calls `f` with every box whose bounding box overlaps `aabb` (the candidates for an exact
@@ -260,12 +265,13 @@ impl OccupancyMap {
             for x in x0..=x1 {
                 let cell = y * grid.nx + x;
                 for &i in grid.boxes.get(cell) {
-                    let b = &self.boxes[i as usize];
                     // A box meeting several of the query's cells is reported from the cell
                     // holding the lower-left corner of the overlap only.
                     let (bx, by) = grid.min_cells[i as usize];
-                    if b.aabb.overlaps(aabb) && (single || ((bx as usize).max(x0) == x && (by as usize).max(y0) == y)) {
-                        f(b);
+                    if self.aabbs[i as usize].overlaps(aabb)
+                        && (single || ((bx as usize).max(x0) == x && (by as usize).max(y0) == y))
+                    {
+                        f(&self.boxes[i as usize]);
                     }
                 }
             }

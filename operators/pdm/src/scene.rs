@@ -429,25 +429,27 @@ fn evaluate_with_cos_sin(
         })
         .collect();
     let (visited, simulated): (Vec<Vec<ProposalMetrics>>, Vec<_>) = chunks.into_iter().unzip();
-    let recording = record.then(|| Recording { order: order.clone(), simulated, metrics: visited.clone() });
-    (assemble(reference_metrics, &order, visited.into_iter().flatten(), &config, mode), recording)
+    let scores = assemble(reference_metrics, &order, visited.iter().flatten(), &config, mode);
+    (scores, record.then(|| Recording { order, simulated, metrics: visited }))
 }
 
 /// The batch's scores from the reference's metrics and the proposals' in visiting `order`.
-pub(crate) fn assemble(
+/// Each proposal's metrics are copied once, straight into their slot: a batch's metrics are
+/// megabytes, and copying them through a list of slots first was a few per cent of step 2.
+pub(crate) fn assemble<'m>(
     reference_metrics: ProposalMetrics,
     order: &[u32],
-    visited: impl IntoIterator<Item = ProposalMetrics>,
+    visited: impl IntoIterator<Item = &'m ProposalMetrics>,
     config: &ScorerConfig,
     mode: Normalisation,
 ) -> BatchScores {
-    let mut in_order: Vec<Option<ProposalMetrics>> = vec![None; order.len()];
+    let mut by_proposal: Vec<Option<&ProposalMetrics>> = vec![None; order.len()];
     for (&i, m) in order.iter().zip(visited) {
-        in_order[i as usize] = Some(m);
+        by_proposal[i as usize] = Some(m);
     }
     let mut metrics = Vec::with_capacity(order.len() + 1);
     metrics.push(reference_metrics);
-    metrics.extend(in_order.into_iter().map(|m| m.expect("every proposal is scored once")));
+    metrics.extend(by_proposal.into_iter().map(|m| m.expect("every proposal is scored once").clone()));
     normalise(metrics, config, mode)
 }
 

@@ -34,8 +34,12 @@ mod flags {
     pub const LANE_COUNT_SHIFT: u32 = 6;
     pub const ONE_LANE: u32 = 1 << LANE_COUNT_SHIFT;
     pub const SEVERAL_LANES: u32 = 2 << LANE_COUNT_SHIFT;
+    /// Whether the drivable area holds a point is the same for every point of the cell, as
+    /// where a lane boundary crosses the cell inside a roadblock (set wherever
+    /// [`CORNER_KNOWN`] is).
+    pub const DRIVABLE_KNOWN: u32 = 1 << 8;
     /// The lane (one lane) or the index of the lane set (several) above the flags.
-    pub const PAYLOAD_SHIFT: u32 = 8;
+    pub const PAYLOAD_SHIFT: u32 = 9;
     pub const PAYLOAD_LIMIT: usize = 1 << (32 - PAYLOAD_SHIFT);
 }
 
@@ -67,6 +71,13 @@ impl CellAnswer {
     #[inline]
     pub fn drivable(self) -> bool {
         self.0 & flags::DRIVABLE != 0
+    }
+
+    /// Whether the drivable area holds every point of the cell (`Some(true)`) or none
+    /// (`Some(false)`); `None` where a drivable polygon's boundary decides.
+    #[inline]
+    pub fn drivable_area(self) -> Option<bool> {
+        (self.0 & flags::DRIVABLE_KNOWN != 0).then_some(self.drivable())
     }
 
     /// Whether a route lane holds the cell, when that is the same for all its points.
@@ -134,6 +145,9 @@ impl CellAnswers {
         }
         if inside & layer_bits::DRIVABLE != 0 {
             word |= flags::DRIVABLE;
+        }
+        if known(layer_bits::DRIVABLE) {
+            word |= flags::DRIVABLE_KNOWN;
         }
         // Every lane holding a point must be named, so no lane boundary may cross the cell.
         if boundary & layer_bits::LANE == 0 && known(layer_bits::DRIVABLE) {
@@ -222,7 +236,7 @@ mod tests {
             MapPolygon::new("road", super::super::Layer::Roadblock, square(-2.0, -2.0, 12.0, 6.0)),
             MapPolygon::new("x", super::super::Layer::Intersection, square(8.0, -2.0, 12.0, 6.0)),
         ];
-        let window = Aabb { min: [-1.0, -1.0], max: [11.0, 5.0] };
+        let window = Aabb { min: [-3.0, -1.0], max: [11.0, 5.0] };
         let raster = Raster::new(&polygons, &[0, 1, 2, 3], &window, 0.5);
         let answers = CellAnswers::new(&raster, &layers);
         let at = |p: [f64; 2]| answers.get(raster.cell_of(p).unwrap());
@@ -252,5 +266,15 @@ mod tests {
         assert!(!edge.corner_known());
         assert_eq!(edge.route_lane(), None);
         assert_eq!(edge.intersection(), Some(false));
+        // ... but the road holds all of it.
+        assert_eq!(edge.drivable_area(), Some(true));
+        assert_eq!(both.drivable_area(), Some(true));
+
+        // The road's own edge x = -2 borders the cells on both sides of it; beyond them nothing
+        // is drivable.
+        assert_eq!(at([-1.9, 2.2]).drivable_area(), None);
+        assert_eq!(at([-2.1, 2.2]).drivable_area(), None);
+        assert_eq!(at([-2.9, 2.2]).drivable_area(), Some(false));
+        assert!(at([-2.9, 2.2]).corner_known());
     }
 }

@@ -427,8 +427,9 @@ impl DrivableMap {
     #[inline]
     pub fn in_drivable_area(&self, p: Point) -> bool {
         match self.answer(p) {
-            Some((_, _, answer)) if answer.corner_known() => answer.drivable(),
-            Some((window, cell, _)) => self.raster_contains(window.raster.entries(cell), layer_bits::DRIVABLE, p),
+            Some((window, cell, answer)) => answer
+                .drivable_area()
+                .unwrap_or_else(|| self.raster_contains(window.raster.entries(cell), layer_bits::DRIVABLE, p)),
             None => self.any_contains(&self.drivable_grid, &self.drivable, p),
         }
     }

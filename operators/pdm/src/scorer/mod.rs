@@ -209,8 +209,10 @@ pub struct ProposalMetrics {
     pub ego_area_multiple_lanes: MultipleLanes,
     pub ego_area_non_drivable: [bool; NUM_STATES],
     pub ego_area_oncoming: [bool; NUM_STATES],
-    /// Distance driven in oncoming lanes per step (for v1.0's batch-dependent DDC).
-    pub oncoming_progress: [f64; NUM_STATES],
+    /// Distance driven in oncoming lanes per step, kept only where the configuration's DDC
+    /// reads it across the batch (v1.0's window, `ddc_v10_window_bug`): elsewhere DDC is the
+    /// proposal's own, and without these 41 floats a batch's metrics are 60 % smaller to copy.
+    pub oncoming_progress: Option<Box<[f64; NUM_STATES]>>,
     /// v2's metrics; 1 (and EC absent) when the configuration is not extended.
     pub traffic_light_compliance: f64,
     pub lane_keeping: f64,
@@ -241,6 +243,11 @@ fn ddc_from_progress(max_window_progress: f64, config: &ScorerConfig) -> f64 {
     }
 }
 
+/// A proposal's oncoming progress per step, which metrics scored under v1.0's DDC keep.
+fn oncoming_progress(metrics: &ProposalMetrics) -> &[f64; NUM_STATES] {
+    metrics.oncoming_progress.as_deref().expect("metrics scored under v1.0's DDC keep their oncoming progress")
+}
+
 fn window_len(config: &ScorerConfig) -> usize {
     (config.driving_direction_horizon / crate::state::DT) as usize
 }
@@ -257,7 +264,7 @@ pub fn aggregate(proposals: Vec<ProposalMetrics>, config: &ScorerConfig) -> Batc
             .map(|i| {
                 let mut best = f64::NEG_INFINITY;
                 for t in 0..NUM_STATES {
-                    let s: f64 = (i.saturating_sub(horizon)..=i).map(|j| proposals[j].oncoming_progress[t]).sum();
+                    let s: f64 = (i.saturating_sub(horizon)..=i).map(|j| oncoming_progress(&proposals[j])[t]).sum();
                     best = best.max(s);
                 }
                 ddc_from_progress(best, config)

@@ -150,7 +150,7 @@ fn score_ego(ctx: &ScoringContext, states: &[State; NUM_STATES], boxes: &EgoBoxe
         ego_area_multiple_lanes: areas.multiple_lanes,
         ego_area_non_drivable: areas.non_drivable,
         ego_area_oncoming: areas.oncoming,
-        oncoming_progress,
+        oncoming_progress: config.ddc_v10_window_bug.then(|| Box::new(oncoming_progress)),
         traffic_light_compliance,
         lane_keeping,
         history_comfort,
