@@ -430,7 +430,7 @@ fn evaluate_with_cos_sin(
         .collect();
     let (visited, simulated): (Vec<Vec<ProposalMetrics>>, Vec<_>) = chunks.into_iter().unzip();
     let scores = assemble(reference_metrics, &order, visited.iter().flatten(), &config, mode);
-    (scores, record.then(|| Recording { order, simulated, metrics: visited }))
+    (scores, record.then_some(Recording { order, simulated, metrics: visited }))
 }
 
 /// The batch's scores from the reference's metrics and the proposals' in visiting `order`.

@@ -114,7 +114,7 @@ fn a_box_inside_the_lanes_shares_one_answer() {
     ];
     let mut map = DrivableMap::new(polygons, &[]);
     map.index_window(&Aabb { min: [0.0, 0.0], max: [40.0, 20.0] }, FINE_RASTER_CELL_M);
-    let boxed = |x: f64, y: f64| vec![[x + 2.0, y + 1.0], [x - 2.0, y + 1.0], [x - 2.0, y - 1.0], [x + 2.0, y - 1.0]];
+    let boxed = |x: f64, y: f64| [[x + 2.0, y + 1.0], [x - 2.0, y + 1.0], [x - 2.0, y - 1.0], [x + 2.0, y - 1.0]];
     assert_eq!(map.shared_corner_answer(&boxed(20.0, 5.0)), Some((2, true)));
     assert_eq!(map.shared_corner_answer(&boxed(20.0, 15.0)), Some((1, true)));
     assert_eq!(map.shared_corner_answer(&boxed(35.0, 15.0)), Some((1, false)), "beyond the roadblock");
@@ -169,11 +169,15 @@ proptest! {
         let (plain, indexed, window) = plain_and_indexed(&specs, [wx, wy], size, cell_m);
         let any = |members: &[usize], p: Point| members.iter().any(|&i| plain.polygons[i].contains(p));
         for centre in probes(&plain, &window.expanded(5.0), cell_m) {
-            let corners: Vec<Point> = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]
-                .iter()
-                .map(|[sx, sy]| [centre[0] + sx * half * 2.0, centre[1] + sy * half])
-                .collect();
+            let corners: [Point; 4] = [[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]]
+                .map(|[sx, sy]| [centre[0] + sx * half * 2.0, centre[1] + sy * half]);
             prop_assert_eq!(plain.shared_corner_answer(&corners), None, "no raster, no shared answer");
+            // Each corner's drivable answer from the cell looked up for all four, shared or not.
+            for map in [&indexed, &plain] {
+                for (c, cell) in corners.iter().zip(map.corner_cells(&corners)) {
+                    prop_assert_eq!(map.in_drivable_area_at(*c, cell), any(&plain.drivable, *c), "drivable at {:?}", c);
+                }
+            }
             let Some((lanes, drivable)) = indexed.shared_corner_answer(&corners) else { continue };
             let first = brute_lanes(&plain, corners[0]);
             for c in &corners {

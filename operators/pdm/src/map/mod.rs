@@ -214,6 +214,14 @@ struct WindowIndex {
     answers: CellAnswers,
 }
 
+/// A point's raster cell inside the window and the cell's settled answer
+/// ([`DrivableMap::corner_cells`]).
+#[derive(Debug, Clone, Copy)]
+pub struct CornerCell {
+    cell: usize,
+    answer: CellAnswer,
+}
+
 /// The layers of [`DrivableMap`]'s queries, as bits of its per-polygon `layers`.
 mod layer_bits {
     pub const LANE: u8 = 1;
@@ -320,23 +328,51 @@ impl DrivableMap {
         })
     }
 
+    /// The raster cells of the ego box's four corners and their settled answers (`None` for a
+    /// corner outside the window), looked up once for all of a step's corner questions.
+    #[inline]
+    pub fn corner_cells(&self, corners: &[Point; 4]) -> [Option<CornerCell>; 4] {
+        let mut cells = [None; 4];
+        let Some(window) = self.window.as_deref() else { return cells };
+        for (slot, &p) in cells.iter_mut().zip(corners) {
+            if let Some(cell) = window.raster.cell_of(p) {
+                *slot = Some(CornerCell { cell, answer: window.answers.get(cell) });
+            }
+        }
+        cells
+    }
+
     /// The ego box's corner questions in one step, where one settled cell answer holds for
     /// all four corners (their cells may differ, as inside one lane): how many lanes hold
     /// them (0, 1, or 2 for several, each then holding all four) and whether the drivable area
     /// does. `None` where a corner lies outside the window or in a cell a boundary crosses, or
     /// the corners' answers differ: the caller then asks corner by corner.
+    pub fn shared_corner_answer(&self, corners: &[Point; 4]) -> Option<(u8, bool)> {
+        Self::shared_answer_of(&self.corner_cells(corners))
+    }
+
+    /// [`Self::shared_corner_answer`] from the corners' [`Self::corner_cells`].
     #[inline]
-    pub fn shared_corner_answer(&self, corners: &[Point]) -> Option<(u8, bool)> {
-        let window = self.window.as_deref()?;
-        let answer_of = |p: Point| window.raster.cell_of(p).map(|cell| window.answers.get(cell));
-        let first = answer_of(corners[0])?;
+    pub fn shared_answer_of(cells: &[Option<CornerCell>; 4]) -> Option<(u8, bool)> {
+        let first = cells[0]?.answer;
         let part = first.corner_part()?;
-        for corner in &corners[1..] {
-            if answer_of(*corner)?.corner_part() != Some(part) {
+        for cell in &cells[1..] {
+            if (*cell)?.answer.corner_part() != Some(part) {
                 return None;
             }
         }
         Some((first.lane_count(), first.drivable()))
+    }
+
+    /// [`Self::in_drivable_area`] for a corner whose cell [`Self::corner_cells`] looked up.
+    #[inline]
+    pub fn in_drivable_area_at(&self, p: Point, cell: Option<CornerCell>) -> bool {
+        match (cell, self.window.as_deref()) {
+            (Some(CornerCell { cell, answer }), Some(window)) => answer
+                .drivable_area()
+                .unwrap_or_else(|| self.raster_contains(window.raster.entries(cell), layer_bits::DRIVABLE, p)),
+            _ => self.in_drivable_area(p),
+        }
     }
 
     /// An ego corner's two questions from one cell: calls `on_lane` as

@@ -89,10 +89,11 @@ pub(super) fn ego_areas(map: &DrivableMap, coords: &StepBoxes, settle: Settle) -
         oncoming: [false; NUM_STATES],
     };
     for (t, ego_box) in coords.iter().enumerate() {
-        let corners = &ego_box[..4];
+        let corners = &[ego_box[0], ego_box[1], ego_box[2], ego_box[3]];
+        let cells = map.corner_cells(corners);
         // Mostly the four corners lie inside the same lanes, away from every boundary: each
         // lane then holds all four, so the step is not in several lanes.
-        if let Some((_, drivable)) = map.shared_corner_answer(corners) {
+        if let Some((_, drivable)) = DrivableMap::shared_answer_of(&cells) {
             areas.non_drivable[t] = !drivable;
         } else if settle == Settle::EveryStep {
             let under = areas_corner_by_corner(map, corners);
@@ -100,7 +101,7 @@ pub(super) fn ego_areas(map: &DrivableMap, coords: &StepBoxes, settle: Settle) -
             areas.non_drivable[t] = under.off_drivable;
         } else {
             areas.multiple_lanes.set(t, None);
-            areas.non_drivable[t] = corners.iter().any(|c| !map.in_drivable_area(*c));
+            areas.non_drivable[t] = corners.iter().zip(cells).any(|(c, cell)| !map.in_drivable_area_at(*c, cell));
         }
         areas.oncoming[t] = !map.in_route_lane(ego_box[CENTER]);
     }

@@ -167,15 +167,19 @@ pub fn simulate_lanes<const L: usize>(
     config: &SimulatorConfig,
     out: &mut [Simulated; L],
 ) {
-    // libm's sin and cos of the headings, for the lanes that bring none.
-    let mut computed_sin_cos = [[(0.0, 0.0); M]; L];
-    for (lane, sin_cos) in computed_sin_cos.iter_mut().enumerate() {
-        if given[lane].and_then(|g| g.heading_sin_cos).is_none() {
-            *sin_cos = std::array::from_fn(|k| poses[lane][k][2].sin_cos());
-        }
-    }
+    // libm's sin and cos of the headings, for the lanes that bring none (made only for them:
+    // zeroing 2.5 KB for every group of lanes was a per cent of the streamed path's instructions).
+    let computed_sin_cos: [Option<[(f64, f64); M]>; L] = std::array::from_fn(|lane| {
+        given[lane]
+            .and_then(|g| g.heading_sin_cos)
+            .is_none()
+            .then(|| std::array::from_fn(|k| poses[lane][k][2].sin_cos()))
+    });
     let sin_cos: [&[(f64, f64); M]; L] =
-        std::array::from_fn(|lane| given[lane].and_then(|g| g.heading_sin_cos).unwrap_or(&computed_sin_cos[lane]));
+        std::array::from_fn(|lane| match given[lane].and_then(|g| g.heading_sin_cos) {
+            Some(given) => given,
+            None => computed_sin_cos[lane].as_ref().expect("computed where none is given"),
+        });
     let fitted: [Option<ReferenceFit>; L] = std::array::from_fn(|lane| match given[lane] {
         Some(_) => None,
         None => {
