@@ -109,8 +109,9 @@ impl OccupiedBox {
 pub struct OccupancyMap {
     pub boxes: Vec<OccupiedBox>,
     /// Each box's bounding box, by index, packed: a query's overlap tests read 32 bytes a box
-    /// instead of striding through the boxes' 280 (those loads were a fifth of NC's and TTC's
-    /// grid queries).
+    /// instead of striding through the boxes' 280 (on the tenth pool the overlap tests were a
+    /// fifth of `score_objects`' perf samples, its two hottest instructions waiting on these
+    /// loads).
     aabbs: Vec<Aabb>,
     grid: BoxGrid,
 }

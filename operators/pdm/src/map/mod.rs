@@ -365,6 +365,9 @@ impl DrivableMap {
     }
 
     /// [`Self::in_drivable_area`] for a corner whose cell [`Self::corner_cells`] looked up.
+    /// The two stay separate on purpose: `in_drivable_area` written as a call of this one
+    /// cost the streamed path 3.5 % more instructions (callgrind, 4,094 M → 4,239 M; the
+    /// cause was not looked into).
     #[inline]
     pub fn in_drivable_area_at(&self, p: Point, cell: Option<CornerCell>) -> bool {
         match (cell, self.window.as_deref()) {
