@@ -46,10 +46,18 @@ pub fn generation_key(spec: &JobSpec, inputs: &[InputDigest]) -> String {
 }
 
 /// Digest of what a scenario's sub-scores depend on besides the scenario itself: the inputs
-/// (maps), the vocabulary and the simulation side of the scorer (not its weights). Score rows
-/// under the same context are reused by scenario id, their totals re-derived.
+/// (maps), the vocabulary, the simulation side of the scorer (not its weights) and the
+/// arithmetic of its elementary functions (`pdm::trig::VERSION`: rows scored before the
+/// scorer took msun's functions are a few ulps apart, so they are scored again, not reused).
+/// Score rows under the same context are reused by scenario id, their totals re-derived.
 pub fn score_context(spec: &JobSpec, inputs: &[InputDigest], vocabulary_id: &str) -> Result<String> {
-    Ok(digest(&[&inputs_digest(inputs), vocabulary_id, &spec.scorer.simulation_key()?, schemas::SCHEMA_VERSION]))
+    Ok(digest(&[
+        &inputs_digest(inputs),
+        vocabulary_id,
+        &spec.scorer.simulation_key()?,
+        schemas::SCHEMA_VERSION,
+        pdm::trig::VERSION,
+    ]))
 }
 
 /// A well-spread shard or bucket number of a hex id (timely routes by `key % peers`).

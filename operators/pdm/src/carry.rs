@@ -21,7 +21,7 @@ use crate::observation::Observation;
 use crate::scene::{BatchInputs, Normalisation, Scene, assemble, evaluate_recording};
 use crate::scorer::{BatchScores, ProposalMetrics, ScorerConfig, rescore_objects, score_proposal};
 use crate::simulate::{Simulated, SimulatorConfig, simulate};
-use crate::state::{NUM_STATES, State, idx, left_sin_cos};
+use crate::state::{NUM_STATES, State, left_sin_cos_of_states};
 use crate::vocab::Vocabulary;
 
 /// What the caller knows of the scene it scores after this one.
@@ -107,7 +107,7 @@ pub struct Carried {
     simulated: Vec<Vec<Simulated>>,
     /// Every sub-score but NC and TTC (those of the scene it was made on are overwritten).
     metrics: Vec<Vec<ProposalMetrics>>,
-    /// Every state's [`left_sin_cos`], which the ego boxes are made with: kept, the next
+    /// Every state's [`crate::state::left_sin_cos`], which the ego boxes are made with: kept, the next
     /// scene's boxes cost no libm call.
     left_sin_cos: Vec<Vec<[(f64, f64); NUM_STATES]>>,
 }
@@ -117,9 +117,7 @@ impl Carried {
         let left_sin_cos = recording
             .simulated
             .par_iter()
-            .map(|chunk| {
-                chunk.iter().map(|(states, _)| std::array::from_fn(|t| left_sin_cos(states[t][idx::HEADING]))).collect()
-            })
+            .map(|chunk| chunk.iter().map(|(states, _)| left_sin_cos_of_states(states)).collect())
             .collect();
         let Recording { order, simulated, metrics } = recording;
         Self { key, order, simulated, metrics, left_sin_cos }

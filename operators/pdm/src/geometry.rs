@@ -2,6 +2,8 @@
 //! polygons, line segments, polylines. Semantics follow shapely: `intersects` counts touching,
 //! point-in-polygon (`contains`, `within`) is the strict interior.
 
+use crate::trig;
+
 pub type Point = [f64; 2];
 
 /// An axis-aligned bounding box, for pruning before exact tests.
@@ -446,7 +448,7 @@ impl Polyline {
     /// limit are skipped, and the first segment within it answers.
     pub fn within(&self, p: Point, limit: f64) -> bool {
         if self.points.len() < 2 {
-            return self.points.first().is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) <= limit);
+            return self.points.first().is_some_and(|q| trig::hypot(p[0] - q[0], p[1] - q[1]) <= limit);
         }
         self.chunks.iter().enumerate().any(|(c, aabb)| {
             let dx = (aabb.min[0] - p[0]).max(p[0] - aabb.max[0]).max(0.0);

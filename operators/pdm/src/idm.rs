@@ -1,6 +1,7 @@
 //! The Intelligent Driver Model as NAVSIM's `BatchIDMPolicy` integrates it (`docs/spec/pdm.md` §5):
 //! explicit Euler on (progress, velocity), acceleration exponent δ = 10, no clamp at v ≥ 0.
 
+use crate::trig;
 use serde::{Deserialize, Serialize};
 
 /// One IDM policy.
@@ -47,7 +48,7 @@ pub fn step(policy: &IdmPolicy, progress: f64, velocity: f64, leader: &Leader, d
     let s_alpha = (leader.progress - progress - leader.length_rear).max(policy.min_gap_to_lead_agent);
     let ratio = s_star / s_alpha;
     let acceleration =
-        policy.accel_max * (1.0 - (velocity / policy.target_velocity).powf(ACCELERATION_EXPONENT) - ratio * ratio);
+        policy.accel_max * (1.0 - trig::pow(velocity / policy.target_velocity, ACCELERATION_EXPONENT) - ratio * ratio);
     let acceleration = acceleration.clamp(-policy.decel_max, policy.accel_max);
     (progress + dt * velocity, velocity + dt * acceleration)
 }

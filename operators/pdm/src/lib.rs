@@ -39,6 +39,7 @@ pub mod simulate;
 pub mod state;
 pub mod tracker_input;
 pub mod trajectory;
+pub mod trig;
 pub mod vocab;
 
 /// Errors of bad scoring input: each says what is wrong and where.

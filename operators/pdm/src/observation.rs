@@ -4,6 +4,7 @@
 use crate::cells::CellLists;
 use crate::geometry::{Aabb, Point, QuadAxes, centroid, convex_quad_meets};
 use crate::state::{normalize_angle, unwrap};
+use crate::trig;
 
 /// nuPlan's tracked-object types. Agents (`AGENT_TYPES`) give NC = 0 on an at-fault collision,
 /// everything else 0.5.
@@ -308,9 +309,9 @@ impl Observation {
 
 /// Box corners in nuPlan's `OrientedBox.all_corners` order and arithmetic.
 pub fn box_corners(x: f64, y: f64, heading: f64, length: f64, width: f64) -> [Point; 4] {
-    let (cos, sin) = (heading.cos(), heading.sin());
+    let (cos, sin) = (trig::cos(heading), trig::sin(heading));
     let left = heading + std::f64::consts::FRAC_PI_2;
-    let (cos_left, sin_left) = (left.cos(), left.sin());
+    let (cos_left, sin_left) = (trig::cos(left), trig::sin(left));
     let corner = |lon: f64, lat: f64| [x + (lat * cos_left + lon * cos), y + (lat * sin_left + lon * sin)];
     let (hl, hw) = (length / 2.0, width / 2.0);
     [corner(hl, hw), corner(-hl, hw), corner(-hl, -hw), corner(hl, -hw)]

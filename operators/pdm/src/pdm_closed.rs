@@ -12,6 +12,7 @@ use crate::scorer::{BatchScores, ScorerConfig, ScoringContext, score_batch};
 use crate::simulate::{SimulatorConfig, simulate};
 use crate::state::{NUM_STATES, STATE_SIZE, State, Vehicle, ego_coords, idx, normalize_angle, unwrap};
 use crate::trajectory::{TimedState, sample_41, sample_into};
+use crate::trig;
 
 /// NAVSIM's `PDMPath`: a discrete path of (x, y, heading), heading unwrapped, with arc length.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,7 +43,7 @@ impl Path {
             .iter()
             .map(|p| {
                 let theta = p[2] + std::f64::consts::PI / 2.0;
-                [p[0] + theta.cos() * offset, p[1] + theta.sin() * offset, p[2]]
+                [p[0] + trig::cos(theta) * offset, p[1] + trig::sin(theta) * offset, p[2]]
             })
             .collect();
         // NAVSIM builds the parallel path from the original (wrapped) headings; unwrapping the
@@ -244,10 +245,10 @@ pub fn forecast_observation(scene: &Scene, config: &PdmClosedConfig) -> Observat
         };
         let dxy = if is_agent {
             let speed = (velocity[0] * velocity[0] + velocity[1] * velocity[1]).sqrt();
-            let velocity_angle = velocity[1].atan2(velocity[0]);
+            let velocity_angle = trig::atan2(velocity[1], velocity[0]);
             let forward = normalize_angle(heading - velocity_angle).abs() < std::f64::consts::PI / 2.0;
             let track_heading = if forward { heading } else { normalize_angle(heading + std::f64::consts::PI) };
-            [track_heading.cos() * speed, track_heading.sin() * speed]
+            [trig::cos(track_heading) * speed, trig::sin(track_heading) * speed]
         } else {
             [0.0, 0.0]
         };
@@ -376,7 +377,7 @@ impl Generator<'_> {
                 leader.velocity = if object.object_type.is_agent() {
                     let speed = (object.velocity[0].powi(2) + object.velocity[1].powi(2)).sqrt();
                     let relative = normalize_angle(object.heading - s[idx::HEADING]);
-                    relative.cos() * speed - relative.sin() * 0.0 + 0.0
+                    trig::cos(relative) * speed - trig::sin(relative) * 0.0 + 0.0
                 } else {
                     0.0
                 };

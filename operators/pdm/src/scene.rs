@@ -1,5 +1,6 @@
 //! A scoring scene, independent of any file format, and the evaluation of proposals on it.
 
+use crate::trig;
 use rayon::prelude::*;
 
 use crate::carry::Recording;
@@ -519,7 +520,7 @@ pub const REACH_MARGIN_M: f64 = 10.0;
 fn reach(scene: &Scene, reference: &[State], proposals: &[Proposal]) -> Option<Aabb> {
     let (x0, y0, h0) =
         (scene.ego[crate::state::idx::X], scene.ego[crate::state::idx::Y], scene.ego[crate::state::idx::HEADING]);
-    let (sin, cos) = h0.sin_cos();
+    let (sin, cos) = trig::sin_cos(h0);
     let (mut min, mut max) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     let mut add = |x: f64, y: f64| {
         if x.is_finite() && y.is_finite() {
@@ -562,7 +563,7 @@ fn normalise(metrics: Vec<ProposalMetrics>, config: &ScorerConfig, mode: Normali
 /// the frame of the ego's initial rear axle.
 pub fn to_proposal(ego: &State, states: &[State; NUM_STATES]) -> Proposal {
     let (x0, y0, h0) = (ego[crate::state::idx::X], ego[crate::state::idx::Y], ego[crate::state::idx::HEADING]);
-    let (s, c) = h0.sin_cos();
+    let (s, c) = trig::sin_cos(h0);
     std::array::from_fn(|t| {
         let state = &states[t + 1];
         let (dx, dy) = (state[crate::state::idx::X] - x0, state[crate::state::idx::Y] - y0);
@@ -588,7 +589,7 @@ mod tests {
         assert!(seen.iter().all(|s| *s));
         let mean_step = |indices: &mut dyn Iterator<Item = usize>| {
             let ends: Vec<[f64; 3]> = indices.map(|i| vocab[i][NUM_POSES - 1]).collect();
-            let total: f64 = ends.windows(2).map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])).sum();
+            let total: f64 = ends.windows(2).map(|w| trig::hypot(w[1][0] - w[0][0], w[1][1] - w[0][1])).sum();
             total / (ends.len() - 1) as f64
         };
         let (given, ordered) = (mean_step(&mut (0..vocab.len())), mean_step(&mut order.iter().map(|&i| i as usize)));

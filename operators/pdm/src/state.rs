@@ -1,5 +1,7 @@
 //! The ego state layout, the nuPlan Pacifica vehicle and its box (`docs/spec/pdm.md` §1).
 
+use crate::trig;
+
 /// Indices into an 11-float state (`StateIndex` in NAVSIM). x, y, heading are the rear-axle
 /// pose in the global frame; velocities and accelerations are rear-axle values in the body frame.
 pub mod idx {
@@ -91,10 +93,10 @@ pub fn translate_lon_lat(
 /// The ego's box points for a rear-axle pose.
 #[inline]
 pub fn ego_coords(x: f64, y: f64, heading: f64, vehicle: &Vehicle) -> EgoCoords {
-    ego_coords_with(x, y, heading, heading.sin_cos(), vehicle)
+    ego_coords_with(x, y, heading, trig::sin_cos(heading), vehicle)
 }
 
-/// [`ego_coords`] given `heading.sin_cos()` already (the scorer needs it again for TTC).
+/// [`ego_coords`] given `trig::sin_cos(heading)` already (the scorer needs it again for TTC).
 #[inline]
 pub fn ego_coords_with(x: f64, y: f64, heading: f64, sin_cos: (f64, f64), vehicle: &Vehicle) -> EgoCoords {
     ego_coords_with_left(x, y, sin_cos, left_sin_cos(heading), vehicle)
@@ -103,7 +105,22 @@ pub fn ego_coords_with(x: f64, y: f64, heading: f64, sin_cos: (f64, f64), vehicl
 /// The sin and cos of the heading's left normal, `heading + π/2` (NAVSIM's lateral direction).
 #[inline]
 pub fn left_sin_cos(heading: f64) -> (f64, f64) {
-    (heading + std::f64::consts::FRAC_PI_2).sin_cos()
+    trig::sin_cos(heading + std::f64::consts::FRAC_PI_2)
+}
+
+/// [`left_sin_cos`] of every state's heading, four at a time ([`trig::lanes`]), the same bits.
+pub fn left_sin_cos_of_states(states: &[State; NUM_STATES]) -> [(f64, f64); NUM_STATES] {
+    let mut out = [(0.0, 0.0); NUM_STATES];
+    for (chunk, slots) in out.chunks_mut(4).enumerate() {
+        let normals: [f64; 4] = std::array::from_fn(|l| {
+            states.get(chunk * 4 + l).map_or(0.0, |s| s[idx::HEADING] + std::f64::consts::FRAC_PI_2)
+        });
+        let (sin, cos) = trig::lanes::sin_cos(&normals);
+        for (l, slot) in slots.iter_mut().enumerate() {
+            *slot = (sin[l], cos[l]);
+        }
+    }
+    out
 }
 
 /// [`ego_coords_with`] given [`left_sin_cos`] too.
@@ -127,17 +144,17 @@ pub fn ego_coords_with_left(
     ]
 }
 
-/// `x.hypot(y)`, which C99 (Annex F) defines as `|x|` exactly when y is ±0: the simulator's
+/// `trig::hypot(x, y)`, which C99 (Annex F) defines as `|x|` exactly when y is ±0: the simulator's
 /// states always have vy = ay = 0, and libm's hypot costs as much as a sine.
 #[inline]
 pub fn planar_norm(x: f64, y: f64) -> f64 {
-    if y == 0.0 { x.abs() } else { x.hypot(y) }
+    if y == 0.0 { x.abs() } else { trig::hypot(x, y) }
 }
 
 /// `np.arctan2(np.sin(a), np.cos(a))`: NAVSIM's `normalize_angle`.
 #[inline]
 pub fn normalize_angle(a: f64) -> f64 {
-    a.sin().atan2(a.cos())
+    trig::atan2(trig::sin(a), trig::cos(a))
 }
 
 /// [`normalize_angle`] for the hot loops: angles already well inside (−π, π] are returned as
@@ -212,7 +229,7 @@ mod tests {
     fn planar_norm_is_hypot() {
         for x in [0.0, -0.0, 1e-300, -3.5, 7.25, f64::MAX, f64::INFINITY, f64::NAN] {
             for y in [0.0, -0.0, 2.0, -1e-10] {
-                let (ours, libm) = (planar_norm(x, y), x.hypot(y));
+                let (ours, libm) = (planar_norm(x, y), trig::hypot(x, y));
                 assert!(ours.to_bits() == libm.to_bits() || (ours.is_nan() && libm.is_nan()), "{x} {y}");
             }
         }

@@ -108,6 +108,7 @@ mod tests {
     use crate::simulate::simulate_fitted;
     use crate::state::{STATE_SIZE, Vehicle, idx};
     use crate::trajectory::relative_headings_cos_sin;
+    use crate::trig;
 
     /// Where the samples fall on the knots, the headings' sin and cos from the transform move
     /// the simulated states by rounding only (against libm's of the same headings, with the
@@ -141,7 +142,7 @@ mod tests {
                 let Some(given) = input.given() else { continue };
                 let from_transform = given.heading_sin_cos.expect("on the knots, from the transform");
                 for (k, (sin, cos)) in from_transform.iter().enumerate() {
-                    let (libm_sin, libm_cos) = input.poses[k][2].sin_cos();
+                    let (libm_sin, libm_cos) = trig::sin_cos(input.poses[k][2]);
                     assert!((sin - libm_sin).abs() < 1e-15 && (cos - libm_cos).abs() < 1e-15);
                 }
                 let libm = GivenReference { heading_sin_cos: None, ..given };

@@ -2,6 +2,7 @@
 //! to the global frame, nuPlan's `InterpolatedTrajectory` sampled at 0.0 … 4.0 s.
 
 use crate::state::{NUM_POSES, NUM_STATES, STATE_SIZE, State, idx};
+use crate::trig;
 
 /// The pose the tracker follows: x, y, heading.
 pub type Pose = [f64; 3];
@@ -65,7 +66,7 @@ struct RelativeToAbsolute {
 
 impl RelativeToAbsolute {
     fn new(origin: [f64; 3]) -> Self {
-        Self { origin, cos: origin[2].cos(), sin: origin[2].sin() }
+        Self { origin, cos: trig::cos(origin[2]), sin: trig::sin(origin[2]) }
     }
 
     #[inline]
@@ -76,11 +77,16 @@ impl RelativeToAbsolute {
     /// [`Self::apply`] given the cos and sin of the relative heading.
     #[inline]
     fn apply_with(&self, r: &[f64; 3], relative_cos_sin: (f64, f64)) -> [f64; 3] {
-        let (c, s, origin) = (self.cos, self.sin, self.origin);
-        let x = c * r[0] + -s * r[1] + origin[0];
-        let y = s * r[0] + c * r[1] + origin[1];
+        let [x, y] = self.position(r);
         let (m10, m00) = self.rotation_sin_cos(relative_cos_sin);
-        [x, y, m10.atan2(m00)]
+        [x, y, trig::atan2(m10, m00)]
+    }
+
+    /// The position of the relative pose `r`.
+    #[inline]
+    fn position(&self, r: &[f64; 3]) -> [f64; 2] {
+        let (c, s, origin) = (self.cos, self.sin, self.origin);
+        [c * r[0] + -s * r[1] + origin[0], s * r[0] + c * r[1] + origin[1]]
     }
 
     /// The first column of the composed rotation, (m10, m00): the sin and cos of the absolute
@@ -102,7 +108,7 @@ impl RelativeToAbsolute {
 /// the scene's frame take libm's, [`crate::simulate::GivenReference`]).
 pub fn knot_headings_sin_cos(initial: &State, relative_cos_sin: &RelativeCosSin, out: &mut [(f64, f64); NUM_POSES]) {
     let transform = RelativeToAbsolute::new([initial[idx::X], initial[idx::Y], initial[idx::HEADING]]);
-    out[0] = initial[idx::HEADING].sin_cos();
+    out[0] = trig::sin_cos(initial[idx::HEADING]);
     for (slot, cos_sin) in out[1..].iter_mut().zip(relative_cos_sin) {
         *slot = transform.rotation_sin_cos(*cos_sin);
     }
@@ -112,7 +118,7 @@ pub fn knot_headings_sin_cos(initial: &State, relative_cos_sin: &RelativeCosSin,
 /// takes them.
 #[inline]
 fn relative_cos_sin(r: &[f64; 3]) -> (f64, f64) {
-    (r[2].cos(), r[2].sin())
+    (trig::cos(r[2]), trig::sin(r[2]))
 }
 
 /// The cos and sin of each relative heading of a proposal: all the transform to a scene's
@@ -358,8 +364,21 @@ pub fn proposal_poses_into(
     if plan.samples_on_knots() && relative_poses.len() == NUM_POSES {
         let transform = RelativeToAbsolute::new(first);
         out[0] = first;
-        for ((slot, relative), cos_sin) in out[1..].iter_mut().zip(relative_poses).zip(cos_sin) {
-            *slot = transform.apply_with(relative, *cos_sin);
+        // Four poses at a time, their headings' atan2 in lanes ([`trig::lanes`], the same bits).
+        for ((slots, relative), cos_sin) in
+            out[1..].chunks_exact_mut(4).zip(relative_poses.chunks_exact(4)).zip(cos_sin.chunks_exact(4))
+        {
+            let mut m10 = [0.0; 4];
+            let mut m00 = [0.0; 4];
+            for l in 0..4 {
+                let [x, y] = transform.position(&relative[l]);
+                slots[l] = [x, y, 0.0];
+                (m10[l], m00[l]) = transform.rotation_sin_cos(cos_sin[l]);
+            }
+            let headings = trig::lanes::atan2(&m10, &m00);
+            for (slot, heading) in slots.iter_mut().zip(headings) {
+                slot[2] = heading;
+            }
         }
         return;
     }

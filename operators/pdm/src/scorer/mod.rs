@@ -6,6 +6,7 @@
 //! normaliser (and v1.0's DDC quirk) look across the batch ([`aggregate`]). Sub-scores are kept
 //! raw so that totals can be re-derived under any formula.
 
+use crate::trig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -186,7 +187,7 @@ pub struct ScoringContext<'a> {
 /// The [`ScoringContext::start_progress`] of proposals starting at `ego`.
 pub fn start_progress(centerline: &Polyline, ego: &State, vehicle: &Vehicle) -> (Point, f64) {
     let heading = ego[idx::HEADING];
-    let centre = ego_coords_with(ego[idx::X], ego[idx::Y], heading, heading.sin_cos(), vehicle)[CENTER];
+    let centre = ego_coords_with(ego[idx::X], ego[idx::Y], heading, trig::sin_cos(heading), vehicle)[CENTER];
     (centre, centerline.project(centre))
 }
 

@@ -10,7 +10,10 @@ use crate::geometry::{Aabb, Point, segment_intersects_convex};
 use crate::map::DrivableMap;
 use crate::observation::{Observation, OccupiedBox};
 use crate::reach::{Candidates, ttc_projection_steps, ttc_steps};
-use crate::state::{CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with, ego_coords_with_left, idx};
+use crate::state::{
+    CENTER, FRONT_LEFT, FRONT_RIGHT, NUM_STATES, State, ego_coords_with_left, idx, left_sin_cos_of_states,
+};
+use crate::trig;
 
 /// The ego box of every step: four corners (front-left, rear-left, rear-right, front-right)
 /// and the centre.
@@ -22,8 +25,8 @@ pub(super) type StepBoxes = [[Point; 5]; NUM_STATES];
 fn relative_angle(ego: &State, target: Point) -> f64 {
     let (vx, vy) = (target[0] - ego[idx::X], target[1] - ego[idx::Y]);
     let norm = (vx * vx + vy * vy).sqrt();
-    let (ex, ey) = (ego[idx::HEADING].cos(), ego[idx::HEADING].sin());
-    (ex * (vx / norm) + ey * (vy / norm)).acos()
+    let (ex, ey) = (trig::cos(ego[idx::HEADING]), trig::sin(ego[idx::HEADING]));
+    trig::acos(ex * (vx / norm) + ey * (vy / norm))
 }
 
 const AHEAD_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
@@ -42,10 +45,10 @@ const CLASSIFIER_STOPPED_SPEED: f64 = 5e-2;
 
 /// Scores one simulated proposal.
 pub fn score_proposal(ctx: &ScoringContext, states: &[State; NUM_STATES]) -> ProposalMetrics {
-    score_proposal_with(ctx, states, &std::array::from_fn(|t| states[t][idx::HEADING].sin_cos()))
+    score_proposal_with(ctx, states, &std::array::from_fn(|t| trig::sin_cos(states[t][idx::HEADING])))
 }
 
-/// [`score_proposal`] given every state's `heading.sin_cos()`
+/// [`score_proposal`] given every state's `trig::sin_cos(heading)`
 /// ([`crate::simulate::simulate_with_headings`] returns them).
 pub fn score_proposal_with(
     ctx: &ScoringContext,
@@ -104,9 +107,10 @@ struct EgoBoxes {
 
 impl EgoBoxes {
     fn new(ctx: &ScoringContext, states: &[State; NUM_STATES], heading_sin_cos: &[(f64, f64); NUM_STATES]) -> Self {
+        let left_sin_cos = left_sin_cos_of_states(states);
         let coords: StepBoxes = std::array::from_fn(|t| {
             let s = &states[t];
-            ego_coords_with(s[idx::X], s[idx::Y], s[idx::HEADING], heading_sin_cos[t], &ctx.vehicle)
+            ego_coords_with_left(s[idx::X], s[idx::Y], heading_sin_cos[t], left_sin_cos[t], &ctx.vehicle)
         });
         Self::of(coords)
     }

@@ -8,6 +8,7 @@
 
 use super::{M, SimulatorConfig, TRACKER_DT};
 use crate::state::{NUM_STATES, normalize_angle_fast as normalize_angle};
+use crate::trig;
 
 /// Below this Σ v_i² (m²/s² over the 40 reference velocities, i.e. a mean speed under about
 /// 1.6 m/s) the curvature fit uses Cholesky instead of the O(M) solve.
@@ -181,7 +182,7 @@ fn integrate_profile(initial: f64, derivatives: &[f64], out: &mut [f64]) {
 
 /// The reference velocity and curvature profiles of one proposal (length 40 each).
 pub fn reference_profiles(poses: &[[f64; 3]; NUM_STATES], config: &SimulatorConfig) -> ([f64; M], [f64; M]) {
-    reference_profiles_with(poses, &std::array::from_fn(|i| poses[i][2].sin_cos()), config)
+    reference_profiles_with(poses, &std::array::from_fn(|i| trig::sin_cos(poses[i][2])), config)
 }
 
 /// [`reference_profiles`] given the sin and cos of the first 40 poses' headings (the tracker

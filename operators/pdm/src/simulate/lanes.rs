@@ -9,11 +9,13 @@
 //! Each lane does exactly the operations, in exactly the order, of a proposal simulated alone:
 //! `L = 1` is the single-proposal simulator, and a lane's states are the same bits whatever
 //! else shares its batch. Branches become selects (both sides computed, one kept per lane),
-//! and what only libm computes (sin, cos, tan, fmod) is called once per lane.
+//! and the sines, cosines and tangents are [`trig::lanes`]' (each lane the scalar function's
+//! bits).
 
 use super::{M, ReferenceFit, SIM_DT, Simulated, SimulatorConfig, TRACKER_DT};
 use crate::state::{NUM_POSES, NUM_STATES, STATE_SIZE, State, idx, normalize_angle_fast, principal_value};
 use crate::trajectory::Pose;
+use crate::trig;
 
 /// One value per lane.
 type Lanes<const L: usize> = [f64; L];
@@ -54,7 +56,7 @@ struct Carried<const L: usize> {
 
 impl<const L: usize> Carried<L> {
     fn initial(state: &State) -> Self {
-        let (sin, cos) = state[idx::HEADING].sin_cos();
+        let (sin, cos) = trig::sin_cos(state[idx::HEADING]);
         Self {
             x: [state[idx::X]; L],
             y: [state[idx::Y]; L],
@@ -65,7 +67,7 @@ impl<const L: usize> Carried<L> {
             angular_velocity: [state[idx::ANGULAR_VELOCITY]; L],
             heading_sin: [sin; L],
             heading_cos: [cos; L],
-            steering_tan: [state[idx::STEERING_ANGLE].tan(); L],
+            steering_tan: [trig::tan(state[idx::STEERING_ANGLE]); L],
         }
     }
 }
@@ -215,14 +217,10 @@ fn propagate<const L: usize>(
     let speed = per_lane::<L>(|l| v[l] + updated_accel[l] * dt);
     let max = config.max_steering_angle;
     let steering = per_lane::<L>(|l| (state.steering[l] + updated_steering_rate[l] * dt).clamp(-max, max));
-    let steering_tan = per_lane::<L>(|l| steering[l].tan());
+    let steering_tan = trig::lanes::tan(&steering);
     let angular_velocity = per_lane::<L>(|l| speed[l] * steering_tan[l] / wheel_base);
     let angular_accel = per_lane::<L>(|l| (angular_velocity[l] - state.angular_velocity[l]) / dt);
-    let mut heading_sin = [0.0; L];
-    let mut heading_cos = [0.0; L];
-    for l in 0..L {
-        (heading_sin[l], heading_cos[l]) = heading[l].sin_cos();
-    }
+    let (heading_sin, heading_cos) = trig::lanes::sin_cos(&heading);
     let states = std::array::from_fn(|l| {
         let mut s = [0.0; STATE_SIZE];
         s[idx::X] = x[l];

@@ -13,6 +13,7 @@ pub use fit::{NEAR_STANDSTILL_SPEED_SUM, reference_profiles};
 use crate::scene::Proposal;
 use crate::state::{NUM_POSES, NUM_STATES, State, Vehicle, idx};
 use crate::trajectory::{Pose, SamplingPlan, relative_tracker_poses};
+use crate::trig;
 
 /// The tracker's discretisation time, s (`discretization_time`).
 pub const TRACKER_DT: f64 = 0.1;
@@ -173,7 +174,7 @@ pub fn simulate_lanes<const L: usize>(
         given[lane]
             .and_then(|g| g.heading_sin_cos)
             .is_none()
-            .then(|| std::array::from_fn(|k| poses[lane][k][2].sin_cos()))
+            .then(|| std::array::from_fn(|k| trig::sin_cos(poses[lane][k][2])))
     });
     let sin_cos: [&[(f64, f64); M]; L] =
         std::array::from_fn(|lane| match given[lane].and_then(|g| g.heading_sin_cos) {
