@@ -60,6 +60,8 @@ fn processes_write_the_rows_of_one_process() {
     assert!(output.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
     assert!(stdout.contains("run demo: 240 slots") && stdout.contains("2 processes × 1 workers"), "{stdout}");
     assert!(!stdout.contains("awaiting connections"), "timely's chatter is filtered");
+    // Each process's worker reported its step-2 time to worker 0 through the dataflow.
+    assert!(stdout.contains("step 2 busy s by worker: "), "{stdout}");
     ok(&["run", spec.to_str().unwrap(), "--out", one.to_str().unwrap(), "-w", "2"]);
     assert_eq!(current_tables(&two), current_tables(&one));
 }

@@ -15,7 +15,12 @@ fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
     let (one, two) = (dir.path().join("w1"), dir.path().join("w2"));
     let stdout = small_run(&spec, &one, "1", &[]);
     assert!(stdout.contains("run demo: 240 slots"), "{stdout}");
-    small_run(&spec, &two, "2", &[]);
+    let stdout_two = small_run(&spec, &two, "2", &[]);
+    // Both workers got buckets to score (`pipeline::balance`), and the summary says how evenly.
+    let busy = manifest_run(&two)["step2_busy_s_by_worker"].as_array().unwrap().clone();
+    assert!(busy.len() == 2 && busy.iter().all(|s| s.as_f64().unwrap() > 0.0), "{busy:?}");
+    assert!(stdout_two.contains("step 2 busy s by worker: "), "{stdout_two}");
+    assert_eq!(manifest_run(&one)["step2_busy_s_by_worker"].as_array().unwrap().len(), 1);
     let digests = part_digests(&one);
     for table in
         ["candidates", "step1_verdicts", "pdm_scores", "step2_verdicts", "datasets", "regular_samples", "generator_fit"]

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 
+use crate::pipeline::ledger::balance;
 use crate::pipeline::run as run_pipeline;
 use crate::pipeline::spec::JobSpec;
 use crate::summary::TextTable;
@@ -28,8 +29,9 @@ pub enum BenchCommand {
 /// to a fresh temporary folder (nothing is reused), so the times are those of a first run:
 /// step 1 in candidates per second, step 2 in trajectories per second of wall time and in
 /// microseconds of busy worker time per trajectory (simulation, scoring and the scenario's
-/// PDM-Closed, summed over workers: the cost a core pays, whatever the topology), and the
-/// speed-up over the first topology. Ends with the peak RSS of this process.
+/// PDM-Closed, summed over workers: the cost a core pays, whatever the topology), step 2's
+/// balance (the workers' mean busy time over the busiest one's: 100 % when none waited for
+/// another), and the speed-up over the first topology. Ends with the peak RSS of this process.
 ///
 /// Example: collisiongen bench pipeline jobs/specs/demo.toml --topology 1x1,1x2,2x1
 #[derive(Args)]
@@ -60,8 +62,8 @@ fn parse_topology(text: &str) -> Result<(usize, usize)> {
 }
 
 /// (wall s, prepare s, dataflow s, candidates, scored, carried, trajectories, step 2 busy
-/// core-seconds) of a run's manifest.
-fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 8]> {
+/// core-seconds, step 2 balance) of a run's manifest.
+fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 9]> {
     let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("manifest.json"))?)?;
     let run = &manifest["config"]["run"];
     let number = |v: &serde_json::Value| v.as_f64().unwrap_or(0.0);
@@ -74,6 +76,15 @@ fn manifest_figures(dir: &std::path::Path, wall: f64) -> Result<[f64; 8]> {
         number(&run["scenarios_carried"]),
         number(&run["trajectories_simulated"]),
         number(&run["busy_s"]["step 2"]),
+        balance(
+            run["step2_busy_s_by_worker"]
+                .as_array()
+                .map(Vec::as_slice)
+                .unwrap_or_default()
+                .iter()
+                .filter_map(|s| s.as_f64()),
+        )
+        .unwrap_or(0.0),
     ])
 }
 
@@ -91,6 +102,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "trajectories",
         "trajectories / s",
         "step 2 µs / trajectory (core)",
+        "step 2 balance",
         "speed-up",
     ]);
     let mut first: Option<f64> = None;
@@ -116,7 +128,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             }
         }
         let wall = started.elapsed().as_secs_f64();
-        let [wall, prepare, dataflow, candidates, scored, carried, trajectories, step2_busy] =
+        let [wall, prepare, dataflow, candidates, scored, carried, trajectories, step2_busy, balance] =
             manifest_figures(dir.path(), wall)?;
         let base = *first.get_or_insert(wall);
         table.row(vec![
@@ -130,6 +142,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             format!("{trajectories:.0}"),
             format!("{:.0}", trajectories / dataflow.max(1e-9)),
             format!("{:.1}", step2_busy * 1e6 / trajectories.max(1.0)),
+            format!("{:.1} %", 100.0 * balance),
             format!("{:.2}×", base / wall),
         ]);
     }

@@ -135,6 +135,10 @@ pub fn print_summary(name: &str, location: &str, report: &RunReport) {
         ]);
     }
     print!("{}", stages.render());
+    if let Some(balance) = ledger.step2_balance().filter(|_| ledger.step2_busy_s_by_worker.len() > 1) {
+        let busy: Vec<String> = ledger.step2_busy_s_by_worker.values().map(|s| format!("{s:.2}")).collect();
+        println!("step 2 busy s by worker: {} (balance {:.1} %)", busy.join(", "), 100.0 * balance);
+    }
     let rows = |t: &str| ledger.tables.get(t).map_or(0, |s| s.rows);
     let unrealised: u64 = ledger.counts.values().map(|c| c.unrealised).sum();
     println!(

@@ -4,8 +4,9 @@
 //! 2. `step1_shard` decodes the shard's candidate slots, measures them, joins the thresholds,
 //!    commits the shard's `candidates` / `step1_measures` / `step1_verdicts` parts and emits
 //!    the survivors as [`Job`]s (regular samples enter beside them);
-//! 3. jobs are exchanged by step-2 bucket, so the expensive stage balances over workers
-//!    whatever the regions' sizes;
+//! 3. jobs are exchanged by step-2 bucket, each bucket to the worker [`balance_buckets`] gives
+//!    it once every worker's step 1 is done, so the expensive stage balances over workers
+//!    whatever the regions' sizes and the buckets' contents;
 //! 4. the `ScoreBuckets` operator ([`score_bucket`] per bucket) waits for step 1 to finish everywhere, then scores one bucket at a time
 //!    (a committed bucket is read back, not scored again), commits `pdm_scores` and
 //!    `step2_verdicts`, and emits each scenario's membership;
@@ -26,13 +27,15 @@ use schemas::{
 use schemas::{Location, Output};
 use serde::{Deserialize, Serialize};
 use timely::container::CapacityContainerBuilder;
+use timely::dataflow::StreamVec;
 use timely::dataflow::channels::pact::Pipeline;
-use timely::dataflow::operators::vec::{Map, ToStream};
+use timely::dataflow::operators::vec::{Broadcast, Map, ToStream};
 use timely::dataflow::operators::{Concat, Exchange, Operator, Probe};
 
+use super::balance::{BucketLoad, assign, loads_of};
 use super::keys::{
-    bucket_of, bucket_partition, candidate_bucket, content_key, digest, is_score_part_of, pool_key, score_key,
-    shard_partition, step1_verdict_key, step2_verdict_key,
+    bucket_of, bucket_partition, candidate_bucket, content_key, digest, ego_start, is_score_part_of, pool_key,
+    score_key, shard_partition, step1_verdict_key, step2_verdict_key,
 };
 use super::ledger::{Counts, Ledger, Progress, commit};
 use super::prepare::Prepared;
@@ -103,6 +106,7 @@ fn step1_shard(cx: &WorkerContext, shard: u32) -> Vec<Job> {
             survivors.push(Job {
                 bucket: candidate_bucket(&generated.candidate, spec.output.parts),
                 kind: JobKind::Collision { slot: index as u32 },
+                start: ego_start(&generated.candidate),
             });
         }
         measures.extend(measure_rows(&id, &generated.measures));
@@ -234,6 +238,62 @@ fn score_bucket(cx: &WorkerContext, scorer: &Scorer, bucket: u32, mut jobs: Vec<
     members
 }
 
+/// Sends each job to the worker of its bucket: every worker reports the loads of the buckets
+/// it holds to every worker, and once all are in, each computes the same [`assign`]ment.
+fn balance_buckets<'scope>(jobs: StreamVec<'scope, u64, Job>) -> StreamVec<'scope, u64, Job> {
+    let peers = jobs.scope().peers();
+    let loads = jobs
+        .clone()
+        .unary_frontier::<CapacityContainerBuilder<Vec<BucketLoad>>, _, _, _>(Pipeline, "BucketLoads", |cap, _| {
+            let mut capability = Some(cap);
+            let mut held: Vec<Job> = Vec::new();
+            move |(input, frontier), output| {
+                input.for_each_stamp(|_, data| {
+                    for batch in data {
+                        held.append(batch);
+                    }
+                });
+                if frontier.is_empty()
+                    && let Some(cap) = capability.take()
+                {
+                    output.session(&cap).give_iterator(loads_of(&held).into_iter());
+                }
+            }
+        })
+        .broadcast();
+    jobs.binary_frontier::<_, CapacityContainerBuilder<Vec<(usize, Job)>>, _, _, _, _>(
+        loads,
+        Pipeline,
+        Pipeline,
+        "AssignBuckets",
+        |cap, _| {
+            let mut capability = Some(cap);
+            let (mut held, mut reported): (Vec<Job>, Vec<BucketLoad>) = Default::default();
+            move |(jobs, jobs_frontier), (loads, loads_frontier), output| {
+                jobs.for_each_stamp(|_, data| {
+                    for batch in data {
+                        held.append(batch);
+                    }
+                });
+                loads.for_each_stamp(|_, data| {
+                    for batch in data {
+                        reported.append(batch);
+                    }
+                });
+                if jobs_frontier.is_empty()
+                    && loads_frontier.is_empty()
+                    && let Some(cap) = capability.take()
+                {
+                    let owners = assign(&reported, peers);
+                    output.session(&cap).give_iterator(held.drain(..).map(|job| (owners[&job.bucket], job)));
+                }
+            }
+        },
+    )
+    .exchange(|(worker, _): &(usize, Job)| *worker as u64)
+    .map(|(_, job)| job)
+}
+
 /// D_C and D_R with their deterministic train / test split: members ordered by a seeded hash
 /// of their id, the first ⌈fraction · n⌉ of each dataset to test.
 pub fn split_datasets(members: &[Member], seed: u64, collision_test: f64, regular_test: f64) -> Vec<DatasetRow> {
@@ -292,6 +352,7 @@ pub fn execute(
             .map(|i| Job {
                 bucket: bucket_of(&prepared.regular[i].sample_id, parts),
                 kind: JobKind::Regular { sample: i as u32 },
+                start: 0,
             })
             .collect();
         let probe = worker.dataflow::<u64, _, _>(|scope| {
@@ -302,9 +363,7 @@ pub fn execute(
             let step2 = cx.clone();
             let split = cx.clone();
             let result = merged.clone();
-            survivors
-                .concat(regular.to_stream(scope))
-                .exchange(|job: &Job| job.bucket as u64)
+            balance_buckets(survivors.concat(regular.to_stream(scope)))
                 .unary_frontier::<CapacityContainerBuilder<Vec<Outcome>>, _, _, _>(
                     Pipeline,
                     "ScoreBuckets",
@@ -338,7 +397,10 @@ pub fn execute(
                                         session.give(Outcome::Member(member));
                                     }
                                 }
-                                let report = std::mem::take(&mut *step2.ledger.lock().expect("ledger lock"));
+                                let mut ledger = step2.ledger.lock().expect("ledger lock");
+                                let busy = ledger.stages.get("step 2").map_or(0.0, |t| t.seconds);
+                                ledger.step2_busy_s_by_worker.insert(index, busy);
+                                let report = std::mem::take(&mut *ledger);
                                 session.give(Outcome::Report(Box::new(report)));
                             }
                         }

@@ -62,19 +62,30 @@ pub fn score_context(spec: &JobSpec, inputs: &[InputDigest], vocabulary_id: &str
 
 /// A well-spread shard or bucket number of a hex id (timely routes by `key % peers`).
 pub fn bucket_of(id: &str, buckets: u32) -> u32 {
-    let hash = blake3::hash(id.as_bytes());
-    (u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes")) % buckets as u64) as u32
+    (spread(id) % buckets as u64) as u32
 }
 
-/// The step-2 bucket of a collision candidate: that of its ego's start (its region and the
-/// bits of the ego's first x, y, heading and velocity), so that candidates sharing an ego are
-/// scored in one bucket, one after another, each after the first on the ego part of the one
-/// before (`pdm::carry`). A regular sample's bucket is its id's ([`bucket_of`]).
-pub fn candidate_bucket(candidate: &CandidateRow, buckets: u32) -> u32 {
+fn spread(id: &str) -> u64 {
+    let hash = blake3::hash(id.as_bytes());
+    u64::from_le_bytes(hash.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+/// The start of a collision candidate's ego, as a number: its region and the bits of the ego's
+/// first x, y, heading and velocity. Candidates with the same start share their ego part in
+/// step 2 (`pdm::carry`).
+pub fn ego_start(candidate: &CandidateRow) -> u64 {
     let start = candidate.tracks.first().map_or([None; 5], |ego| {
         [&ego.x, &ego.y, &ego.heading, &ego.vx, &ego.vy].map(|values| values.first().map(|v| v.to_bits()))
     });
-    bucket_of(&format!("{} {start:?}", candidate.region_id), buckets)
+    spread(&format!("{} {start:?}", candidate.region_id))
+}
+
+/// The step-2 bucket of a collision candidate: that of its [`ego_start`], so that candidates
+/// sharing an ego are scored in one bucket, one after another, each after the first on the
+/// ego part of the one before (`pdm::carry`). A regular sample's bucket is its id's
+/// ([`bucket_of`]).
+pub fn candidate_bucket(candidate: &CandidateRow, buckets: u32) -> u32 {
+    (ego_start(candidate) % buckets as u64) as u32
 }
 
 pub fn shard_partition(shard: u32) -> String {

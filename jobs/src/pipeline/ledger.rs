@@ -88,6 +88,8 @@ pub struct Ledger {
     /// Kept collision scenarios by intended sector.
     pub sides: BTreeMap<String, SideCounts>,
     pub stages: BTreeMap<String, StageTime>,
+    /// Each worker's busy seconds in step 2, by worker index: how evenly the buckets spread.
+    pub step2_busy_s_by_worker: BTreeMap<usize, f64>,
     /// Scenarios simulated, reused from stored rows, without a scoring scene; trajectories.
     pub scored: u64,
     pub reused: u64,
@@ -135,6 +137,7 @@ impl Ledger {
             entry.seconds += t.seconds;
             entry.items += t.items;
         }
+        self.step2_busy_s_by_worker.extend(other.step2_busy_s_by_worker);
         self.scored += other.scored;
         self.reused += other.reused;
         self.carried += other.carried;
@@ -145,6 +148,11 @@ impl Ledger {
         }
     }
 
+    /// Step 2's [`balance`] over the workers.
+    pub fn step2_balance(&self) -> Option<f64> {
+        balance(self.step2_busy_s_by_worker.values().copied())
+    }
+
     fn record(&mut self, table: &str, key: String, rows: u64) {
         let summary =
             self.tables.entry(table.to_string()).or_insert_with(|| TableSummary { rows: 0, parts: Vec::new() });
@@ -152,6 +160,14 @@ impl Ledger {
         summary.parts.push(key);
         summary.parts.sort();
     }
+}
+
+/// The workers' mean busy time over the busiest one's: 1 when every worker was busy alike, 1/W
+/// when one of W workers did everything; `None` when none was busy.
+pub fn balance(busy_s: impl IntoIterator<Item = f64>) -> Option<f64> {
+    let busy: Vec<f64> = busy_s.into_iter().collect();
+    let busiest = busy.iter().copied().fold(0.0, f64::max);
+    (busiest > 0.0).then(|| busy.iter().sum::<f64>() / busy.len() as f64 / busiest)
 }
 
 /// Commits rows as part `key` of their table unless that part is already there (its key is a

@@ -4,9 +4,11 @@
 //! * [`prepare`]: inputs ingested, regions cut, prompts interpreted, slots assigned;
 //! * [`regular`]: the regular samples of D_R;
 //! * [`step2`]: scoring scenes and the feasibility verdict;
+//! * [`balance`]: which worker scores which step-2 bucket;
 //! * [`dataflow`]: the timely dataflow that wires them;
 //! * [`ledger`]: what workers report (parts, errors, counts, progress).
 
+pub mod balance;
 pub mod dataflow;
 pub mod keys;
 pub mod ledger;
@@ -167,6 +169,7 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
                 "scenarios_reused": ledger.reused,
                 "scenarios_carried": ledger.carried,
                 "trajectories_simulated": ledger.trajectories,
+                "step2_busy_s_by_worker": ledger.step2_busy_s_by_worker.values().collect::<Vec<_>>(),
                 "busy_s": ledger.stages.iter().map(|(stage, t)| (stage.clone(), serde_json::json!(t.seconds))).collect::<serde_json::Map<_, _>>(),
             }),
         );

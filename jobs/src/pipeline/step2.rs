@@ -27,6 +27,8 @@ use crate::generation::Generated;
 pub struct Job {
     pub bucket: u32,
     pub kind: JobKind,
+    /// A candidate's [`super::keys::ego_start`] (0 for a regular sample), for the balance.
+    pub start: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]

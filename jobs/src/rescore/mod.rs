@@ -212,7 +212,7 @@ impl Session {
             let scene = match self.candidates.get(id.as_str()) {
                 Some(candidate) => scorer.candidate(candidate),
                 None => match prepared.regular.iter().position(|s| &s.sample_id == id) {
-                    Some(i) => scorer.scene(&Job { bucket: 0, kind: JobKind::Regular { sample: i as u32 } }),
+                    Some(i) => scorer.scene(&Job { bucket: 0, kind: JobKind::Regular { sample: i as u32 }, start: 0 }),
                     None => bail!("scenario {id} passes step 1 but is neither a candidate nor a regular sample"),
                 },
             };
