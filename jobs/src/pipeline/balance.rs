@@ -23,8 +23,9 @@ use super::step2::{Job, JobKind};
 const CANDIDATE_AFRESH_COST: u64 = 4;
 /// A candidate whose ego's start repeats one already in its bucket.
 const CANDIDATE_CARRIED_COST: u64 = 1;
-/// A regular sample: a logged scene with all its agents (a 600-candidate pool's 1,955 regular
-/// samples took about 20 µs of worker time per trajectory against its candidates' 7.5).
+/// A regular sample: a logged scene with all its agents. Estimated, not timed alone: a
+/// 600-candidate pool whose 2,526 scenarios were 1,955 regular samples took 17.0 µs of worker
+/// time per trajectory, which with its candidates at about 7.5 puts the samples near 20.
 const REGULAR_COST: u64 = 11;
 
 /// What one worker holds of a bucket: the jobs and, for the candidates, their egos' starts
@@ -141,10 +142,12 @@ mod tests {
                 if i % 5 == 0 { regular(bucket, i) } else { candidate(bucket, i, u64::from(i / 3)) }
             })
             .collect();
-        // Two workers holding different halves report partial loads of the same buckets.
-        let mut partial = loads_of(jobs.iter().step_by(2));
-        partial.extend(loads_of(jobs.iter().skip(1).step_by(2)));
-        partial.reverse();
+        // Two workers hold the jobs of different starts (a start's candidates come from one
+        // step-1 shard) and report partial loads of the same buckets; each receives both
+        // reports, in either order.
+        let held_by = |worker: u64| loads_of(jobs.iter().filter(move |j| j.start % 2 == worker));
+        let first_then_second: Vec<BucketLoad> = held_by(0).into_iter().chain(held_by(1)).collect();
+        let second_then_first: Vec<BucketLoad> = held_by(1).into_iter().chain(held_by(0)).collect();
         let whole = loads_of(&jobs);
         for peers in [1, 2, 3, 16] {
             let owners = assign(&whole, peers);
@@ -156,11 +159,8 @@ mod tests {
             let largest_bucket = whole.iter().map(BucketLoad::cost).max().unwrap();
             let (lo, hi) = (*costs.iter().min().unwrap(), *costs.iter().max().unwrap());
             assert!(hi - lo <= largest_bucket, "{peers} workers: {costs:?}");
-            if peers == 2 {
-                // Candidates of one start split across workers are counted once per worker,
-                // so only the bucket sets are compared, not the costs.
-                assert_eq!(assign(&partial, peers).keys().collect::<Vec<_>>(), owners.keys().collect::<Vec<_>>());
-            }
+            assert_eq!(assign(&first_then_second, peers), owners, "{peers} workers");
+            assert_eq!(assign(&second_then_first, peers), owners, "{peers} workers");
         }
         assert_eq!(assign(&whole, 2), assign(&whole.iter().rev().cloned().collect::<Vec<_>>(), 2));
     }
