@@ -17,7 +17,17 @@ impl Pose2 {
 
     /// Expresses a point given in the map frame in this pose's frame (x forward, y left).
     pub fn to_local(&self, p: Point2) -> Point2 {
-        let (s, c) = self.heading.sin_cos();
+        self.to_local_rotated(self.heading.sin_cos(), p)
+    }
+
+    /// [`Pose2::to_local`] of every point, the heading's sine and cosine taken once.
+    pub fn to_local_all(&self, points: &[Point2]) -> Vec<Point2> {
+        let sin_cos = self.heading.sin_cos();
+        points.iter().map(|p| self.to_local_rotated(sin_cos, *p)).collect()
+    }
+
+    /// [`Pose2::to_local`] given `self.heading.sin_cos()`, for a loop over many points.
+    pub fn to_local_rotated(&self, (s, c): (f64, f64), p: Point2) -> Point2 {
         let (dx, dy) = (p[0] - self.x, p[1] - self.y);
         [c * dx + s * dy, -s * dx + c * dy]
     }

@@ -133,11 +133,12 @@ impl MapVectors {
         let reach = half * std::f64::consts::SQRT_2;
         let envelope = AABB::from_corners([pose.x - reach, pose.y - reach], [pose.x + reach, pose.y + reach]);
         let inside = |p: [f64; 2]| p[0].abs() < half && p[1].abs() < half;
+        let rotation = pose.heading.sin_cos();
         let mut kept: Vec<(f64, i64, usize, LaneVector, bool)> = self
             .tree
             .locate_in_envelope_intersecting(envelope)
             .filter_map(|v| {
-                let (a, b) = (pose.to_local(v.a), pose.to_local(v.b));
+                let (a, b) = (pose.to_local_rotated(rotation, v.a), pose.to_local_rotated(rotation, v.b));
                 (inside(a) && inside(b)).then(|| {
                     (
                         a[0] * a[0] + a[1] * a[1],

@@ -127,7 +127,7 @@ impl<'a> LaneGraph<'a> {
     }
 
     fn local(&self, lane: &LaneRow) -> Vec<Point2> {
-        lane.centerline.iter().map(|p| self.frame.to_local(*p)).collect()
+        self.frame.to_local_all(&lane.centerline)
     }
 
     fn heading_change(&self, from: &LaneRow, to: &LaneRow) -> f64 {
@@ -192,7 +192,13 @@ impl<'a> LaneGraph<'a> {
         for lane in before.iter().chain(chain.iter()) {
             ids.push(lane.lane_id);
             for p in self.local(lane) {
-                if points.last().is_none_or(|q: &Point2| (q[0] - p[0]).hypot(q[1] - p[1]) > 1e-6) {
+                // A point more than 1e-6 away along an axis is more than that away (hypot(x, y)
+                // ≥ max(|x|, |y|)): the hypot decides only the nearly repeated points.
+                let apart = |q: &Point2| {
+                    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+                    dx.abs() > 1e-6 || dy.abs() > 1e-6 || dx.hypot(dy) > 1e-6
+                };
+                if points.last().is_none_or(apart) {
                     points.push(p);
                 }
             }

@@ -63,12 +63,19 @@ fn neighbour_candidates<'a>(
         .lane_vectors
         .iter()
         .zip(&region.lane_vector_lane_ids)
+        // The cheap tests first, the arc tangent last: a conjunction without side effects, so
+        // the same vectors pass in any order. A point whose offset exceeds the radius along one
+        // axis lies beyond it (hypot(x, y) ≥ max(|x|, |y|), rounding included), so most
+        // vectors of a region skip the hypot too.
         .filter(|(v, id)| {
             let mid = [(v[0] + v[2]) / 2.0, (v[1] + v[3]) / 2.0];
-            let heading = (v[3] - v[1]).atan2(v[2] - v[0]);
+            let (dx, dy) = (mid[0] - at.x, mid[1] - at.y);
             !ego_lanes.contains(id)
-                && (mid[0] - at.x).hypot(mid[1] - at.y) < NEIGHBOUR_SEARCH_M
-                && wrap_angle(heading - wanted_heading).abs() < NEIGHBOUR_HEADING_DEG.to_radians()
+                && dx.abs() < NEIGHBOUR_SEARCH_M
+                && dy.abs() < NEIGHBOUR_SEARCH_M
+                && dx.hypot(dy) < NEIGHBOUR_SEARCH_M
+                && wrap_angle((v[3] - v[1]).atan2(v[2] - v[0]) - wanted_heading).abs()
+                    < NEIGHBOUR_HEADING_DEG.to_radians()
         })
         .map(|(_, id)| *id)
         .collect();
@@ -104,9 +111,11 @@ pub(super) fn crossing_lanes(
         .lane_vectors
         .iter()
         .zip(&region.lane_vector_lane_ids)
+        // The arc tangent last (as in `neighbour_candidates`: the same vectors pass).
         .filter(|(v, id)| {
-            let heading = (v[3] - v[1]).atan2(v[2] - v[0]);
-            !ego_path.lanes.contains(id) && v[0].max(v[2]) > 0.0 && wrap_angle(heading - wanted).abs() < 0.9
+            v[0].max(v[2]) > 0.0
+                && !ego_path.lanes.contains(id)
+                && wrap_angle((v[3] - v[1]).atan2(v[2] - v[0]) - wanted).abs() < 0.9
         })
         .map(|(_, id)| *id)
         .collect();
