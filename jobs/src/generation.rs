@@ -24,6 +24,8 @@ use operators::step1::{AgentMeasures, Thresholds, measure, verdict};
 use operators::z::{MapVector, print_lctgen};
 use schemas::{CandidateRow, LaneRow, RegionRow, SceneRow, Step1MeasureRow, Step1VerdictRow};
 
+use crate::fit_cache::{FitCache, FitSource};
+
 /// How a prompt's regions are retrieved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -111,26 +113,46 @@ impl World {
     /// The decoder draws from the attribute mixtures and motion modes fitted on these logs
     /// (logged sizes, uniform draws and no drift only where they are too few to fit).
     pub fn new(regions: Vec<RegionRow>, scenes: &[SceneRow], lanes: Vec<LaneRow>) -> Self {
+        Self::with_fit_cache(regions, scenes, lanes, None).0
+    }
+
+    /// [`World::new`], the decoder's fit read from `cache` where it holds one for these logs
+    /// and kept there where it does not: the same world either way, and where it came from.
+    pub fn with_fit_cache(
+        regions: Vec<RegionRow>,
+        scenes: &[SceneRow],
+        lanes: Vec<LaneRow>,
+        cache: Option<&FitCache>,
+    ) -> (Self, FitSource) {
         let lanes_by_map = schemas::lanes_by_map(lanes);
+        let fit = || match cache.and_then(|cache| cache.load(operators::decode::real_vehicle_sizes(scenes))) {
+            Some(decoder) => (decoder, FitSource::Cache),
+            None => {
+                let decoder = LaneDecoder::fitted_on(scenes, &lanes_by_map);
+                if let Some(cache) = cache {
+                    cache.store(&decoder);
+                }
+                (decoder, FitSource::Fitted)
+            }
+        };
         // The decoder's fit and the regions' affordances share no state: computed side by side
         // (the fit's threads and the regions' work-stealing fill the cores between them).
-        let (decoder, affordances) = rayon::join(
-            || LaneDecoder::fitted_on(scenes, &lanes_by_map),
-            || {
-                regions
-                    .par_iter()
-                    .map(|region| {
-                        let lanes = lanes_by_map.get(&region.map_id).map_or(&[][..], |l| l.as_slice());
-                        let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
-                        region_affordances(&LaneGraph::new(lanes, frame), region)
-                    })
-                    .collect()
-            },
-        );
+        let ((decoder, fit_source), affordances) = rayon::join(fit, || {
+            regions
+                .par_iter()
+                .map(|region| {
+                    let lanes = lanes_by_map.get(&region.map_id).map_or(&[][..], |l| l.as_slice());
+                    let frame = Pose2::new(region.center_x, region.center_y, region.center_heading);
+                    region_affordances(&LaneGraph::new(lanes, frame), region)
+                })
+                .collect()
+        });
         let index_by_map =
             lanes_by_map.iter().map(|(m, l)| (m.clone(), LaneIndex::build(l, is_vehicle_lane))).collect();
         let map_vectors = regions.iter().map(region_map_vector).collect();
-        Self { regions, map_vectors, affordances, lanes_by_map, index_by_map, decoder: Decoder::Lane(decoder) }
+        let world =
+            Self { regions, map_vectors, affordances, lanes_by_map, index_by_map, decoder: Decoder::Lane(decoder) };
+        (world, fit_source)
     }
 
     /// The same world decoding with the generator of `checkpoint` (the fitted lane decoder

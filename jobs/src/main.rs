@@ -6,6 +6,7 @@
 
 mod commands;
 mod cpu;
+mod fit_cache;
 mod generation;
 mod interrupt;
 mod llm;

@@ -6,7 +6,7 @@ mod common;
 use std::path::PathBuf;
 use std::process::Command;
 
-use common::{manifest_run, ok, part_digests, root, small_run, small_spec};
+use common::{current_tables, manifest_run, ok, part_digests, root, run_with_env, small_run, small_spec};
 
 #[test]
 fn one_and_two_workers_write_identical_tables_and_a_rerun_resumes() {
@@ -349,4 +349,44 @@ fn pdm_bench_times_a_runs_candidates_and_the_manifest_gives_step_2_busy_time() {
     assert_eq!(ids.len(), 3, "{printed}");
     assert!(ids.windows(2).all(|w| w[0] <= w[1]), "in id order:\n{printed}");
     assert!(!printed.lines().any(|l| l.starts_with("reg ")), "--run-regular 0 times none:\n{printed}");
+}
+
+/// The decoder's fit is kept between runs on the same logs (`COLLISIONGEN_CACHE`): the first
+/// run fits and keeps it, the next reads it back and writes the same tables byte for byte, as
+/// does a run with the cache off; an entry that is not a decoder's is fitted again and
+/// rewritten.
+#[test]
+fn a_rerun_reads_the_decoder_fit_from_the_cache_and_writes_the_same_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = small_spec(dir.path());
+    let cache = dir.path().join("cache");
+    let cache_text = cache.to_str().unwrap().to_string();
+    let run = |name: &str, cache: &str| {
+        let out = dir.path().join(name);
+        let mut args = vec!["run", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "-w", "2"];
+        args.extend(["--set", "generator.candidates=60", "--set", "prompts.per_set=20"]);
+        args.extend(["--set", "vocabulary.subset=16", "--set", "regular.max_samples=6"]);
+        let output = run_with_env(&args, &[("COLLISIONGEN_CACHE", cache), ("COLLISIONGEN_LOG", "warn")]);
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        let source = manifest_run(&out)["decoder_fit"].as_str().unwrap().to_string();
+        (current_tables(&out), source, String::from_utf8_lossy(&output.stderr).to_string())
+    };
+
+    let (fitted, source, _) = run("fitted", &cache_text);
+    assert_eq!(source, "fitted");
+    let entries: Vec<_> = std::fs::read_dir(cache.join("generator_fit")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(entries.len(), 1, "one entry, no temporary file left: {entries:?}");
+    let (cached, source, _) = run("cached", &cache_text);
+    assert_eq!(source, "cache");
+    assert_eq!(cached, fitted, "a run on the cached fit writes the same tables");
+    let (off, source, _) = run("off", "off");
+    assert_eq!(source, "fitted");
+    assert_eq!(off, fitted);
+
+    std::fs::write(&entries[0], b"not parquet").unwrap();
+    let (refitted, source, stderr) = run("refitted", &cache_text);
+    assert_eq!(source, "fitted");
+    assert!(stderr.contains("fitting again"), "{stderr}");
+    assert_eq!(refitted, fitted);
+    assert_eq!(run("again", &cache_text).1, "cache", "the spoiled entry was rewritten");
 }

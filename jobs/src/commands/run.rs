@@ -28,7 +28,10 @@ use crate::summary::TextTable;
 /// touched that sector.
 /// Re-running a spec into the same output reuses every committed part whose inputs did not
 /// change (an interrupted run resumes; a changed threshold re-scores nothing already scored)
-/// and removes parts the new settings no longer produce.
+/// and removes parts the new settings no longer produce. The decoder's fit on the logs (about
+/// half of preparing the demo) is kept in a cache folder and read back by the next run of the
+/// same binary on the same inputs, with the same results: COLLISIONGEN_CACHE names the folder
+/// (default ~/.cache/collisiongen), COLLISIONGEN_CACHE=off turns it off.
 ///
 /// Examples:
 ///   collisiongen run jobs/specs/demo.toml

@@ -165,6 +165,7 @@ pub fn run(spec: JobSpec, topology: &cluster::Topology) -> Result<Option<RunRepo
                 "workers": topology.workers, "processes": topology.processes,
                 "parts_written": ledger.parts_written, "parts_reused": ledger.parts_reused,
                 "parts_removed": removed, "prepare_s": prepare_s, "dataflow_s": dataflow_s,
+                "decoder_fit": prepared.fit_source,
                 "scenarios_scored": ledger.scored,
                 "scenarios_reused": ledger.reused,
                 "scenarios_carried": ledger.carried,

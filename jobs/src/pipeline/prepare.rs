@@ -18,6 +18,7 @@ use schemas::{DrivableAreaRow, ErrorRow, RegionRow, SceneRow, VocabularyRow};
 use super::keys::{bucket_of, generation_key, score_context};
 use super::regular::regular_samples;
 use super::spec::{InterpreterKind, JobSpec};
+use crate::fit_cache::{FitCache, FitSource};
 use crate::generation::World;
 use crate::provenance::{digest_files, files_under};
 
@@ -55,6 +56,8 @@ pub struct Prepared {
     pub vocabulary_rows: Vec<VocabularyRow>,
     pub vocabulary_id: String,
     pub inputs: Vec<InputDigest>,
+    /// Whether the decoder was fitted here or read from the fit cache ([`crate::fit_cache`]).
+    pub fit_source: FitSource,
     /// Problems found while preparing (regions, interpretation, regular samples).
     pub errors: Vec<ErrorRow>,
     /// Digest of everything the candidate pool depends on: inputs, seed, prompts, generator.
@@ -146,11 +149,19 @@ impl Prepared {
             bail!("{}: no map with a vehicle lane to cut regions from", spec.inputs.data.display());
         }
         stage.done("regions cut");
-        let mut world = World::new(regions, &ingested.scenes, ingested.lanes.clone());
+        let fit_cache = FitCache::for_inputs(&inputs);
+        let (mut world, fit_source) =
+            World::with_fit_cache(regions, &ingested.scenes, ingested.lanes.clone(), fit_cache.as_ref());
         if let Some(checkpoint) = &spec.generator.checkpoint {
             world = world.with_learned_decoder(checkpoint)?;
         }
-        stage.done("decoder fitted, region affordances found");
+        match (fit_source, &fit_cache) {
+            (FitSource::Cache, Some(cache)) => stage.done(&format!(
+                "decoder's fit read from {} (an earlier run's on these logs), region affordances found",
+                cache.path().display()
+            )),
+            _ => stage.done("decoder fitted, region affordances found"),
+        }
         let mut drivable_areas_by_map: BTreeMap<String, Vec<DrivableAreaRow>> = BTreeMap::new();
         for area in &ingested.drivable_areas {
             drivable_areas_by_map.entry(area.map_id.clone()).or_default().push(area.clone());
@@ -249,6 +260,7 @@ impl Prepared {
             vocabulary_rows,
             vocabulary_id,
             inputs,
+            fit_source,
             errors,
             generation_key,
             score_context,

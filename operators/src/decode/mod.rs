@@ -218,6 +218,30 @@ impl LaneDecoder {
         rows.extend(self.motion.iter().flat_map(MotionModes::rows));
         rows
     }
+
+    /// The decoder whose [`LaneDecoder::fit_rows`] are `rows`, drawing sizes from `sizes` (as
+    /// [`LaneDecoder::fitted_on`] takes them from the logs): the inverse of `fit_rows`, value
+    /// for value, so a fit kept as rows (`collisiongen run`'s fit cache) decodes as the fit
+    /// did. `None` where the rows are not a decoder's (an unknown model or dimension, a
+    /// component out of place, a mode of the wrong length).
+    pub fn from_fit_rows(sizes: Vec<(f64, f64)>, rows: &[schemas::GeneratorFitRow]) -> Option<Self> {
+        let mut mixtures = Vec::new();
+        for attribute in crate::fit::ATTRIBUTES {
+            let components: Vec<&schemas::GeneratorFitRow> = rows.iter().filter(|r| r.model == attribute).collect();
+            if !components.is_empty() {
+                mixtures.push(crate::fit::Mixture::from_rows(attribute, &components)?);
+            }
+        }
+        let modes: Vec<&schemas::GeneratorFitRow> = rows.iter().filter(|r| r.model == MotionModes::MODEL).collect();
+        let known = mixtures.iter().map(|m| m.weights.len()).sum::<usize>() + modes.len();
+        if known != rows.len() || (!mixtures.is_empty() && mixtures.len() != crate::fit::ATTRIBUTES.len()) {
+            return None;
+        }
+        let attributes =
+            if mixtures.is_empty() { None } else { Some(attributes::AttributeModel::from_mixtures(&mixtures)?) };
+        let motion = if modes.is_empty() { None } else { Some(MotionModes::from_rows(&modes)?) };
+        Some(Self::with_sizes(sizes).with_attributes(attributes).with_motion_modes(motion))
+    }
 }
 
 /// The sampling stride and seed of the fit a pipeline decoder draws from (`collisiongen fit`'s
@@ -438,5 +462,63 @@ impl LaneDecoder {
         let strike = strike::place(&request, ego, graph, region)
             .map_err(|why| DecodeError::Unrealisable(format!("{} ({}): {why}", manoeuvre.name(), sector.name())))?;
         Ok((strike, sector))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::motion::{KNOTS, LateralResidual, fit_motion_modes};
+
+    /// A decoder fitted on synthetic attribute samples and drift windows.
+    fn fitted() -> LaneDecoder {
+        let samples: Vec<[f64; 5]> = (0..400)
+            .map(|i| {
+                let jitter = ((i * 37) % 100) as f64 / 100.0 - 0.5;
+                let truck = i % 3 == 0;
+                [0.2 * jitter, 0.02 * jitter, if truck { 10.0 } else { 4.5 } + 0.3 * jitter, 2.0, 8.0 + 3.0 * jitter]
+            })
+            .collect();
+        let windows: Vec<LateralResidual> = (0..400)
+            .map(|n| {
+                let end = if n % 4 == 3 { -0.6 } else { 0.4 } + ((n * 37) % 11) as f64 * 0.002;
+                std::array::from_fn(|i| end * (i + 1) as f64 / KNOTS as f64)
+            })
+            .collect();
+        let mixtures = crate::fit::fit_attributes(&samples, 3, 5).unwrap();
+        LaneDecoder::with_sizes(vec![(4.5, 1.9), (10.0, 2.5)])
+            .with_attributes(attributes::AttributeModel::from_mixtures(&mixtures))
+            .with_motion_modes(Some(fit_motion_modes(&windows, 4, 5).unwrap()))
+    }
+
+    /// `from_fit_rows` inverts `fit_rows` value for value (what the fit cache relies on), with
+    /// or without either model, and refuses rows that are not a decoder's.
+    #[test]
+    fn a_decoder_is_its_fit_rows() {
+        let decoder = fitted();
+        assert!(decoder.attributes.is_some() && decoder.motion.is_some());
+        let without_motion = LaneDecoder { motion: None, ..decoder.clone() };
+        let without_either = LaneDecoder { attributes: None, ..without_motion.clone() };
+        for original in [&decoder, &without_motion, &without_either] {
+            let back =
+                LaneDecoder::from_fit_rows(original.sizes.clone(), &original.fit_rows()).expect("a decoder's rows");
+            assert_eq!(back.attributes, original.attributes);
+            assert_eq!(back.motion, original.motion);
+            assert_eq!(back.sizes, original.sizes);
+            assert_eq!(back.fit_rows(), original.fit_rows());
+        }
+
+        let rows = decoder.fit_rows();
+        let spoiled = |spoil: &dyn Fn(&mut Vec<schemas::GeneratorFitRow>)| {
+            let mut rows = rows.clone();
+            spoil(&mut rows);
+            LaneDecoder::from_fit_rows(Vec::new(), &rows).is_none()
+        };
+        assert!(spoiled(&|rows| rows[0].model = "colour".into()), "an unknown model");
+        assert!(spoiled(&|rows| rows[1].component = 7), "a component out of place");
+        assert!(spoiled(&|rows| rows[0].dimensions[0] = "depth_m".into()), "an unknown dimension");
+        assert!(spoiled(&|rows| rows[0].covariance.pop().map(drop).unwrap_or(())), "a short covariance");
+        assert!(spoiled(&|rows| rows.last_mut().unwrap().mean.push(0.0)), "a mode of nine knots");
+        assert!(spoiled(&|rows| rows.retain(|r| r.model != "size")), "two of the three mixtures");
     }
 }

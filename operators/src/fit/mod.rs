@@ -128,13 +128,47 @@ pub fn fit_attributes(samples: &[[f64; 5]], components: usize, seed: u64) -> Res
         pick(&[0, 1]).into_iter().filter(|row| row[0].abs() <= motion::MAX_LANE_DISTANCE_M).collect();
     // Three independent seeded fits, so fitting them on three threads gives the same mixtures.
     let jobs = [
-        ("lane_offset", vec!["lateral_offset_m", "heading_offset_rad"], in_lane),
-        ("size", vec!["length_m", "width_m"], pick(&[2, 3])),
-        ("speed", vec!["speed_mps"], pick(&[4])),
+        (ATTRIBUTES[0], vec![DIMENSIONS[0], DIMENSIONS[1]], in_lane),
+        (ATTRIBUTES[1], vec![DIMENSIONS[2], DIMENSIONS[3]], pick(&[2, 3])),
+        (ATTRIBUTES[2], vec![DIMENSIONS[4]], pick(&[4])),
     ];
     jobs.into_par_iter()
         .map(|(attribute, dimensions, rows)| fit_mixture(attribute, dimensions, &rows, components, seed))
         .collect()
+}
+
+/// The attributes [`fit_attributes`] fits a mixture of, in its order, with their dimensions.
+pub const ATTRIBUTES: [&str; 3] = ["lane_offset", "size", "speed"];
+const DIMENSIONS: [&str; 5] = ["lateral_offset_m", "heading_offset_rad", "length_m", "width_m", "speed_mps"];
+
+impl Mixture {
+    /// The mixture whose [`mixture_rows`] are `components` (every row of one attribute, in
+    /// component order); `None` where they are not one.
+    pub fn from_rows(attribute: &str, components: &[&schemas::GeneratorFitRow]) -> Option<Self> {
+        let attribute = *ATTRIBUTES.iter().find(|a| **a == attribute)?;
+        let first = components.first()?;
+        let dimensions: Vec<&'static str> = first
+            .dimensions
+            .iter()
+            .map(|d| DIMENSIONS.iter().find(|known| *known == d).copied())
+            .collect::<Option<_>>()?;
+        let d = dimensions.len();
+        let consistent = components.iter().enumerate().all(|(c, row)| {
+            row.component as usize == c
+                && row.dimensions == first.dimensions
+                && row.mean.len() == d
+                && row.covariance.len() == d * d
+                && row.samples == first.samples
+        });
+        consistent.then(|| Self {
+            attribute,
+            dimensions,
+            weights: components.iter().map(|r| r.weight).collect(),
+            means: components.iter().map(|r| r.mean.clone()).collect(),
+            covariances: components.iter().map(|r| r.covariance.clone()).collect(),
+            samples: first.samples as usize,
+        })
+    }
 }
 
 /// `generator_fit` rows of mixtures: one per component.

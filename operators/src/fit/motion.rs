@@ -114,7 +114,7 @@ pub fn lateral_residual_windows(
 /// K′ modes of the windows (k-means++, seeded).
 pub fn fit_motion_modes(windows: &[LateralResidual], modes: usize, seed: u64) -> Result<MotionModes, FitError> {
     if modes == 0 || windows.len() < modes * 10 {
-        return Err(FitError::TooFew { attribute: "motion_mode", samples: windows.len(), components: modes });
+        return Err(FitError::TooFew { attribute: MotionModes::MODEL, samples: windows.len(), components: modes });
     }
     let observations =
         Array2::from_shape_vec((windows.len(), KNOTS), windows.iter().flatten().copied().collect()).expect("rows");
@@ -124,7 +124,7 @@ pub fn fit_motion_modes(windows: &[LateralResidual], modes: usize, seed: u64) ->
         .tolerance(1e-6)
         .n_runs(1)
         .fit(&dataset)
-        .map_err(|e| FitError::Em { attribute: "motion_mode", message: e.to_string() })?;
+        .map_err(|e| FitError::Em { attribute: MotionModes::MODEL, message: e.to_string() })?;
     let mut counts = vec![0usize; modes];
     for &c in model.predict(dataset.records()).iter() {
         counts[c] += 1;
@@ -138,16 +138,42 @@ pub fn fit_motion_modes(windows: &[LateralResidual], modes: usize, seed: u64) ->
 }
 
 impl MotionModes {
+    /// The `generator_fit` model name of a mode.
+    pub const MODEL: &str = "motion_mode";
+
+    fn dimensions() -> Vec<String> {
+        (1..=KNOTS).map(|i| format!("lateral_residual_m_at_{:.1}s", i as f64 * KNOT_S)).collect()
+    }
+
+    /// The modes whose [`MotionModes::rows`] are `rows` (in mode order); `None` where they are
+    /// not.
+    pub fn from_rows(rows: &[&schemas::GeneratorFitRow]) -> Option<Self> {
+        let dimensions = Self::dimensions();
+        let first = rows.first()?;
+        let consistent = rows.iter().enumerate().all(|(c, row)| {
+            row.model == Self::MODEL
+                && row.component as usize == c
+                && row.dimensions == dimensions
+                && row.covariance.is_empty()
+                && row.samples == first.samples
+        });
+        let residuals = rows.iter().map(|r| r.mean.as_slice().try_into().ok()).collect::<Option<Vec<_>>>()?;
+        consistent.then(|| Self {
+            residuals,
+            weights: rows.iter().map(|r| r.weight).collect(),
+            samples: first.samples as usize,
+        })
+    }
+
     /// `generator_fit` rows: one per mode, its knots as the mean.
     pub fn rows(&self) -> Vec<schemas::GeneratorFitRow> {
-        let dimensions: Vec<String> =
-            (1..=KNOTS).map(|i| format!("lateral_residual_m_at_{:.1}s", i as f64 * KNOT_S)).collect();
+        let dimensions = Self::dimensions();
         self.residuals
             .iter()
             .zip(&self.weights)
             .enumerate()
             .map(|(c, (residual, &weight))| schemas::GeneratorFitRow {
-                model: "motion_mode".into(),
+                model: Self::MODEL.into(),
                 component: c as u32,
                 weight,
                 dimensions: dimensions.clone(),

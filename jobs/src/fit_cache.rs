@@ -1,0 +1,138 @@
+//! The decoder's fit, kept between runs on the same logs.
+//!
+//! Preparing a run fits the lane decoder's attribute mixtures and motion modes on the logs
+//! (linfa's EM and k-means, seeded): on `data/` that is most of the preparation, about 5 s of
+//! the demo's 10 s, and it gives the same mixtures every time the same logs are fitted by the
+//! same binary. So a run keeps what it fitted as `generator_fit` rows (the table every output
+//! holds, one Parquet file) under a key of both, and a later run of the same binary on the same
+//! logs reads them back instead of fitting again: the same values bit for bit
+//! ([`LaneDecoder::from_fit_rows`] inverts [`LaneDecoder::fit_rows`]), so every candidate is
+//! the same.
+//!
+//! The key is BLAKE3 over the digest of every input file and the binary's identity: its path,
+//! size and modification time, as ccache's default `compiler_check = mtime` identifies a
+//! compiler. A rebuilt binary, whose fitting code may have changed, therefore never reads an
+//! older binary's fit. Hashing the binary itself (about 400 MB with its line tables) would
+//! cost more than a small run's whole preparation.
+//!
+//! `COLLISIONGEN_CACHE` names the folder (default `$XDG_CACHE_HOME/collisiongen`, else
+//! `~/.cache/collisiongen`); `COLLISIONGEN_CACHE=off` turns the cache off. An entry that
+//! cannot be read is fitted again and rewritten; one that cannot be written is only a warning.
+//! The folder can be deleted at any time.
+
+use std::path::{Path, PathBuf};
+
+use operators::decode::LaneDecoder;
+use schemas::manifest::InputDigest;
+
+/// The environment variable that names the cache folder, or turns the cache `off`.
+pub const CACHE_ENV: &str = "COLLISIONGEN_CACHE";
+
+/// One fit's place in the cache.
+pub struct FitCache {
+    path: PathBuf,
+}
+
+/// Where a run's decoder came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FitSource {
+    /// Fitted on the logs by this run (no cache, or nothing in it for these logs).
+    Fitted,
+    /// Read from the cache: fitted by an earlier run of this binary on the same logs.
+    Cache,
+}
+
+impl FitCache {
+    /// The entry for a fit on `inputs` by this binary, or `None` where the cache is off or
+    /// there is no folder to keep it in.
+    pub fn for_inputs(inputs: &[InputDigest]) -> Option<Self> {
+        let dir = cache_dir()?;
+        let binary = binary_identity()?;
+        let mut hasher = blake3::Hasher::new();
+        hasher.update(b"collisiongen generator_fit cache 1\0");
+        hasher.update(binary.as_bytes());
+        for input in inputs {
+            for part in [input.path.as_bytes(), &input.bytes.to_le_bytes(), input.blake3.as_bytes()] {
+                hasher.update(&(part.len() as u64).to_le_bytes());
+                hasher.update(part);
+            }
+        }
+        let key = hasher.finalize().to_hex();
+        Some(Self { path: dir.join("generator_fit").join(format!("{}.parquet", &key[..32])) })
+    }
+
+    /// The decoder fitted on these logs before, drawing sizes from `sizes`; `None` where the
+    /// entry is missing or not a decoder's rows.
+    pub fn load(&self, sizes: Vec<(f64, f64)>) -> Option<LaneDecoder> {
+        let bytes = match std::fs::read(&self.path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+            Err(e) => {
+                tracing::warn!("fit cache {}: {e}; fitting again", self.path.display());
+                return None;
+            }
+        };
+        let decoder = schemas::rows_from_parquet::<schemas::GeneratorFitRow>(bytes.into())
+            .ok()
+            .and_then(|rows| LaneDecoder::from_fit_rows(sizes, &rows));
+        if decoder.is_none() {
+            tracing::warn!("fit cache {}: not a decoder's generator_fit rows; fitting again", self.path.display());
+        }
+        decoder
+    }
+
+    /// Keeps `decoder`'s fit for the next run (written whole, then renamed into place, so a
+    /// run beside this one reads either nothing or all of it).
+    pub fn store(&self, decoder: &LaneDecoder) {
+        if let Err(e) = self.try_store(decoder) {
+            tracing::warn!("fit cache {}: {e:#}; the next run fits again", self.path.display());
+        }
+    }
+
+    fn try_store(&self, decoder: &LaneDecoder) -> anyhow::Result<()> {
+        let bytes = schemas::rows_to_parquet(&decoder.fit_rows())?;
+        let dir = self.path.parent().expect("an entry lies in a folder");
+        std::fs::create_dir_all(dir)?;
+        let temporary = dir.join(format!(".{}.{}", std::process::id(), unique_suffix()));
+        std::fs::write(&temporary, &bytes)?;
+        std::fs::rename(&temporary, &self.path).inspect_err(|_| {
+            let _ = std::fs::remove_file(&temporary);
+        })?;
+        Ok(())
+    }
+
+    /// The entry's file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// The cache folder `COLLISIONGEN_CACHE` names, or the user's cache folder; `None` when off.
+fn cache_dir() -> Option<PathBuf> {
+    match std::env::var_os(CACHE_ENV) {
+        Some(value) if value == "off" => None,
+        Some(value) if !value.is_empty() => Some(PathBuf::from(value)),
+        _ => std::env::var_os("XDG_CACHE_HOME")
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+            .or_else(|| {
+                std::env::var_os("HOME").filter(|v| !v.is_empty()).map(|home| PathBuf::from(home).join(".cache"))
+            })
+            .map(|dir| dir.join("collisiongen")),
+    }
+}
+
+/// This binary's path, size and modification time (ns since the epoch).
+fn binary_identity() -> Option<String> {
+    let exe = std::env::current_exe().ok()?.canonicalize().ok()?;
+    let metadata = std::fs::metadata(&exe).ok()?;
+    let modified = metadata.modified().ok()?.duration_since(std::time::UNIX_EPOCH).ok()?.as_nanos();
+    Some(format!("{}\0{}\0{modified}", exe.display(), metadata.len()))
+}
+
+/// A suffix no other writer in this process uses at the same time.
+fn unique_suffix() -> u64 {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
