@@ -1,8 +1,8 @@
 //! The decoder's fit, kept between runs on the same logs.
 //!
 //! Preparing a run fits the lane decoder's attribute mixtures and motion modes on the logs
-//! (linfa's EM and k-means, seeded): on `data/` that is most of the preparation, about 5 s of
-//! the demo's 10 s, and it gives the same mixtures every time the same logs are fitted by the
+//! (linfa's EM and k-means, seeded): on `data/` that is about 6 s of the demo's
+//! 11 s of preparation, and it gives the same mixtures every time the same logs are fitted by the
 //! same binary. So a run keeps what it fitted as `generator_fit` rows (the table every output
 //! holds, one Parquet file) under a key of both, and a later run of the same binary on the same
 //! logs reads them back instead of fitting again: the same values bit for bit
@@ -12,7 +12,7 @@
 //! The key is BLAKE3 over the digest of every input file and the binary's identity: its path,
 //! size and modification time, as ccache's default `compiler_check = mtime` identifies a
 //! compiler. A rebuilt binary, whose fitting code may have changed, therefore never reads an
-//! older binary's fit. Hashing the binary itself (about 400 MB with its line tables) would
+//! older binary's fit. Hashing the binary itself (140 MB) would
 //! cost more than a small run's whole preparation.
 //!
 //! `COLLISIONGEN_CACHE` names the folder (default `$XDG_CACHE_HOME/collisiongen`, else
@@ -20,17 +20,21 @@
 //! cannot be read is fitted again and rewritten; one that cannot be written is only a warning.
 //! The folder can be deleted at any time.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use operators::decode::LaneDecoder;
 use schemas::manifest::InputDigest;
+use schemas::store::{IfPresent, PartState, part_path};
+use schemas::{GeneratorFitRow, Output, Table};
 
 /// The environment variable that names the cache folder, or turns the cache `off`.
 pub const CACHE_ENV: &str = "COLLISIONGEN_CACHE";
 
-/// One fit's place in the cache.
+/// One fit's place in the cache: a `generator_fit` part of the cache folder, opened as an
+/// output ([`Output::commit_part`] names its path and writes it atomically).
 pub struct FitCache {
-    path: PathBuf,
+    output: Output,
+    key: String,
 }
 
 /// Where a run's decoder came from.
@@ -58,53 +62,53 @@ impl FitCache {
                 hasher.update(part);
             }
         }
-        let key = hasher.finalize().to_hex();
-        Some(Self { path: dir.join("generator_fit").join(format!("{}.parquet", &key[..32])) })
+        let key = hasher.finalize().to_hex()[..32].to_string();
+        match Output::open(&schemas::Location::Local(dir.clone())) {
+            Ok(output) => Some(Self { output, key }),
+            Err(e) => {
+                tracing::warn!("fit cache {}: {e}; fitting without it", dir.display());
+                None
+            }
+        }
     }
 
     /// The decoder fitted on these logs before, drawing sizes from `sizes`; `None` where the
     /// entry is missing or not a decoder's rows.
     pub fn load(&self, sizes: Vec<(f64, f64)>) -> Option<LaneDecoder> {
-        let bytes = match std::fs::read(&self.path) {
-            Ok(bytes) => bytes,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return None,
+        let path = self.part();
+        match self.output.part_state(&path) {
+            Ok(PartState::Missing) => return None,
+            Ok(_) => {}
             Err(e) => {
-                tracing::warn!("fit cache {}: {e}; fitting again", self.path.display());
+                tracing::warn!("fit cache {}: {e}; fitting again", self.describe());
                 return None;
             }
+        }
+        let decoder = match self.output.read_part::<GeneratorFitRow>(&path) {
+            Ok(rows) => LaneDecoder::from_fit_rows(sizes, &rows),
+            Err(_) => None,
         };
-        let decoder = schemas::rows_from_parquet::<schemas::GeneratorFitRow>(bytes.into())
-            .ok()
-            .and_then(|rows| LaneDecoder::from_fit_rows(sizes, &rows));
         if decoder.is_none() {
-            tracing::warn!("fit cache {}: not a decoder's generator_fit rows; fitting again", self.path.display());
+            tracing::warn!("fit cache {}: not a decoder's generator_fit rows; fitting again", self.describe());
         }
         decoder
     }
 
-    /// Keeps `decoder`'s fit for the next run (written whole, then renamed into place, so a
-    /// run beside this one reads either nothing or all of it).
+    /// Keeps `decoder`'s fit for the next run, in place of whatever the entry held (a run
+    /// beside this one reads either the old part or the new one, never half of one).
     pub fn store(&self, decoder: &LaneDecoder) {
-        if let Err(e) = self.try_store(decoder) {
-            tracing::warn!("fit cache {}: {e:#}; the next run fits again", self.path.display());
+        if let Err(e) = self.output.commit_part(None, &self.key, &decoder.fit_rows(), IfPresent::Replace) {
+            tracing::warn!("fit cache {}: {e}; the next run fits again", self.describe());
         }
     }
 
-    fn try_store(&self, decoder: &LaneDecoder) -> anyhow::Result<()> {
-        let bytes = schemas::rows_to_parquet(&decoder.fit_rows())?;
-        let dir = self.path.parent().expect("an entry lies in a folder");
-        std::fs::create_dir_all(dir)?;
-        let temporary = dir.join(format!(".{}.{}", std::process::id(), unique_suffix()));
-        std::fs::write(&temporary, &bytes)?;
-        std::fs::rename(&temporary, &self.path).inspect_err(|_| {
-            let _ = std::fs::remove_file(&temporary);
-        })?;
-        Ok(())
+    /// The entry's place, for messages.
+    pub fn describe(&self) -> String {
+        format!("{}/{}", self.output.location(), self.part())
     }
 
-    /// The entry's file.
-    pub fn path(&self) -> &Path {
-        &self.path
+    fn part(&self) -> String {
+        part_path(GeneratorFitRow::NAME, None, &self.key)
     }
 }
 
@@ -129,10 +133,4 @@ fn binary_identity() -> Option<String> {
     let metadata = std::fs::metadata(&exe).ok()?;
     let modified = metadata.modified().ok()?.duration_since(std::time::UNIX_EPOCH).ok()?.as_nanos();
     Some(format!("{}\0{}\0{modified}", exe.display(), metadata.len()))
-}
-
-/// A suffix no other writer in this process uses at the same time.
-fn unique_suffix() -> u64 {
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
 }

@@ -158,7 +158,7 @@ impl Prepared {
         match (fit_source, &fit_cache) {
             (FitSource::Cache, Some(cache)) => stage.done(&format!(
                 "decoder's fit read from {} (an earlier run's on these logs), region affordances found",
-                cache.path().display()
+                cache.describe()
             )),
             _ => stage.done("decoder fitted, region affordances found"),
         }

@@ -234,9 +234,10 @@ impl LaneDecoder {
         }
         let modes: Vec<&schemas::GeneratorFitRow> = rows.iter().filter(|r| r.model == MotionModes::MODEL).collect();
         let known = mixtures.iter().map(|m| m.weights.len()).sum::<usize>() + modes.len();
-        if known != rows.len() || (!mixtures.is_empty() && mixtures.len() != crate::fit::ATTRIBUTES.len()) {
+        if known != rows.len() {
             return None;
         }
+        // `from_mixtures` needs all three: `fit_rows` writes all or none.
         let attributes =
             if mixtures.is_empty() { None } else { Some(attributes::AttributeModel::from_mixtures(&mixtures)?) };
         let motion = if modes.is_empty() { None } else { Some(MotionModes::from_rows(&modes)?) };
@@ -517,7 +518,12 @@ mod tests {
         assert!(spoiled(&|rows| rows[0].model = "colour".into()), "an unknown model");
         assert!(spoiled(&|rows| rows[1].component = 7), "a component out of place");
         assert!(spoiled(&|rows| rows[0].dimensions[0] = "depth_m".into()), "an unknown dimension");
-        assert!(spoiled(&|rows| rows[0].covariance.pop().map(drop).unwrap_or(())), "a short covariance");
+        assert!(
+            spoiled(&|rows| {
+                rows[0].covariance.pop();
+            }),
+            "a short covariance"
+        );
         assert!(spoiled(&|rows| rows.last_mut().unwrap().mean.push(0.0)), "a mode of nine knots");
         assert!(spoiled(&|rows| rows.retain(|r| r.model != "size")), "two of the three mixtures");
     }
