@@ -153,14 +153,24 @@ struct S3Server {
 
 impl S3Server {
     fn start() -> Self {
+        Self::spawn(&[], "http")
+    }
+
+    /// The server speaking HTTPS with `certificate` (whose key is `key`).
+    fn start_tls(certificate: &Path, key: &Path) -> Self {
+        Self::spawn(&["-c", certificate.to_str().unwrap(), "-k", key.to_str().unwrap()], "https")
+    }
+
+    fn spawn(tls_args: &[&str], scheme: &str) -> Self {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let child = Command::new("python3")
             .args(["-m", "moto.server", "-H", "127.0.0.1", "-p", &port.to_string()])
+            .args(tls_args)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .expect("moto is installed (tests/requirements.txt)");
-        let endpoint = format!("http://127.0.0.1:{port}");
+        let endpoint = format!("{scheme}://127.0.0.1:{port}");
         let started = Instant::now();
         while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
             assert!(started.elapsed() < Duration::from_secs(30), "moto did not start");
@@ -197,6 +207,54 @@ impl Drop for S3Server {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// A self-signed certificate for 127.0.0.1 and its key, written into `dir` by openssl.
+fn loopback_certificate(dir: &Path) -> (PathBuf, PathBuf) {
+    let (certificate, key) = (dir.join("cert.pem"), dir.join("key.pem"));
+    let made = Command::new("openssl")
+        .args(["req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj", "/CN=127.0.0.1"])
+        .args(["-addext", "subjectAltName=IP:127.0.0.1", "-addext", "basicConstraints=critical,CA:FALSE"])
+        .args(["-addext", "extendedKeyUsage=serverAuth", "-keyout", key.to_str().unwrap()])
+        .args(["-out", certificate.to_str().unwrap()])
+        .output()
+        .expect("openssl is installed");
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    (certificate, key)
+}
+
+/// A run over HTTPS writes its tables where the server's certificate is trusted (`SSL_CERT_FILE`,
+/// which the platform's verifier reads), and a server it cannot verify is refused: the S3 client
+/// checks the certificate and does not fall back to plain HTTP.
+#[test]
+fn runs_write_to_s3_over_https_and_an_unknown_certificate_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (certificate, key) = loopback_certificate(dir.path());
+    let server = S3Server::start_tls(&certificate, &key);
+    let made_bucket = Command::new("python3")
+        .args([
+            "-c",
+            "import ssl, sys, urllib.request\nurllib.request.urlopen(urllib.request.Request(sys.argv[1] + '/runs', \
+                method='PUT'), context=ssl.create_default_context(cafile=sys.argv[2]))",
+        ])
+        .args([&server.endpoint, certificate.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(made_bucket.status.success(), "{}", String::from_utf8_lossy(&made_bucket.stderr));
+    let spec = small_spec_file(dir.path());
+    let mut env = server.env();
+    env.push(("SSL_CERT_FILE", certificate.to_str().unwrap().to_string()));
+    let env: Vec<(&str, &str)> = env.iter().map(|(k, v)| (*k, v.as_str())).collect();
+    let wrote = run_with_env(&["run", spec.to_str().unwrap(), "--out", "s3://runs/tls", "-w", "2"], &env);
+    assert!(wrote.status.success(), "{}", String::from_utf8_lossy(&wrote.stderr));
+    let inspected = run_with_env(&["inspect", "s3://runs/tls"], &env);
+    assert!(inspected.status.success(), "{}", String::from_utf8_lossy(&inspected.stderr));
+    assert!(String::from_utf8_lossy(&inspected.stdout).contains("pdm_scores"));
+
+    let untrusted: Vec<(&str, &str)> = env.iter().copied().filter(|(k, _)| *k != "SSL_CERT_FILE").collect();
+    let refused = run_with_env(&["inspect", "s3://runs/tls"], &untrusted);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("certificate"), "{stderr}");
 }
 
 #[test]
