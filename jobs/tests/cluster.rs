@@ -224,8 +224,8 @@ fn loopback_certificate(dir: &Path) -> (PathBuf, PathBuf) {
 }
 
 /// A run over HTTPS writes its tables where the server's certificate is trusted (`SSL_CERT_FILE`,
-/// which the platform's verifier reads), and a server it cannot verify is refused: the S3 client
-/// checks the certificate and does not fall back to plain HTTP.
+/// which the platform's verifier reads), and a server it cannot verify is refused with an error
+/// that says why and what to do.
 #[test]
 fn runs_write_to_s3_over_https_and_an_unknown_certificate_is_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -254,7 +254,11 @@ fn runs_write_to_s3_over_https_and_an_unknown_certificate_is_refused() {
     let untrusted: Vec<(&str, &str)> = env.iter().copied().filter(|(k, _)| *k != "SSL_CERT_FILE").collect();
     let refused = run_with_env(&["inspect", "s3://runs/tls"], &untrusted);
     let stderr = String::from_utf8_lossy(&refused.stderr);
-    assert!(!refused.status.success() && stderr.contains("certificate"), "{stderr}");
+    // The error names the cause object_store's message leaves out, and what to do.
+    assert!(!refused.status.success(), "{stderr}");
+    let error =
+        stderr.lines().find(|line| line.starts_with("error: s3://runs/tls")).unwrap_or_else(|| panic!("{stderr}"));
+    assert!(error.contains("UnknownIssuer") && error.contains("SSL_CERT_FILE"), "{error}");
 }
 
 #[test]

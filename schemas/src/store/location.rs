@@ -16,7 +16,7 @@ pub enum LocationError {
     // and a `source` would print twice in an error chain.
     #[error("output location `{location}`: cannot create the folder: {error}")]
     CreateDir { location: String, error: std::io::Error },
-    #[error("output location `{location}`: {error}")]
+    #[error("output location `{location}`: {}", super::causes::with_causes(.error))]
     Store { location: String, error: object_store::Error },
     #[error("output location `{0}`: unsupported scheme; use a path, file:///path or s3://bucket/prefix")]
     Scheme(String),

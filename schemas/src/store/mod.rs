@@ -11,6 +11,7 @@
 //!
 //! Every crate that reads outputs (the jobs, `train/`) goes through here.
 
+mod causes;
 mod location;
 mod output;
 mod part;

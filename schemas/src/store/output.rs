@@ -18,7 +18,7 @@ pub enum OutputError {
     Location(#[from] LocationError),
     // Underlying errors are fields named `error`, not `source`: the message says them, and a
     // `source` would print twice in an error chain.
-    #[error("{location}: {error}")]
+    #[error("{location}: {}", super::causes::with_causes(.error))]
     Store { location: String, error: object_store::Error },
     #[error("{key}: {error}")]
     Table { key: String, error: SchemaError },
