@@ -76,22 +76,22 @@ impl FitCache {
     /// entry is missing or not a decoder's rows.
     pub fn load(&self, sizes: Vec<(f64, f64)>) -> Option<LaneDecoder> {
         let path = self.part();
-        match self.output.part_state(&path) {
-            Ok(PartState::Missing) => return None,
-            Ok(_) => {}
-            Err(e) => {
-                tracing::warn!("fit cache {}: {e}; fitting again", self.describe());
-                return None;
-            }
-        }
-        let decoder = match self.output.read_part::<GeneratorFitRow>(&path) {
-            Ok(rows) => LaneDecoder::from_fit_rows(sizes, &rows),
-            Err(_) => None,
+        let refit = |why: &dyn std::fmt::Display| {
+            tracing::warn!("fit cache {}: {why}; fitting again", self.describe());
+            None
         };
-        if decoder.is_none() {
-            tracing::warn!("fit cache {}: not a decoder's generator_fit rows; fitting again", self.describe());
+        match self.output.part_state(&path) {
+            Ok(PartState::Whole) => {}
+            Ok(PartState::Missing) => return None,
+            Ok(PartState::Damaged(why)) => return refit(&why),
+            Err(e) => return refit(&e),
         }
-        decoder
+        match self.output.read_part::<GeneratorFitRow>(&path) {
+            Ok(rows) => {
+                LaneDecoder::from_fit_rows(sizes, &rows).or_else(|| refit(&"not a decoder's generator_fit rows"))
+            }
+            Err(e) => refit(&e),
+        }
     }
 
     /// Keeps `decoder`'s fit for the next run, in place of whatever the entry held (a run

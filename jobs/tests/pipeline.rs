@@ -386,7 +386,7 @@ fn a_rerun_reads_the_decoder_fit_from_the_cache_and_writes_the_same_tables() {
     std::fs::write(&entries[0], b"not parquet").unwrap();
     let (refitted, source, stderr) = run("refitted", &cache_text);
     assert_eq!(source, "fitted");
-    assert!(stderr.contains("fitting again"), "{stderr}");
+    assert!(stderr.contains("too short for a Parquet file; fitting again"), "the warning says why: {stderr}");
     assert_eq!(refitted, fitted);
     assert_eq!(run("again", &cache_text).1, "cache", "the spoiled entry was rewritten");
 }
