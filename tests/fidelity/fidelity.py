@@ -1,6 +1,6 @@
 # The independent D_C check the maintainers measure runs with, copied from their shared tools
 # unchanged below this header: it reads only a run's Parquet tables, none of this repository's code.
-# Needs duckdb and numpy: `pip install duckdb numpy`. Usage: python3 tools/fidelity.py OUT
+# Needs duckdb and numpy: `pip install duckdb numpy`. Usage: python3 tests/fidelity/fidelity.py OUT
 """Independent checks of a collisiongen run's collision dataset (D_C), computed from its Parquet
 tables with our own geometry: where the striker really touches the ego, whether that is the side
 the prompt asked for, how often background agents overlap each other, and how often PDM-Closed is
