@@ -8,10 +8,10 @@ use schemas::{DatasetRow, ErrorRow, Step1VerdictRow, Step2VerdictRow};
 
 use crate::summary::TextTable;
 
-/// Print what an output holds: the command that wrote it, every table's rows, parts and bytes,
-/// the pass counts of step 1 and step 2, the dataset splits, the sectors of the ego the kept
-/// collision scenarios' strikers touch, the slots no region could realise (per prompt set,
-/// with their most common reasons) and the errors by stage.
+/// Print what an output holds: the command that wrote it, every table's rows, parts and
+/// bytes, the pass counts of step 1 and step 2, the dataset splits, the sectors of the ego
+/// the kept collision scenarios' strikers touch, the slots no region could realise (per
+/// prompt set, with their most common reasons) and the errors by stage.
 ///
 /// Reads manifest.json and the small tables (verdicts, datasets, errors); never the score
 /// tensors, so it answers at once on a paper-scale run.

@@ -19,8 +19,8 @@ use crate::summary::TextTable;
 use operators::scr::{AgentBoxes, scenario_collision_rate};
 use schemas::lanes_by_map;
 
-/// Measure how real decoded scenes look: encode real log windows into z, decode them again on
-/// the region around the real ego, and compare with the real agents.
+/// Measure how real decoded scenes look: encode real log windows into z, decode them again
+/// on the region around the real ego, and compare with the real agents.
 ///
 /// Reads `scenes` and `lanes` of OUT. Cuts every 10 Hz scene into 5 s windows, each seen from
 /// up to --viewpoints vehicles observed throughout it (the scene's ego first; most logs here
