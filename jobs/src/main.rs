@@ -25,7 +25,7 @@ use clap::{Parser, Subcommand};
 ///   collisiongen data data                       what the data folder holds
 ///   collisiongen run jobs/specs/demo.toml        the whole job: D_C and D_R in out/demo-run
 ///   collisiongen inspect out/demo-run            what the run wrote
-///   collisiongen render out/demo-run --scenario ID --to out/pictures
+///   collisiongen render out/demo-run --scenario ID --to out/pictures/
 ///   collisiongen review out/demo-run             accept / reject the kept scenarios in a browser
 ///
 /// Output locations may be a folder, file:///abs/path or s3://bucket/prefix (S3 credentials and

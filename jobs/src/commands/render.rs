@@ -56,8 +56,9 @@ pub struct RenderArgs {
     /// Draw every scene and, per map, its first intersection and open-road region.
     #[arg(long)]
     pub all: bool,
-    /// Where to write: a file path without extension (default: render/<name> in the current
-    /// folder), or a folder with --all.
+    /// Where to write: a file path without extension, or a folder (one that exists, or a path
+    /// ending in /) to write <name>.png and .svg in; with --all always a folder. Default:
+    /// render/<name> in the current folder.
     #[arg(long)]
     pub to: Option<PathBuf>,
     /// Picture width and height, pixels.
@@ -107,6 +108,19 @@ impl Tables {
 
 fn file_name(id: &str) -> String {
     id.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect()
+}
+
+/// The path (without extension) a picture named `name` is written to under `--to`: `to` itself,
+/// or `to/<name>` where `to` is a folder (it exists as one, or is written with a trailing
+/// separator: `--to out/pictures/` is a folder still to be made), `render/<name>` without it.
+fn picture_path(to: Option<&Path>, name: &str) -> PathBuf {
+    match to {
+        None => PathBuf::from("render").join(file_name(name)),
+        Some(to) if to.is_dir() || to.as_os_str().to_string_lossy().ends_with(std::path::MAIN_SEPARATOR) => {
+            to.join(file_name(name))
+        }
+        Some(to) => to.to_path_buf(),
+    }
 }
 
 /// Plans from `step` of a scene and returns the trajectories to draw, each labelled with its
@@ -311,7 +325,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             &[],
         )
     };
-    let default_path = |name: &str| args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(name)));
+    let default_path = |name: &str| picture_path(args.to.as_deref(), name);
 
     if let (Some(id), true) = (&args.scenario, args.animate) {
         return save_animation(&output, id, args.size, &default_path(id));
@@ -320,7 +334,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         let (scene, step, overlays) = scenario_overlays(&output, id)?;
         let (lanes, areas, crosswalks) = tables.layers(&scene.map_id);
         let layers = MapLayers { lanes: &lanes, drivable_areas: &areas, crosswalks: &crosswalks };
-        let path = args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(id)));
+        let path = default_path(id);
         let candidate = output.read_table::<schemas::CandidateRow>()?.into_iter().find(|c| &c.scenario_id == id);
         if let Some(candidate) = candidate {
             let mut contacts = vec![(None, None); candidate.tracks.len()];
@@ -342,7 +356,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             frame,
             &overlays,
         );
-        return save(&picture, &args.to.clone().unwrap_or_else(|| PathBuf::from("render").join(file_name(id))));
+        return save(&picture, &path);
     }
     if let Some(id) = &args.scene {
         let scenes = output.read_table::<SceneRow>()?;
@@ -406,4 +420,22 @@ pub fn run(args: RenderArgs) -> Result<()> {
         return Ok(());
     }
     bail!("say what to draw: --scene ID, --region ID, --map ID or --all (see --help)")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn to_names_a_file_or_a_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        let folder = dir.path().join("pictures");
+        std::fs::create_dir(&folder).unwrap();
+        assert_eq!(picture_path(None, "av2:scene 1"), Path::new("render/av2_scene_1"));
+        assert_eq!(picture_path(Some(&folder), "0123abcd"), folder.join("0123abcd"));
+        let to_make = format!("{}/", dir.path().join("new").display());
+        assert_eq!(picture_path(Some(Path::new(&to_make)), "0123abcd"), dir.path().join("new").join("0123abcd"));
+        let file = dir.path().join("crash");
+        assert_eq!(picture_path(Some(&file), "0123abcd"), file);
+    }
 }
