@@ -10,8 +10,10 @@
 //!
 //! As in LCTGen, z describes the first frame, seconds before the impact: a striker "coming from
 //! the right" starts front-right, heading to the ego's left; unless the text gives a distance,
-//! it is where its speed puts it at the impact time. Phrases it cannot use are reported; it
-//! never invents an agent.
+//! it is where its speed puts it at the impact time. On a road the text says is open, no road
+//! crosses: a vehicle "from the left" comes over from the lane on that side (a cut-in), unless
+//! the text says it crosses or T-bones. Phrases it cannot use are reported; it never invents an
+//! agent.
 
 use super::{ImpactSide, InterpretError, Interpretation, Interpreter};
 use crate::z::{Bins, Z};
@@ -139,6 +141,48 @@ mod tests {
         assert!(i.z.map.has_intersection());
         // 3 s at 10 m/s each: √(30² + 30²) ≈ 42 m → bin 8.
         assert_eq!(v2.distance_bin, 8);
+    }
+
+    #[test]
+    fn from_the_left_on_the_open_road_comes_over_from_the_lane_on_that_side() {
+        for (prompt, quadrant, change, side) in [
+            (
+                "A sedan from the left hits the ego's left front on the open road.",
+                Quadrant::FrontLeft,
+                Action::RightLaneChange,
+                ImpactSide::FrontLeft,
+            ),
+            (
+                "A van from the right hits the ego's right front on the open road.",
+                Quadrant::FrontRight,
+                Action::LeftLaneChange,
+                ImpactSide::FrontRight,
+            ),
+        ] {
+            let i = z(prompt);
+            let v2 = i.z.agents[1];
+            assert_eq!(
+                (v2.quadrant, v2.direction, v2.actions[0]),
+                (Some(quadrant), Direction::Same, Some(change)),
+                "{prompt}"
+            );
+            assert_eq!(i.impact_side, Some(side), "{prompt}");
+            assert!(!i.z.map.has_intersection(), "{prompt}");
+        }
+        // At a junction, or where the text says it crosses, it still crosses.
+        for prompt in [
+            "A sedan from the left hits the ego's left front at an intersection.",
+            "A truck crossing from the left hits the ego's left side on the open road.",
+            "A car from the left T-bones the ego on the open road.",
+        ] {
+            assert_eq!(z(prompt).z.agents[1].direction, Direction::PerpendicularDown, "{prompt}");
+        }
+    }
+
+    #[test]
+    fn descriptions_need_not_be_ascii() {
+        let i = z("A car ééééééééé from the left hits the ego's left front.");
+        assert_eq!(i.impact_side, Some(ImpactSide::FrontLeft));
     }
 
     #[test]

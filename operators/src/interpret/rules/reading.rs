@@ -48,6 +48,19 @@ pub(super) struct Actor {
     pub(super) lane: Option<&'static str>,
     /// The text implies it without naming it ("rear-ended.").
     pub(super) implied: bool,
+    /// A bare "from the left / right" made it a crossing vehicle: what that phrase set, so that
+    /// [`Reading::finish`] can read it as coming from the lane on that side where the road is
+    /// said to be open.
+    pub(super) crossing_phrase: Option<CrossingPhrase>,
+}
+
+/// What a bare "from the left / right" set of a vehicle (each only where the text had not).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct CrossingPhrase {
+    /// Its heading, perpendicular to the ego's.
+    pub(super) heading: bool,
+    /// Its place, ahead of the ego.
+    pub(super) ahead: bool,
 }
 
 /// What the text says of the road.
@@ -342,10 +355,12 @@ impl Reading {
             let side = if &c[1] == "left" { Side::Left } else { Side::Right };
             let Some(who) = Self::owner(mentions, m.start(), subject, true) else { continue };
             // "merges from the right", "cut-in from the left lane": a lane, not a crossing.
-            let lane = c.get(2).is_some() || {
-                let window = &text[m.start().saturating_sub(16)..m.start()];
-                ["merg", "cut", "pass", "swerv", "lane"].iter().any(|v| window.contains(v))
-            };
+            let window = before(&text, m.start(), 16);
+            let lane =
+                c.get(2).is_some() || ["merg", "cut", "pass", "swerv", "lane"].iter().any(|v| window.contains(v));
+            // "Crossing from the left" says so whatever the road; a bare "from the left" is
+            // read again once the whole text has said what road it is.
+            let says_crossing = window.contains("cross");
             let actor = self.actor(who);
             actor.side.get_or_insert(side);
             if lane {
@@ -353,6 +368,12 @@ impl Reading {
             } else {
                 self.crossing_phrase = true;
                 let actor = self.actor(who);
+                if !says_crossing {
+                    actor.crossing_phrase = Some(CrossingPhrase {
+                        heading: actor.direction.is_none(),
+                        ahead: actor.longitudinal.is_none(),
+                    });
+                }
                 actor.longitudinal.get_or_insert(1.0);
                 actor.direction.get_or_insert(if side == Side::Left {
                     Direction::PerpendicularDown
@@ -488,6 +509,13 @@ impl Reading {
 
 /// Where a vehicle moves to is not where it is: "changes lanes to the left" says nothing of its
 /// place.
+/// Up to `bytes` bytes of `text` before byte `at` (fewer where a character straddles the cut:
+/// descriptions need not be ASCII).
+fn before(text: &str, at: usize, bytes: usize) -> &str {
+    let start = (at.saturating_sub(bytes)..=at).find(|&i| text.is_char_boundary(i)).unwrap_or(at);
+    &text[start..at]
+}
+
 fn blank_lane_changes(text: &str) -> String {
     static MOVES: std::sync::OnceLock<regex::Regex> = std::sync::OnceLock::new();
     let moves = MOVES.get_or_init(|| {

@@ -260,9 +260,34 @@ impl Reading {
         }
     }
 
+    /// On a road the text says is open (and not a junction) no road crosses it: a vehicle a bare
+    /// "from the left / right" made a crossing one comes over from the lane on that side, as
+    /// "merges from the left" does. "A sedan from the left hits the ego's left front on the open
+    /// road" was a perpendicular striker, which only a junction can give, so its scenarios
+    /// were decoded in the junctions near open-road regions: the opposite of what it asked.
+    /// A broadside ("T-boned") or a stated crossing keeps the crossing.
+    fn no_crossing_on_an_open_road(&mut self) {
+        let turns = |a: &Actor| a.actions.iter().any(|x| matches!(x, Action::TurnLeft | Action::TurnRight));
+        let at_a_junction = self.road.intersection || turns(&self.ego) || self.others.iter().any(turns);
+        if !self.road.open || at_a_junction || self.hint == Some(Hint::Broadside) {
+            return;
+        }
+        for a in &mut self.others {
+            let Some(phrase) = a.crossing_phrase.take() else { continue };
+            if phrase.heading {
+                a.direction = Some(Direction::Same);
+            }
+            if phrase.ahead {
+                a.longitudinal = None;
+            }
+            a.changes_lane_towards_the_ego = true;
+        }
+    }
+
     /// Conclusions that need the whole text: the side a vehicle changes lanes to, where a
     /// striker the text does not place must be, the side a broadside or sideswipe hits.
     pub(super) fn finish(&mut self) {
+        self.no_crossing_on_an_open_road();
         let ego_lane = self.ego.lane;
         let impact_side = self.impact_side;
         let ego_strikes = self.ego_strikes;
