@@ -169,6 +169,16 @@ mod tests {
             assert_eq!(i.impact_side, Some(side), "{prompt}");
             assert!(!i.z.map.has_intersection(), "{prompt}");
         }
+        // A vehicle that does not strike is in that lane, and stays there.
+        let i =
+            z("A truck from the left drives beside the ego. A sedan from behind rear-ends the ego on the open road.");
+        let truck =
+            i.z.agents
+                .iter()
+                .find(|a| a.quadrant == Some(Quadrant::FrontLeft) || a.quadrant == Some(Quadrant::BackLeft));
+        let truck = truck.unwrap_or_else(|| panic!("no vehicle on the left: {:?}", i.explanation));
+        assert_eq!(truck.direction, Direction::Same, "{:?}", i.explanation);
+        assert!(!truck.actions.contains(&Some(Action::RightLaneChange)), "{:?}", i.explanation);
         // At a junction, or where the text says it crosses, it still crosses.
         for prompt in [
             "A sedan from the left hits the ego's left front at an intersection.",

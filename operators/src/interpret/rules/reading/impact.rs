@@ -280,7 +280,8 @@ impl Reading {
             if phrase.ahead {
                 a.longitudinal = None;
             }
-            a.changes_lane_towards_the_ego = true;
+            // The striker comes over into the ego; any other vehicle is only in that lane.
+            a.changes_lane_towards_the_ego |= a.strikes;
         }
     }
 
