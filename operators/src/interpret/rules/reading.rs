@@ -51,11 +51,18 @@ pub(super) struct Actor {
     /// A bare "from the left / right" made it a crossing vehicle: what that phrase set, so that
     /// [`Reading::finish`] can read it as coming from the lane on that side where the road is
     /// said to be open.
-    pub(super) crossing_phrase: Option<CrossingPhrase>,
+    pub(super) bare_from_side: Option<CrossingPhrase>,
+}
+
+impl Actor {
+    /// It turns (turns happen at junctions).
+    pub(super) fn turns(&self) -> bool {
+        self.actions.iter().any(|x| matches!(x, Action::TurnLeft | Action::TurnRight))
+    }
 }
 
 /// What a bare "from the left / right" set of a vehicle (each only where the text had not).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub(super) struct CrossingPhrase {
     /// Its heading, perpendicular to the ego's.
     pub(super) heading: bool,
@@ -369,7 +376,7 @@ impl Reading {
                 self.crossing_phrase = true;
                 let actor = self.actor(who);
                 if !says_crossing {
-                    actor.crossing_phrase = Some(CrossingPhrase {
+                    actor.bare_from_side = Some(CrossingPhrase {
                         heading: actor.direction.is_none(),
                         ahead: actor.longitudinal.is_none(),
                     });

@@ -267,13 +267,12 @@ impl Reading {
     /// were decoded in the junctions near open-road regions: the opposite of what it asked.
     /// A broadside ("T-boned") or a stated crossing keeps the crossing.
     fn no_crossing_on_an_open_road(&mut self) {
-        let turns = |a: &Actor| a.actions.iter().any(|x| matches!(x, Action::TurnLeft | Action::TurnRight));
-        let at_a_junction = self.road.intersection || turns(&self.ego) || self.others.iter().any(turns);
+        let at_a_junction = self.road.intersection || self.anyone_turns();
         if !self.road.open || at_a_junction || self.hint == Some(Hint::Broadside) {
             return;
         }
         for a in &mut self.others {
-            let Some(phrase) = a.crossing_phrase.take() else { continue };
+            let Some(phrase) = a.bare_from_side.take() else { continue };
             if phrase.heading {
                 a.direction = Some(Direction::Same);
             }
@@ -283,6 +282,11 @@ impl Reading {
             // The striker comes over into the ego; any other vehicle is only in that lane.
             a.changes_lane_towards_the_ego |= a.strikes;
         }
+    }
+
+    /// Whether the ego or another vehicle turns: the scene is at a junction.
+    fn anyone_turns(&self) -> bool {
+        self.ego.turns() || self.others.iter().any(Actor::turns)
     }
 
     /// Conclusions that need the whole text: the side a vehicle changes lanes to, where a
@@ -350,10 +354,9 @@ impl Reading {
             self.ego.actions.insert(0, change);
         }
         // Turns happen at junctions.
-        let turns = |a: &Actor| a.actions.iter().any(|x| matches!(x, Action::TurnLeft | Action::TurnRight));
         // A vehicle "coming from the right" crosses at a junction too; compass headings alone
         // do not say so (a report may describe a crossing out of a driveway).
-        if turns(&self.ego) || (self.crossing_phrase && !self.road.open) || self.others.iter().any(turns) {
+        if self.anyone_turns() || (self.crossing_phrase && !self.road.open) {
             self.road.intersection = true;
         }
         if self.ego_strikes && !self.impact_side_stated && self.impact_side == Some(ImpactSide::Front) {
