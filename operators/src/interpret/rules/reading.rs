@@ -514,8 +514,6 @@ impl Reading {
     }
 }
 
-/// Where a vehicle moves to is not where it is: "changes lanes to the left" says nothing of its
-/// place.
 /// Up to `bytes` bytes of `text` before byte `at` (fewer where a character straddles the cut:
 /// descriptions need not be ASCII).
 fn before(text: &str, at: usize, bytes: usize) -> &str {
@@ -523,6 +521,8 @@ fn before(text: &str, at: usize, bytes: usize) -> &str {
     &text[start..at]
 }
 
+/// Where a vehicle moves to is not where it is: "changes lanes to the left" says nothing of its
+/// place.
 fn blank_lane_changes(text: &str) -> String {
     static MOVES: std::sync::OnceLock<regex::Regex> = std::sync::OnceLock::new();
     let moves = MOVES.get_or_init(|| {
